@@ -1,0 +1,88 @@
+"""Input checks for the rainaug ops: each error names the argument, what was expected and got."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+Scalar = float | int | Tensor
+
+
+def check_image(img: object, name: str = "img", channels: tuple[int, ...] = (1, 3)) -> Tensor:
+    """Check a float ``(B, C, H, W)`` image tensor with an accepted channel count."""
+    if not isinstance(img, Tensor):
+        raise TypeError(f"{name}: expected a torch.Tensor, got {type(img).__name__}")
+    if not img.is_floating_point():
+        raise TypeError(
+            f"{name}: expected a floating-point tensor in [0, 1], got dtype {img.dtype}"
+        )
+    if img.ndim != 4:
+        raise ValueError(f"{name}: expected shape (B, C, H, W), got {tuple(img.shape)}")
+    if img.shape[1] not in channels:
+        raise ValueError(
+            f"{name}: expected {channels} channels, got {img.shape[1]} ({tuple(img.shape)})"
+        )
+    return img
+
+
+def check_unit_range(img: Tensor, name: str = "img") -> None:
+    """Raise if any pixel is NaN, infinite or outside [0, 1] (one device sync)."""
+    if img.numel() == 0:
+        return
+    lo, hi = (v.item() for v in torch.aminmax(img))
+    if lo >= 0 and hi <= 1:  # False for NaN too
+        return
+    if not bool(torch.isfinite(img).all()):
+        raise ValueError(f"{name}: expected finite pixel values, got NaN or inf")
+    raise ValueError(f"{name}: expected pixel values in [0, 1], got range [{lo:.4g}, {hi:.4g}]")
+
+
+def batch_param(value: Scalar, name: str, batch: int, like: Tensor) -> Tensor:
+    """A float or a ``(B,)``/``(1,)`` tensor as ``(B, 1, 1, 1)`` on ``like``'s device and dtype."""
+    if isinstance(value, Tensor):
+        if value.ndim > 1 or (value.ndim == 1 and value.shape[0] not in (1, batch)):
+            raise ValueError(
+                f"{name}: expected a float or a ({batch},) tensor, got {tuple(value.shape)}"
+            )
+        value = value.to(device=like.device, dtype=like.dtype)
+        return value.reshape(-1, 1, 1, 1).expand(batch, 1, 1, 1)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(f"{name}: expected a float or a tensor, got {type(value).__name__}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name}: expected a finite number, got {value}")
+    return torch.full((batch, 1, 1, 1), float(value), device=like.device, dtype=like.dtype)
+
+
+def batch_size_of(*values: Scalar) -> int:
+    """The batch size implied by per-sample parameters (1 when all are scalars)."""
+    sizes = {v.numel() for v in values if isinstance(v, Tensor) and v.ndim == 1}
+    sizes.discard(1)
+    if len(sizes) > 1:
+        raise ValueError(
+            f"per-sample parameters disagree on the batch size: got sizes {sorted(sizes)}"
+        )
+    return sizes.pop() if sizes else 1
+
+
+def integer_param(
+    value: Scalar, name: str, batch: int, low: int, high: int | None = None
+) -> Tensor:
+    """A ``(B,)`` long tensor of integer values in ``[low, high]``; fractional values raise."""
+    tensor = torch.as_tensor(value)
+    if tensor.ndim > 1 or (tensor.ndim == 1 and tensor.numel() not in (1, batch)):
+        raise ValueError(
+            f"{name}: expected an int or a ({batch},) tensor, got {tuple(tensor.shape)}"
+        )
+    if tensor.is_floating_point():
+        if not bool(torch.all(tensor == tensor.round())):
+            raise ValueError(f"{name}: expected integer values, got {tensor.tolist()}")
+    elif tensor.dtype == torch.bool:
+        raise TypeError(f"{name}: expected an int, got a bool tensor")
+    tensor = tensor.long().reshape(-1).expand(batch)
+    lo, hi = int(tensor.min()), int(tensor.max())
+    if lo < low or (high is not None and hi > high):
+        bound = f"[{low}, {high}]" if high is not None else f">= {low}"
+        raise ValueError(f"{name}: expected values in {bound}, got range [{lo}, {hi}]")
+    return tensor

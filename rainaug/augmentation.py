@@ -1,0 +1,155 @@
+"""``RCFLaneAug``: RCFLane as a kornia augmentation."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from kornia.augmentation import IntensityAugmentationBase2D
+from kornia.augmentation.random_generator import RandomGeneratorBase
+from torch import Tensor
+
+from rainaug import functional as RF
+from rainaug.params import PRESETS, RCFLaneParams, check_ranges, sample_params
+
+__all__ = ["RCFLaneAug", "RCFLaneGenerator"]
+
+RangeArg = float | tuple[float, float] | None
+
+
+class RCFLaneGenerator(RandomGeneratorBase):
+    """Draws :class:`~rainaug.RCFLaneParams` for kornia (global torch RNG, on the CPU)."""
+
+    def __init__(self, ranges: dict[str, tuple[float, float]]) -> None:
+        super().__init__()
+        self.ranges = ranges
+
+    def __repr__(self) -> str:
+        return ", ".join(f"{k}={v}" for k, v in self.ranges.items())
+
+    def make_samplers(self, device: torch.device, dtype: torch.dtype) -> None:
+        """Nothing to build: :func:`~rainaug.functional.sample_params` draws on the CPU."""
+
+    def forward(
+        self, batch_shape: tuple[int, ...], same_on_batch: bool = False
+    ) -> dict[str, Tensor]:
+        """Draw one parameter set per sample of ``batch_shape`` = (B, C, H, W)."""
+        batch, _, height, width = batch_shape
+        params = sample_params(batch, height, width, self.ranges, same_on_batch=same_on_batch)
+        return params.to_dict()
+
+
+class RCFLaneAug(IntensityAugmentationBase2D):
+    """RCFLane rain, darkening and central fog as a kornia augmentation.
+
+    Each argument is a fixed number or a ``(min, max)`` range sampled uniformly per sample; the
+    ones left as ``None`` take the ``rainkitti`` preset's range. It composes in
+    ``kornia.augmentation.AugmentationSequential``, replays ``aug._params`` exactly (the drop
+    positions come from the stored ``noise_seed``), and also accepts a ``(C, H, W)`` tensor or a
+    numpy ``(H, W, C)`` image (uint8 or float), returning the same kind. Pass ``depth=`` to the
+    call for depth-guided fog instead of central fog.
+
+    Args:
+        density: fraction of pixels that are drops, in [0, 1].
+        length: streak length in pixels, integers in [1, 99].
+        angle: streak angle in degrees from vertical.
+        width: streak blur size, odd integers.
+        beta: streak brightness in [0, 1].
+        gamma: daylight kept in [0, 1].
+        dark: darkening level in [0, 1].
+        fog_lambda: fog thickness >= 0.
+        fog_A: atmospheric light in [0, 1].
+        fog_center_jitter: fog-centre jitter as a fraction of H and W, in [0, 0.5].
+        p: probability of raining each sample.
+        same_on_batch: one draw for the whole batch.
+        keepdim: keep a ``(C, H, W)`` input's shape.
+
+    Shape:
+        - Input: ``(B, C, H, W)`` or ``(C, H, W)``, C = 1 or 3, values in [0, 1].
+        - Output: ``(B, C, H, W)`` (or the input's shape with ``keepdim=True``).
+
+    Example:
+        >>> aug = RCFLaneAug.from_preset("heavy")
+        >>> aug(torch.rand(2, 3, 64, 96)).shape
+        torch.Size([2, 3, 64, 96])
+    """
+
+    def __init__(
+        self,
+        density: RangeArg = None,
+        length: RangeArg = None,
+        angle: RangeArg = None,
+        width: RangeArg = None,
+        beta: RangeArg = None,
+        gamma: RangeArg = None,
+        dark: RangeArg = None,
+        fog_lambda: RangeArg = None,
+        fog_A: RangeArg = None,
+        fog_center_jitter: RangeArg = None,
+        p: float = 1.0,
+        same_on_batch: bool = False,
+        keepdim: bool = False,
+    ) -> None:
+        if isinstance(p, bool) or not isinstance(p, int | float) or not 0 <= p <= 1:
+            raise ValueError(f"p: expected a probability in [0, 1], got {p!r}")
+        super().__init__(p=p, same_on_batch=same_on_batch, keepdim=keepdim)
+        # The range arguments are exactly the preset keys; None means "use the preset".
+        given = {k: v for k, v in locals().items() if k in PRESETS["none"] and v is not None}
+        self.ranges = check_ranges(given)
+        self._param_generator = RCFLaneGenerator(self.ranges)
+        self.flags = {"depth": None}
+
+    @classmethod
+    def from_preset(cls, name: str, **kwargs: Any) -> RCFLaneAug:
+        """Build from a preset of :data:`~rainaug.PRESETS`; keyword arguments override it.
+
+        Example:
+            >>> RCFLaneAug.from_preset("light", p=0.5).p
+            0.5
+        """
+        if name not in PRESETS:
+            raise ValueError(f"name: expected a preset in {sorted(PRESETS)}, got {name!r}")
+        return cls(**(dict(PRESETS[name]) | kwargs))
+
+    def apply_transform(
+        self,
+        input: Tensor,
+        params: dict[str, Tensor],
+        flags: dict[str, Any],
+        transform: Tensor | None = None,
+    ) -> Tensor:
+        """Rain the batch with the drawn ``params``."""
+        return RF.rcflane(input, RCFLaneParams.from_dict(params), depth=flags["depth"])
+
+    def forward(self, input: Any, params: dict[str, Tensor] | None = None, **kwargs: Any) -> Any:
+        """Rain a tensor, or a numpy ``(H, W, C)``/``(H, W)`` image returned as the same dtype."""
+        if not isinstance(input, np.ndarray):
+            if isinstance(input, Tensor) and not input.is_floating_point():
+                raise TypeError(
+                    f"input: expected a floating-point tensor in [0, 1], got {input.dtype}"
+                )
+            return super().forward(input, params, **kwargs)
+        return self._forward_numpy(input, params, **kwargs)
+
+    def _forward_numpy(
+        self, image: np.ndarray, params: dict[str, Tensor] | None, **kwargs: Any
+    ) -> np.ndarray:
+        if image.ndim not in (2, 3):
+            raise ValueError(
+                f"input: expected a numpy (H, W, C) or (H, W) image, got shape {image.shape}"
+            )
+        if image.dtype == np.uint8:
+            tensor = torch.from_numpy(image.astype(np.float32) / 255)
+        elif np.issubdtype(image.dtype, np.floating):
+            tensor = torch.from_numpy(np.ascontiguousarray(image))
+        else:
+            raise TypeError(
+                f"input: expected a uint8 or float numpy image, got dtype {image.dtype}"
+            )
+        chw = tensor[None] if image.ndim == 2 else tensor.permute(2, 0, 1)
+        out = super().forward(chw, params, **kwargs)[0]
+        out = out[0] if image.ndim == 2 else out.permute(1, 2, 0)
+        if image.dtype == np.uint8:
+            return (out * 255).round().to(torch.uint8).numpy()
+        return out.numpy().astype(image.dtype, copy=False)

@@ -1,0 +1,627 @@
+"""RCFLane as batched, differentiable torch ops.
+
+Images are float tensors in [0, 1] of shape ``(B, C, H, W)`` with C = 1 or 3. Every per-sample
+parameter is a Python number or a ``(B,)`` tensor. Nothing loops over the batch in Python: one call
+rains a whole batch whose samples have different streak lengths, angles and widths.
+
+The pipeline (the paper's Eqs. 1-3, with alpha = 1 - R):
+
+* ``O1 = (1 - R) * O + beta * R`` (:func:`add_rain`), R from :func:`rain_layer`;
+* ``O2 = gamma * O1 + (1 - gamma) * D`` (:func:`darken`);
+* ``Ohat = O2 * td + A * (1 - td)``, ``td = exp(-lam * d)`` (:func:`central_fog`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from kornia.filters import get_gaussian_kernel1d
+from kornia.geometry.transform import get_rotation_matrix2d, warp_affine
+from torch import Tensor
+
+from rainaug._checks import (
+    Scalar,
+    batch_param,
+    batch_size_of,
+    check_image,
+    check_unit_range,
+    integer_param,
+)
+from rainaug.params import RCFLaneParams, sample_params
+
+__all__ = [
+    "add_rain",
+    "central_fog",
+    "darken",
+    "depth_fog",
+    "drop_noise",
+    "fog_transmission",
+    "rain_layer",
+    "rcflane",
+    "sample_params",
+    "streak_kernel",
+]
+
+# OpenCV's getGaussianKernel uses these fixed taps when sigma <= 0 and ksize <= 7
+# (modules/imgproc/src/smooth.dispatch.cpp, "small_gaussian_tab").
+_OPENCV_SMALL_GAUSSIAN = {
+    1: (1.0,),
+    3: (0.25, 0.5, 0.25),
+    5: (0.0625, 0.25, 0.375, 0.25, 0.0625),
+    7: (0.03125, 0.109375, 0.21875, 0.28125, 0.21875, 0.109375, 0.03125),
+}
+# The common OpenCV rain recipe spreads every drop with this 3x3 kernel before the streak blur.
+_DROP_SPREAD = ((0.0, 0.1, 0.0), (0.1, 8.0, 0.1), (0.0, 0.1, 0.0))
+# The recipe shrinks the streak kernel by ``1 - length / 100``: lengths of 100 or more vanish.
+_MAX_LENGTH = 99
+_FOG_COEFF = 0.04  # the recipe's pixel-distance coefficient in d(x) = -coeff * |x - c| + S
+_MASK32 = 0xFFFFFFFF
+_GOLDEN32 = (
+    0x9E3779B9  # 2^32 / golden ratio: a Weyl step that decorrelates consecutive drop indices
+)
+
+
+def _compute_dtype(dtype: torch.dtype) -> torch.dtype:
+    """float16/bfloat16 are computed in float32 (FFT and min-max need the range)."""
+    return dtype if dtype in (torch.float32, torch.float64) else torch.float32
+
+
+def _reflect101(index: Tensor, size: Tensor | int) -> Tensor:
+    """Map any integer index into ``[0, size)`` by OpenCV's reflect-101 border (``dcb|abcd|cba``)."""
+    size = torch.as_tensor(size, device=index.device)
+    period = (2 * (size - 1)).clamp(min=1)
+    index = index.abs() % period
+    return torch.where(index >= size, period - index, index)
+
+
+# ----------------------------------------------------------------------------- drop noise
+
+
+def _mul32(x: Tensor, c: int) -> Tensor:
+    """``(x * c) mod 2^32`` for uint32 values held in int64, split so no product overflows int64."""
+    low, high = x & 0xFFFF, x >> 16
+    return (low * c + ((high * (c & 0xFFFF)) << 16)) & _MASK32
+
+
+def _hash32(x: Tensor) -> Tensor:
+    """Chris Wellons' "lowbias32" integer hash: a bijection of uint32 with good avalanche."""
+    x = x ^ (x >> 16)
+    x = _mul32(x, 0x7FEB352D)
+    x = x ^ (x >> 15)
+    x = _mul32(x, 0x846CA68B)
+    return x ^ (x >> 16)
+
+
+def drop_noise(
+    height: int,
+    width: int,
+    density: Scalar,
+    seed: Tensor | int,
+    *,
+    dtype: torch.dtype = torch.float32,
+) -> Tensor:
+    """Sparse rain-drop noise: ``round(density * H * W)`` drops at hashed positions, value 1.
+
+    The positions are a counter-based hash of ``(seed, drop index)``, so a sample's noise depends on
+    its seed alone: the same on CPU and GPU, whatever the batch it is drawn in, with no RNG state.
+    This matches the recipe's "each pixel is a drop with probability density" in expectation (drops
+    may coincide, as independent uniform positions do).
+
+    Args:
+        height: image height H.
+        width: image width W.
+        density: fraction of pixels that are drops, in [0, 1], float or ``(B,)``.
+        seed: integer seed, int or ``(B,)`` integer tensor; its device is the output's.
+        dtype: output dtype.
+
+    Returns:
+        Binary noise of shape ``(B, 1, H, W)``.
+
+    Shape:
+        - Output: ``(B, 1, H, W)``.
+
+    Example:
+        >>> noise = drop_noise(4, 5, 0.25, torch.tensor([0, 1]))
+        >>> noise.shape, noise.sum(dim=(1, 2, 3)).tolist()
+        (torch.Size([2, 1, 4, 5]), [5.0, 5.0])
+    """
+    seeds = torch.as_tensor(seed).long().reshape(-1)
+    batch = max(batch_size_of(density, seeds), seeds.numel())
+    seeds = seeds.expand(batch)
+    dens = batch_param(
+        density, "density", batch, torch.empty(0, dtype=torch.float64, device=seeds.device)
+    )
+    if bool(((dens < 0) | (dens > 1)).any()):
+        raise ValueError(f"density: expected values in [0, 1], got {dens.flatten().tolist()}")
+    counts = torch.round(dens.flatten() * height * width).long()
+    index = torch.arange(int(counts.max()) if batch else 0, device=seeds.device)
+    key = _hash32(seeds & _MASK32)
+    position = _hash32((key[:, None] + _mul32(index, _GOLDEN32)[None]) & _MASK32) % (height * width)
+    is_drop = (index[None] < counts[:, None]).to(dtype)  # the batch's longest index list, masked
+    noise = torch.zeros(batch, height * width, dtype=dtype, device=seeds.device)
+    noise.scatter_reduce_(1, position, is_drop, reduce="amax")  # order-independent: deterministic
+    return noise.view(batch, 1, height, width)
+
+
+# ----------------------------------------------------------------------------- streak kernel
+
+
+def _gaussian_taps(widths: Tensor, dtype: torch.dtype) -> Tensor:
+    """OpenCV ``getGaussianKernel(w, sigma=0)`` taps per sample, zero-padded to the widest."""
+    longest = int(widths.max())
+    table = []
+    for w in range(1, longest + 1, 2):  # one row per odd width, not per sample
+        if w in _OPENCV_SMALL_GAUSSIAN:
+            taps = torch.tensor(_OPENCV_SMALL_GAUSSIAN[w], dtype=torch.float64)
+        else:  # OpenCV's sigma rule for sigma <= 0
+            taps = get_gaussian_kernel1d(w, 0.3 * ((w - 1) * 0.5 - 1) + 0.8, dtype=torch.float64)
+            taps = taps.flatten()
+        pad = (longest - w) // 2
+        table.append(F.pad(taps, (pad, pad)))
+    return torch.stack(table).to(device=widths.device, dtype=dtype)[(widths - 1) // 2]
+
+
+def _blur_last_axis_in_window(kernel: Tensor, taps: Tensor, start: Tensor, size: Tensor) -> Tensor:
+    """Blur along the last axis with reflect-101 at the borders of each sample's window.
+
+    Sample b's kernel occupies ``[start_b, start_b + size_b)`` of the canvas; OpenCV blurs that
+    L x L image on its own, so the border is reflected at the window, not the canvas.
+    """
+    batch, canvas, _ = kernel.shape
+    radius = taps.shape[1] // 2
+    cols = torch.arange(canvas, device=kernel.device)[None, :, None]
+    offsets = torch.arange(-radius, radius + 1, device=kernel.device)[None, None, :]
+    start, size = start[:, None, None], size[:, None, None]
+    source = (_reflect101(cols + offsets - start, size) + start).clamp(0, canvas - 1)
+    index = source.reshape(batch, 1, -1).expand(batch, canvas, -1)
+    gathered = kernel.gather(2, index).view(batch, canvas, canvas, -1)
+    return (gathered * taps[:, None, None, :]).sum(-1)
+
+
+def streak_kernel(
+    length: Scalar,
+    angle: Scalar,
+    width: Scalar = 3,
+    size: int | None = None,
+) -> Tensor:
+    """Motion-blur streak kernels of the OpenCV rain recipe, one per sample, on a common canvas.
+
+    An L x L identity matrix is rotated about ``(L/2, L/2)`` by ``angle - 45`` degrees
+    (counter-clockwise positive) with scale ``1 - L/100`` (bilinear, zero border), then blurred by
+    a Gaussian of odd size ``width`` (OpenCV's ``sigma=0`` taps, reflect-101 border). Each L x L
+    kernel is placed on an S x S canvas so that its anchor ``L // 2`` falls on ``S // 2``:
+    correlating with the canvas (anchor ``S // 2``) equals OpenCV's ``filter2D`` with the L x L
+    kernel.
+    ``angle = 0`` is a vertical streak. Differentiable with respect to ``angle``.
+
+    Args:
+        length: streak length L in pixels, integer in [1, 99], int or ``(B,)`` tensor.
+        angle: streak angle in degrees from vertical, float or ``(B,)`` tensor.
+        width: Gaussian blur size, odd integer >= 1, int or ``(B,)`` tensor.
+        size: canvas size S (default: the largest L). Must be >= every L.
+
+    Returns:
+        Kernels of shape ``(B, S, S)``, dtype of ``angle`` (float32 for Python numbers).
+
+    Shape:
+        - Output: ``(B, S, S)``.
+
+    Example:
+        >>> k = streak_kernel(torch.tensor([5, 9]), torch.tensor([0.0, 30.0]), width=3)
+        >>> k.shape
+        torch.Size([2, 9, 9])
+    """
+    batch = batch_size_of(length, angle, width)
+    like = angle if isinstance(angle, Tensor) and angle.is_floating_point() else None
+    device = like.device if like is not None else None
+    dtype = _compute_dtype(like.dtype) if like is not None else torch.float32
+    lengths = integer_param(length, "length", batch, 1, _MAX_LENGTH).to(device)
+    widths = integer_param(width, "width", batch, 1).to(device)
+    if bool((widths % 2 == 0).any()):
+        raise ValueError(f"width: expected odd blur sizes, got {widths.tolist()}")
+    canvas = int(lengths.max()) if size is None else size
+    if not isinstance(canvas, int) or canvas < int(lengths.max()):
+        raise ValueError(
+            f"size: expected an int >= the longest length {int(lengths.max())}, got {size}"
+        )
+
+    start = canvas // 2 - lengths // 2
+    pixels = torch.arange(canvas, device=device)
+    inside = (pixels >= start[:, None]) & (pixels < (start + lengths)[:, None])  # (B, S)
+    diagonal = torch.diag_embed(inside.to(dtype))[:, None]
+    centre = (start + lengths / 2).to(dtype)[:, None].expand(batch, 2)
+    scale = (1 - lengths / 100).to(dtype)[:, None].expand(batch, 2)
+    angles = batch_param(angle, "angle", batch, diagonal).flatten()
+    matrix = get_rotation_matrix2d(centre, angles - 45, scale)
+    rotated = warp_affine(
+        diagonal, matrix, (canvas, canvas), "bilinear", "zeros", align_corners=True
+    )
+    window = (inside[:, :, None] & inside[:, None, :]).to(dtype)
+    kernel = rotated[:, 0] * window  # OpenCV's output is L x L: nothing outside survives
+
+    taps = _gaussian_taps(widths, dtype)
+    kernel = _blur_last_axis_in_window(kernel, taps, start, lengths)
+    kernel = _blur_last_axis_in_window(kernel.transpose(1, 2), taps, start, lengths).transpose(1, 2)
+    return kernel * window
+
+
+# ----------------------------------------------------------------------------- rain layer
+
+
+def _fast_len(n: int) -> int:
+    """Smallest m >= n whose only prime factors are 2, 3 and 5 (fast FFT sizes)."""
+    while True:
+        m = n
+        for p in (2, 3, 5):
+            while m % p == 0:
+                m //= p
+        if m == 1:
+            return n
+        n += 1
+
+
+def _pad_reflect101(x: Tensor, top: int, bottom: int, left: int, right: int) -> Tensor:
+    """Reflect-101 padding of any width (torch's ``reflect`` needs pads smaller than the image)."""
+    height, width = x.shape[-2:]
+    if max(top, bottom) < height and max(left, right) < width:
+        return F.pad(x, (left, right, top, bottom), mode="reflect")
+    rows = _reflect101(torch.arange(-top, height + bottom, device=x.device), height)
+    cols = _reflect101(torch.arange(-left, width + right, device=x.device), width)
+    return x[..., rows, :][..., cols]
+
+
+def _correlate_reflect101(x: Tensor, kernel: Tensor) -> Tensor:
+    """Per-sample ``filter2D(x, kernel)``: correlation, anchor ``S // 2``, reflect-101, by FFT.
+
+    The cost does not depend on the kernel size: one FFT of the padded image per sample. The
+    correlation is computed as a convolution with the flipped kernel (no complex conjugate).
+    """
+    (height, width), canvas = x.shape[-2:], kernel.shape[-1]
+    anchor = canvas // 2
+    far = canvas - 1 - anchor
+    padded = _pad_reflect101(x, anchor, far, anchor, far)
+    shape = (_fast_len(padded.shape[-2]), _fast_len(padded.shape[-1]))
+    flipped = kernel.flip(-1, -2)[:, None]
+    spectrum = torch.fft.rfft2(padded, s=shape) * torch.fft.rfft2(flipped, s=shape)
+    full = torch.fft.irfft2(spectrum, s=shape)
+    return full[..., canvas - 1 : canvas - 1 + height, canvas - 1 : canvas - 1 + width]
+
+
+def _minmax(x: Tensor) -> Tensor:
+    """Per-image min-max normalisation to [0, 1]; a constant image becomes 0."""
+    low = x.amin(dim=(1, 2, 3), keepdim=True)
+    high = x.amax(dim=(1, 2, 3), keepdim=True)
+    return (x - low) / (high - low).clamp_min(torch.finfo(x.dtype).eps)
+
+
+def rain_layer(noise: Tensor, kernel: Tensor) -> Tensor:
+    """The rain-streak layer R: drops spread, smeared by the streak kernel, min-max normalised.
+
+    Follows the OpenCV recipe: ``filter2D(noise, spread3x3)``, then ``filter2D(., kernel)``
+    (reflect-101 border, anchor ``S // 2``), then per-image normalisation to [0, 1]. The streak
+    filtering is an FFT, so its cost is independent of the streak length.
+
+    Args:
+        noise: drop noise (e.g. from :func:`drop_noise`).
+        kernel: one streak kernel per sample (from :func:`streak_kernel`), or one for all.
+
+    Returns:
+        Rain layer in [0, 1], dtype of ``noise``.
+
+    Shape:
+        - noise: ``(B, 1, H, W)``
+        - kernel: ``(B, S, S)`` or ``(1, S, S)``
+        - Output: ``(B, 1, H, W)``
+
+    Example:
+        >>> noise = drop_noise(32, 48, 0.01, torch.tensor([3]))
+        >>> rain = rain_layer(noise, streak_kernel(9, 20.0))
+        >>> rain.shape, float(rain.max())
+        (torch.Size([1, 1, 32, 48]), 1.0)
+    """
+    check_image(noise, "noise", channels=(1,))
+    if not isinstance(kernel, Tensor) or kernel.ndim != 3 or kernel.shape[-1] != kernel.shape[-2]:
+        got = tuple(kernel.shape) if isinstance(kernel, Tensor) else type(kernel).__name__
+        raise ValueError(f"kernel: expected shape (B, S, S), got {got}")
+    if kernel.shape[0] not in (1, noise.shape[0]):
+        raise ValueError(f"kernel: expected batch 1 or {noise.shape[0]}, got {kernel.shape[0]}")
+    dtype = _compute_dtype(torch.promote_types(noise.dtype, kernel.dtype))
+    kernel = _with_drop_spread(kernel.to(dtype)).expand(noise.shape[0], -1, -1)
+    return _minmax(_correlate_reflect101(noise.to(dtype), kernel)).to(noise.dtype)
+
+
+def _with_drop_spread(kernel: Tensor) -> Tensor:
+    """Fold the recipe's 3x3 drop spread into the streak kernel: (B, S, S) -> (B, S + 2, S + 2).
+
+    Correlating with the spread and then the kernel is correlating once with their full
+    convolution, whose anchor ``S // 2 + 1`` is again the canvas centre. The spread is symmetric,
+    so with reflect-101 borders the fused result equals the two-pass recipe exactly, and the
+    image is filtered once (one FFT) instead of twice.
+    """
+    spread = torch.tensor(_DROP_SPREAD, device=kernel.device, dtype=kernel.dtype)
+    return F.conv2d(kernel[:, None], spread[None, None], padding=2)[:, 0]
+
+
+# ----------------------------------------------------------------------------- composition
+
+
+def add_rain(img: Tensor, rain: Tensor, beta: Scalar) -> Tensor:
+    """Eq. 1 with alpha = 1 - R: ``img * (1 - rain) + beta * rain``.
+
+    Where the rain layer is black the image is kept; ``beta`` is the streak brightness.
+
+    Args:
+        img: clean images.
+        rain: rain layer in [0, 1].
+        beta: rain weight, float or ``(B,)``.
+
+    Returns:
+        Rainy images O1 (not clamped).
+
+    Shape:
+        - img: ``(B, C, H, W)``; rain: ``(B, 1, H, W)``; Output: ``(B, C, H, W)``.
+
+    Example:
+        >>> add_rain(torch.full((1, 3, 2, 2), 0.5), torch.ones(1, 1, 2, 2), 0.8)[0, 0, 0, 0].item()
+        0.800000011920929
+    """
+    check_image(img)
+    return torch.lerp(img, batch_param(beta, "beta", img.shape[0], img), rain)
+
+
+def darken(img: Tensor, gamma: Scalar, mask: Scalar | Tensor = 0.0) -> Tensor:
+    """Eq. 2: ``gamma * img + (1 - gamma) * mask``; gamma 1 keeps daylight, lower goes to night.
+
+    Args:
+        img: images O1.
+        gamma: retention weight in [0, 1], float or ``(B,)``.
+        mask: darkening mask D: a level (float or ``(B,)``) or a ``(B, 1|C, H, W)`` tensor.
+
+    Returns:
+        Darkened images O2.
+
+    Shape:
+        - img: ``(B, C, H, W)``; Output: ``(B, C, H, W)``.
+
+    Example:
+        >>> darken(torch.ones(1, 3, 2, 2), 0.6, 0.1)[0, 0, 0, 0].item()
+        0.6399999856948853
+    """
+    check_image(img)
+    gamma_ = batch_param(gamma, "gamma", img.shape[0], img)
+    if not (isinstance(mask, Tensor) and mask.ndim == 4):
+        mask = batch_param(mask, "mask", img.shape[0], img)
+    return torch.lerp(mask, img, gamma_)
+
+
+def fog_transmission(
+    height: int,
+    width: int,
+    lam: Scalar,
+    center: tuple[float, float] | Tensor | None = None,
+    coeff: float = _FOG_COEFF,
+    scale: float | None = None,
+    *,
+    device: torch.device | str | None = None,
+    dtype: torch.dtype | None = None,
+) -> Tensor:
+    """Central-fog transmission ``td = exp(-lam * d)``, ``d = -coeff * |x - center|_2 + S``.
+
+    The distance is in pixels from ``center`` (row, col), default ``(H // 2, W // 2)``; ``S``
+    defaults to ``sqrt(max(H, W))``. The fog is densest (td smallest) at the centre, the vanishing
+    point of a lane image.
+
+    Args:
+        height: image height H.
+        width: image width W.
+        lam: attenuation coefficient (fog thickness) >= 0, float or ``(B,)``.
+        center: (row, col) as a pair, or a ``(B, 2)`` tensor.
+        coeff: distance coefficient (0.04 in the recipe).
+        scale: the fog scale S.
+        device: output device (default: that of ``lam``/``center`` tensors).
+        dtype: output dtype (default: that of ``lam``, else float32).
+
+    Returns:
+        Transmission in (0, inf); in (0, 1] wherever ``d >= 0``.
+
+    Shape:
+        - Output: ``(B, 1, H, W)``.
+
+    Example:
+        >>> td = fog_transmission(5, 7, torch.tensor([0.0, 0.1]))
+        >>> td.shape, td[0].unique().tolist()
+        (torch.Size([2, 1, 5, 7]), [1.0])
+    """
+    tensors = [v for v in (lam, center) if isinstance(v, Tensor)]
+    device = device if device is not None else (tensors[0].device if tensors else None)
+    if dtype is None:
+        floats = [t.dtype for t in tensors if t.is_floating_point()]
+        dtype = floats[0] if floats else torch.float32
+    like = torch.empty(0, device=device, dtype=dtype)
+    centers = center if isinstance(center, Tensor) and center.ndim == 2 else None
+    batch = max(batch_size_of(lam), centers.shape[0] if centers is not None else 1)
+    lam_ = batch_param(lam, "lam", batch, like)
+    row, col = _fog_center(center, height, width, batch, like)
+    s = math.sqrt(max(height, width)) if scale is None else scale
+    rows = torch.arange(height, device=like.device, dtype=dtype).view(1, 1, -1, 1)
+    cols = torch.arange(width, device=like.device, dtype=dtype).view(1, 1, 1, -1)
+    distance = torch.sqrt((rows - row) ** 2 + (cols - col) ** 2)
+    return torch.exp(-lam_ * (s - coeff * distance))
+
+
+def _fog_center(center: object, height: int, width: int, batch: int, like: Tensor):
+    """Fog centre as two ``(B, 1, 1, 1)`` tensors (row, col)."""
+    if center is None:
+        center = (height // 2, width // 2)
+    if isinstance(center, Tensor):
+        if center.shape not in ((batch, 2), (2,)):
+            raise ValueError(
+                f"center: expected (row, col) or a ({batch}, 2) tensor, got {tuple(center.shape)}"
+            )
+        center = center.to(like).reshape(-1, 2).expand(batch, 2)
+        return center[:, 0].view(-1, 1, 1, 1), center[:, 1].view(-1, 1, 1, 1)
+    if not (isinstance(center, tuple | list) and len(center) == 2):
+        raise ValueError(f"center: expected (row, col) or a ({batch}, 2) tensor, got {center!r}")
+    return (batch_param(c, "center", batch, like) for c in center)
+
+
+def central_fog(
+    img: Tensor,
+    lam: Scalar,
+    A: Scalar,
+    center: tuple[float, float] | Tensor | None = None,
+    coeff: float = _FOG_COEFF,
+    scale: float | None = None,
+) -> Tensor:
+    """Eq. 3 with central fog: ``img * td + A * (1 - td)`` (see :func:`fog_transmission`).
+
+    Args:
+        img: images O2.
+        lam: fog thickness, float or ``(B,)``.
+        A: atmospheric light in [0, 1], float or ``(B,)``.
+        center: fog centre (row, col) or ``(B, 2)``; default the image centre.
+        coeff: distance coefficient.
+        scale: fog scale S, default ``sqrt(max(H, W))``.
+
+    Returns:
+        Foggy images (not clamped).
+
+    Shape:
+        - img: ``(B, C, H, W)``; Output: ``(B, C, H, W)``.
+
+    Example:
+        >>> central_fog(torch.zeros(1, 3, 8, 8), 0.1, 0.8).shape
+        torch.Size([1, 3, 8, 8])
+    """
+    check_image(img)
+    batch, _, height, width = img.shape
+    lam = batch_param(lam, "lam", batch, img).flatten()
+    td = fog_transmission(
+        height, width, lam, center, coeff, scale, device=img.device, dtype=img.dtype
+    )
+    return _haze(img, td, A)
+
+
+def _haze(img: Tensor, transmission: Tensor, A: Scalar) -> Tensor:
+    """The atmospheric scattering model ``img * td + A * (1 - td)``."""
+    return torch.lerp(batch_param(A, "A", img.shape[0], img), img, transmission)
+
+
+def depth_fog(img: Tensor, depth: Tensor, lam: Scalar, A: Scalar) -> Tensor:
+    """Depth-guided fog (beyond the paper): ``img * td + A * (1 - td)``, ``td = exp(-lam * depth)``.
+
+    Pixels with no depth (``depth <= 0`` or non-finite, e.g. sky) are taken as infinitely far:
+    ``td = 0``, pure atmospheric light. Use dense depth; sparse LiDAR depth fogs every hole.
+
+    Args:
+        img: images.
+        depth: metric depth.
+        lam: attenuation per metre, float or ``(B,)``.
+        A: atmospheric light, float or ``(B,)``.
+
+    Returns:
+        Foggy images (not clamped).
+
+    Shape:
+        - img: ``(B, C, H, W)``; depth: ``(B, 1, H, W)``; Output: ``(B, C, H, W)``.
+
+    Example:
+        >>> depth_fog(torch.ones(1, 3, 2, 2), torch.full((1, 1, 2, 2), 10.0), 0.05, 0.5).shape
+        torch.Size([1, 3, 2, 2])
+    """
+    check_image(img)
+    return _haze(img, _depth_transmission(depth, lam, img), A)
+
+
+def _depth_transmission(depth: Tensor, lam: Scalar, img: Tensor) -> Tensor:
+    """``exp(-lam * depth)``; 0 where depth is missing (<= 0 or non-finite: infinitely far)."""
+    if not isinstance(depth, Tensor) or depth.ndim != 4 or depth.shape[1] != 1:
+        got = tuple(depth.shape) if isinstance(depth, Tensor) else type(depth).__name__
+        raise ValueError(f"depth: expected shape (B, 1, H, W), got {got}")
+    if depth.shape[0] != img.shape[0] or depth.shape[-2:] != img.shape[-2:]:
+        raise ValueError(
+            f"depth: expected (B, 1, H, W) matching img {tuple(img.shape)}, "
+            f"got {tuple(depth.shape)}"
+        )
+    depth = depth.to(img.dtype)
+    valid = torch.isfinite(depth) & (depth > 0)
+    lam_ = batch_param(lam, "lam", img.shape[0], img)
+    return torch.where(valid, torch.exp(-lam_ * torch.where(valid, depth, 0)), 0)
+
+
+# ----------------------------------------------------------------------------- pipeline
+
+
+def rcflane(
+    img: Tensor,
+    params: RCFLaneParams,
+    return_layers: bool = False,
+    depth: Tensor | None = None,
+) -> Tensor | dict[str, Tensor]:
+    """The whole RCFLane pipeline: rain streaks, darkening, fog, clamp to [0, 1].
+
+    Args:
+        img: clean images in [0, 1] (NaN, inf or values outside raise).
+        params: per-sample parameters (see :func:`sample_params`).
+        return_layers: also return the intermediates.
+        depth: optional metric depth; when given, fog follows depth (:func:`depth_fog`)
+            instead of the image centre.
+
+    Returns:
+        The rainy images, or with ``return_layers`` a dict with ``rain`` (R), ``o1``, ``o2``,
+        ``transmission`` (td) and ``output``.
+
+    Shape:
+        - img: ``(B, C, H, W)``; Output: ``(B, C, H, W)``.
+        - ``rain`` and ``transmission`` layers: ``(B, 1, H, W)``.
+
+    Example:
+        >>> img = torch.rand(2, 3, 32, 48)
+        >>> params = sample_params(2, 32, 48, generator=torch.Generator().manual_seed(0))
+        >>> rcflane(img, params).shape
+        torch.Size([2, 3, 32, 48])
+    """
+    check_image(img)
+    check_unit_range(img)
+    if not isinstance(params, RCFLaneParams):
+        raise TypeError(f"params: expected RCFLaneParams, got {type(params).__name__}")
+    batch, _, height, width = img.shape
+    if params.batch_size != batch:
+        raise ValueError(f"params: expected batch size {batch}, got {params.batch_size}")
+    x = img.to(_compute_dtype(img.dtype))
+    p = params.to(x.device, x.dtype)
+
+    noise = drop_noise(height, width, p.density, p.noise_seed, dtype=x.dtype)
+    rain = rain_layer(noise, streak_kernel(p.length, p.angle, p.width))
+    if depth is None:
+        td = fog_transmission(
+            height, width, p.fog_lambda, p.fog_center, device=x.device, dtype=x.dtype
+        )
+    else:
+        td = _depth_transmission(depth, p.fog_lambda, x)
+    if return_layers:
+        o1 = add_rain(x, rain, p.beta)
+        o2 = darken(o1, p.gamma, p.dark)
+        output = _haze(o2, td, p.fog_A).clamp(0, 1)
+        layers = {"rain": rain, "o1": o1, "o2": o2, "transmission": td, "output": output}
+        return {k: v.to(img.dtype) for k, v in layers.items()}
+    return _compose_fused(x, rain, td, p).clamp_(0, 1).to(img.dtype)
+
+
+def _compose_fused(img: Tensor, rain: Tensor, td: Tensor, p: RCFLaneParams) -> Tensor:
+    """Eqs. 1-3 in one pass over the image.
+
+    They are affine in the image, ``out = img * keep + offset``, with single-channel ``keep`` and
+    ``offset`` maps: the C-channel batch is traversed once instead of three times.
+    """
+    batch = img.shape[0]
+    beta, gamma, dark, airlight = (
+        batch_param(v, name, batch, img)
+        for v, name in ((p.beta, "beta"), (p.gamma, "gamma"), (p.dark, "dark"), (p.fog_A, "fog_A"))
+    )
+    kept = td * gamma  # daylight kept through the fog
+    rained = kept * rain
+    offset = torch.addcmul(airlight + td * ((1 - gamma) * dark - airlight), rained, beta)
+    return torch.addcmul(offset, img, kept - rained)

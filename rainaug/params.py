@@ -1,0 +1,289 @@
+"""RCFLane parameters: the per-sample draw, its ranges, the presets and the sampler."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from types import MappingProxyType
+from typing import Any
+
+import torch
+from torch import Tensor
+
+__all__ = ["PRESETS", "RCFLaneParams", "check_ranges", "sample_params"]
+
+Range = tuple[float, float]
+
+# name: (lowest allowed, highest allowed, kind). Kinds: "float", "int", "odd" (odd int).
+_RANGE_SPECS: dict[str, tuple[float, float, str]] = {
+    "density": (
+        0.0,
+        1.0,
+        "float",
+    ),  # fraction of pixels that are drops (recipe value v = 25600 * density)
+    "length": (1, 99, "int"),  # streak length in pixels; the recipe's scale 1 - L/100 must stay > 0
+    "angle": (-90.0, 90.0, "float"),  # degrees from vertical, counter-clockwise positive
+    "width": (1, 99, "odd"),  # Gaussian blur size of the streak kernel
+    "beta": (0.0, 1.0, "float"),  # streak brightness
+    "gamma": (0.0, 1.0, "float"),  # daylight kept: 1 = day, lower = toward night
+    "dark": (0.0, 1.0, "float"),  # darkening level D
+    "fog_lambda": (0.0, math.inf, "float"),  # fog thickness
+    "fog_A": (0.0, 1.0, "float"),  # atmospheric light
+    "fog_center_jitter": (0.0, 0.5, "float"),  # fog centre moves by up to this fraction of H and W
+}
+
+PRESETS: Mapping[str, Mapping[str, Range]] = MappingProxyType(
+    {
+        "none": {
+            "density": (0.0, 0.0),
+            "length": (1, 1),
+            "angle": (0.0, 0.0),
+            "width": (1, 1),
+            "beta": (0.0, 0.0),
+            "gamma": (1.0, 1.0),
+            "dark": (0.0, 0.0),
+            "fog_lambda": (0.0, 0.0),
+            "fog_A": (0.0, 0.0),
+            "fog_center_jitter": (0.0, 0.0),
+        },
+        "light": {
+            "density": (0.001, 0.003),
+            "length": (10, 20),
+            "angle": (-20.0, 20.0),
+            "width": (1, 3),
+            "beta": (0.5, 0.7),
+            "gamma": (0.85, 1.0),
+            "dark": (0.0, 0.1),
+            "fog_lambda": (0.0, 0.03),
+            "fog_A": (0.6, 0.8),
+            "fog_center_jitter": (0.0, 0.05),
+        },
+        # The paper's RainKITTI setting: moderate rain, darkening and central fog.
+        "rainkitti": {
+            "density": (0.002, 0.008),
+            "length": (20, 40),
+            "angle": (-30.0, 30.0),
+            "width": (3, 3),
+            "beta": (0.6, 0.9),
+            "gamma": (0.6, 0.9),
+            "dark": (0.0, 0.1),
+            "fog_lambda": (0.02, 0.06),
+            "fog_A": (0.6, 0.9),
+            "fog_center_jitter": (0.0, 0.05),
+        },
+        "heavy": {
+            "density": (0.006, 0.012),
+            "length": (30, 50),
+            "angle": (-40.0, 40.0),
+            "width": (3, 5),
+            "beta": (0.8, 1.0),
+            "gamma": (0.5, 0.8),
+            "dark": (0.0, 0.1),
+            "fog_lambda": (0.06, 0.1),
+            "fog_A": (0.7, 0.9),
+            "fog_center_jitter": (0.0, 0.1),
+        },
+    }
+)
+
+
+def _as_range(name: str, value: object) -> Range:
+    """A number or a ``(min, max)`` pair, checked against the parameter's bounds and kind."""
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        value = (value, value)
+    if not (isinstance(value, tuple | list) and len(value) == 2):
+        raise TypeError(f"{name}: expected a number or a (min, max) pair, got {value!r}")
+    low, high = value
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+        raise TypeError(f"{name}: expected numbers, got {value!r}")
+    if not (math.isfinite(low) and math.isfinite(high)):
+        raise ValueError(f"{name}: expected finite bounds, got {value!r}")
+    if low > high:
+        raise ValueError(f"{name}: expected min <= max, got ({low}, {high})")
+    bound_low, bound_high, kind = _RANGE_SPECS[name]
+    if low < bound_low or high > bound_high:
+        raise ValueError(
+            f"{name}: expected values in [{bound_low}, {bound_high}], got ({low}, {high})"
+        )
+    if kind in ("int", "odd") and (low != int(low) or high != int(high)):
+        raise ValueError(f"{name}: expected integer bounds, got ({low}, {high})")
+    if kind == "odd" and _odd_count(int(low), int(high)) == 0:
+        raise ValueError(f"{name}: expected a range holding an odd size, got ({low}, {high})")
+    return (low, high)
+
+
+def _odd_count(low: int, high: int) -> int:
+    first = low if low % 2 else low + 1
+    return max(0, (high - first) // 2 + 1)
+
+
+def check_ranges(
+    ranges: Mapping[str, object] | None = None, base: str = "rainkitti"
+) -> dict[str, Range]:
+    """Validate parameter ranges; missing names take the ``base`` preset's range.
+
+    Args:
+        ranges: name -> number or (min, max). Names: ``density, length, angle, width, beta,
+            gamma, dark, fog_lambda, fog_A, fog_center_jitter``.
+        base: the preset that fills missing names.
+
+    Returns:
+        A complete dict of ``(min, max)`` ranges.
+
+    Example:
+        >>> check_ranges({"beta": 0.5})["beta"]
+        (0.5, 0.5)
+    """
+    if base not in PRESETS:
+        raise ValueError(f"base: expected one of {sorted(PRESETS)}, got {base!r}")
+    ranges = dict(ranges or {})
+    unknown = sorted(set(ranges) - set(_RANGE_SPECS))
+    if unknown:
+        raise TypeError(
+            f"ranges: unknown parameter names {unknown}; expected names in {list(_RANGE_SPECS)}"
+        )
+    merged = dict(PRESETS[base]) | ranges
+    return {name: _as_range(name, merged[name]) for name in _RANGE_SPECS}
+
+
+@dataclass(frozen=True)
+class RCFLaneParams:
+    """One RCFLane draw for a batch: every field has the batch as its first dimension.
+
+    ``noise_seed`` fixes the drop positions, so a draw replays exactly from its params alone.
+    """
+
+    density: Tensor
+    length: Tensor  # long
+    angle: Tensor
+    width: Tensor  # long, odd
+    beta: Tensor
+    gamma: Tensor
+    dark: Tensor
+    fog_lambda: Tensor
+    fog_A: Tensor
+    fog_center: Tensor  # (B, 2): (row, col) in pixels
+    noise_seed: Tensor  # long
+
+    def __post_init__(self) -> None:
+        batch = self.density.shape[0] if self.density.ndim else -1
+        for f in fields(self):
+            value = getattr(self, f.name)
+            trailing = (2,) if f.name == "fog_center" else ()
+            if not isinstance(value, Tensor) or tuple(value.shape) != (batch, *trailing):
+                got = tuple(value.shape) if isinstance(value, Tensor) else type(value).__name__
+                raise ValueError(
+                    f"RCFLaneParams.{f.name}: expected shape {(batch, *trailing)}, got {got}"
+                )
+
+    @property
+    def batch_size(self) -> int:
+        """Number of samples B."""
+        return self.density.shape[0]
+
+    def to(
+        self, device: torch.device | str | None = None, dtype: torch.dtype | None = None
+    ) -> RCFLaneParams:
+        """Move to a device; float fields take ``dtype``, integer fields stay long."""
+        moved = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            cast = dtype if value.is_floating_point() else None
+            moved[f.name] = value.to(device=device, dtype=cast, non_blocking=True)
+        return RCFLaneParams(**moved)
+
+    def to_dict(self) -> dict[str, Tensor]:
+        """The fields as a dict of tensors (kornia's params layout)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, params: Mapping[str, Any]) -> RCFLaneParams:
+        """Build from a dict holding every field (extra keys, such as kornia's, are ignored)."""
+        missing = [f.name for f in fields(cls) if f.name not in params]
+        if missing:
+            raise ValueError(f"params: missing RCFLane fields {missing}")
+        return cls(**{f.name: torch.as_tensor(params[f.name]) for f in fields(cls)})
+
+    def records(self) -> list[dict[str, Any]]:
+        """One plain dict of Python numbers per sample (for JSON manifests)."""
+        columns = {k: v.detach().cpu().tolist() for k, v in self.to_dict().items()}
+        return [{k: column[i] for k, column in columns.items()} for i in range(self.batch_size)]
+
+    @classmethod
+    def from_records(cls, records: list[Mapping[str, Any]]) -> RCFLaneParams:
+        """Inverse of :meth:`records`."""
+        integer = {"length", "width", "noise_seed"}
+        return cls(
+            **{
+                f.name: torch.tensor(
+                    [r[f.name] for r in records],
+                    dtype=torch.long if f.name in integer else torch.float64,
+                )
+                for f in fields(cls)
+            }
+        )
+
+
+def _uniform(n: int, low: float, high: float, generator: torch.Generator | None) -> Tensor:
+    return low + (high - low) * torch.rand(n, generator=generator, dtype=torch.float64)
+
+
+def sample_params(
+    batch_size: int,
+    height: int,
+    width: int,
+    ranges: Mapping[str, object] | None = None,
+    *,
+    generator: torch.Generator | None = None,
+    same_on_batch: bool = False,
+    device: torch.device | str | None = None,
+    dtype: torch.dtype = torch.float32,
+) -> RCFLaneParams:
+    """Draw RCFLane parameters uniformly from ``ranges`` (default: the ``rainkitti`` preset).
+
+    The draw is made on the CPU (the global torch RNG, or ``generator``) and then moved, so one
+    seed gives the same parameters, and the same drop positions, on every device.
+
+    Args:
+        batch_size: number of samples B.
+        height: image height (places the fog centre).
+        width: image width.
+        ranges: name -> number or (min, max); see :func:`check_ranges`.
+        generator: a CPU ``torch.Generator`` (default: the global RNG, kornia's convention).
+        same_on_batch: one draw shared by every sample.
+        device: where the returned tensors live.
+        dtype: float dtype of the continuous parameters.
+
+    Returns:
+        The draw, every field of batch size B.
+
+    Example:
+        >>> p = sample_params(4, 374, 1238, generator=torch.Generator().manual_seed(0))
+        >>> p.batch_size, p.length.dtype
+        (4, torch.int64)
+    """
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 0:
+        raise ValueError(f"batch_size: expected an int >= 0, got {batch_size!r}")
+    r = check_ranges(ranges)
+    n = 1 if same_on_batch else batch_size
+    draw = {
+        name: _uniform(n, *r[name], generator)
+        for name in ("density", "angle", "beta", "gamma", "dark", "fog_lambda", "fog_A")
+    }
+    low, high = (int(v) for v in r["length"])
+    draw["length"] = (
+        (low + (high - low + 1) * torch.rand(n, generator=generator)).long().clamp(max=high)
+    )
+    low, high = (int(v) for v in r["width"])
+    first, count = (low if low % 2 else low + 1), _odd_count(low, high)
+    odd_index = (count * torch.rand(n, generator=generator)).long().clamp(max=count - 1)
+    draw["width"] = first + 2 * odd_index
+    jitter = _uniform(n, *r["fog_center_jitter"], generator)[:, None]
+    offset = jitter * (2 * torch.rand(n, 2, generator=generator, dtype=torch.float64) - 1)
+    draw["fog_center"] = torch.tensor([height // 2, width // 2]) + offset * torch.tensor(
+        [height, width]
+    )
+    draw["noise_seed"] = torch.randint(0, 2**31 - 1, (n,), generator=generator)
+    draw = {k: v.expand(batch_size, *v.shape[1:]) for k, v in draw.items()}
+    return RCFLaneParams(**draw).to(device, dtype)
