@@ -69,7 +69,7 @@ def _compute_dtype(dtype: torch.dtype) -> torch.dtype:
 
 
 def _reflect101(index: Tensor, size: Tensor | int) -> Tensor:
-    """Map any integer index into ``[0, size)`` by OpenCV's reflect-101 border (``dcb|abcd|cba``)."""
+    """Map any integer index into ``[0, size)`` by reflect-101 (``dcb|abcd|cba``, as OpenCV)."""
     size = torch.as_tensor(size, device=index.device)
     period = (2 * (size - 1)).clamp(min=1)
     index = index.abs() % period
