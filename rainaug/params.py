@@ -205,6 +205,11 @@ class RCFLaneParams:
             raise ValueError(f"params: missing RCFLane fields {missing}")
         return cls(**{f.name: torch.as_tensor(params[f.name]) for f in fields(cls)})
 
+    @classmethod
+    def cat(cls, draws: list[RCFLaneParams]) -> RCFLaneParams:
+        """Concatenate draws along the batch."""
+        return cls(**{f.name: torch.cat([getattr(d, f.name) for d in draws]) for f in fields(cls)})
+
     def records(self) -> list[dict[str, Any]]:
         """One plain dict of Python numbers per sample (for JSON manifests)."""
         columns = {k: v.detach().cpu().tolist() for k, v in self.to_dict().items()}

@@ -1,0 +1,212 @@
+"""The ``rainaug`` command: rainy copies of an image folder, and a preview of RCFLane's layers.
+
+    rainaug synth SRC DST --preset rainkitti --seed 0 [--device cuda] [--batch 8]
+    rainaug preview IMG OUT.png --preset heavy --seed 0
+
+``synth`` mirrors SRC (recursively, PNG/JPEG) into DST with the same relative paths and writes
+``DST/manifest.jsonl``: one line per image with its path, seed and RCFLane parameters. Each
+image's draw depends only on ``--seed`` and its relative path, so reruns give the same bytes
+for the same ``--batch``, and an interrupted run resumes where it stopped with the same bytes
+as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import sys
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+import torch
+from kornia.io import ImageLoadType, load_image, write_image
+from torch import Tensor
+
+from rainaug import functional as RF
+from rainaug.params import PRESETS, RCFLaneParams, sample_params
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+JPEG_QUALITY = 95
+MANIFEST = "manifest.jsonl"
+PREVIEW_LAYERS = ("clean", "rain", "o1", "o2", "transmission", "output")
+
+
+def image_seed(seed: int, relative_path: str) -> int:
+    """A stable 63-bit seed for one image: independent of batch, order and platform."""
+    digest = hashlib.sha256(f"{seed}:{relative_path}".encode()).digest()
+    return int.from_bytes(digest[:8], "little") >> 1
+
+
+def draw_for(relative_path: str, seed: int, preset: str, height: int, width: int) -> RCFLaneParams:
+    """The RCFLane parameters of one image of a ``synth`` run."""
+    generator = torch.Generator().manual_seed(image_seed(seed, relative_path))
+    return sample_params(
+        1, height, width, PRESETS[preset], generator=generator, dtype=torch.float64
+    )
+
+
+def find_images(root: Path) -> list[str]:
+    """Relative POSIX paths of the PNG/JPEG files under ``root``, sorted."""
+    found = (p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+    return sorted(p.relative_to(root).as_posix() for p in found)
+
+
+def to_uint8(image: Tensor) -> Tensor:
+    """A [0, 1] float image as uint8, rounded."""
+    return (image.clamp(0, 1) * 255).round().to(torch.uint8).cpu()
+
+
+def write_atomic(path: Path, image: Tensor) -> None:
+    """Write through a temporary name in the same folder, then rename: never a half-written file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{path.stem}.partial{path.suffix}")  # suffix picks the encoder
+    write_image(partial, to_uint8(image), quality=JPEG_QUALITY)
+    os.replace(partial, path)
+
+
+def load_manifest(path: Path, dst: Path) -> dict[str, dict]:
+    """Entries of a previous run whose output exists; a torn last line (a crash) is dropped."""
+    entries: dict[str, dict] = {}
+    if not path.exists():
+        return entries
+    for line in path.read_text().splitlines():
+        try:
+            entry = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(entry, dict) and (dst / entry.get("path", "")).is_file():
+            entries[entry["path"]] = entry
+    return entries
+
+
+def rewrite_manifest(path: Path, entries: Iterable[dict]) -> None:
+    """Atomically replace the manifest with ``entries`` (one JSON object per line)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("".join(json.dumps(e, sort_keys=True) + "\n" for e in entries))
+    os.replace(tmp, path)
+
+
+def read_chunk(src: Path, names: list[str], failed: list[tuple[str, str]]) -> dict[tuple, list]:
+    """Read ``names`` grouped by shape (first-seen order); unreadable files go to ``failed``."""
+    groups: dict[tuple, list] = {}
+    for name in names:
+        try:
+            image = load_image(src / name, ImageLoadType.RGB32)
+        except Exception as error:  # unreadable files are reported and skipped, never fatal
+            failed.append((name, f"{type(error).__name__}: {error}"))
+            continue
+        groups.setdefault(tuple(image.shape), []).append((name, image))
+    return groups
+
+
+def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[tuple]:
+    """Yield ``(name, rainy image, params record)``, one batched RCFLane call per image size."""
+    for (_, height, width), items in groups.items():
+        names = [name for name, _ in items]
+        params = RCFLaneParams.cat(
+            [draw_for(n, args.seed, args.preset, height, width) for n in names]
+        )
+        images = torch.stack([image for _, image in items]).to(args.device)
+        rainy = RF.rcflane(images, params)
+        yield from zip(names, rainy, params.records(), strict=True)
+
+
+def _progress(total: int, initial: int):
+    try:
+        from tqdm import tqdm
+    except ImportError:  # tqdm comes with the [examples] extra; stay usable without it
+        return None
+    return tqdm(total=total, initial=initial, unit="img", desc="rainaug synth")
+
+
+def synth(args: argparse.Namespace) -> int:
+    """Rain every image under ``args.src`` into ``args.dst``; returns the exit code."""
+    src, dst = Path(args.src), Path(args.dst)
+    if not src.is_dir():
+        raise SystemExit(f"rainaug synth: SRC must be a folder, got {src}")
+    dst.mkdir(parents=True, exist_ok=True)
+    manifest_path = dst / MANIFEST
+    done = load_manifest(manifest_path, dst)
+    rewrite_manifest(manifest_path, done.values())
+    files = find_images(src)
+    bar = _progress(len(files), sum(name in done for name in files))
+    failed: list[tuple[str, str]] = []
+    # Chunks are fixed slices of the full sorted list and enter the manifest whole, so a resumed
+    # run batches every image exactly as an uninterrupted one would: the same bytes.
+    chunks = [files[i : i + args.batch] for i in range(0, len(files), args.batch)]
+    with manifest_path.open("a") as manifest:
+        for chunk in chunks:
+            if all(name in done for name in chunk):
+                continue
+            entries = []
+            for name, image, record in rain_chunk(read_chunk(src, chunk, failed), args):
+                write_atomic(dst / name, image)
+                entries.append(
+                    {"path": name, "seed": args.seed, "preset": args.preset, "params": record}
+                )
+            manifest.write("".join(json.dumps(e, sort_keys=True) + "\n" for e in entries))
+            manifest.flush()
+            os.fsync(manifest.fileno())
+            if bar is not None:
+                bar.update(len(chunk))
+    if bar is not None:
+        bar.close()
+    print(f"rainaug synth: {len(files) - len(failed)} of {len(files)} images in {dst}")
+    for name, reason in failed:
+        print(f"  failed: {name}: {reason}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def preview(args: argparse.Namespace) -> int:
+    """Write a 2 x 3 grid: clean, rain layer, o1, o2, fog transmission, output."""
+    image = load_image(Path(args.image), ImageLoadType.RGB32)[None].to(args.device)
+    height, width = image.shape[-2:]
+    generator = torch.Generator().manual_seed(args.seed)
+    params = sample_params(1, height, width, PRESETS[args.preset], generator=generator)
+    layers = RF.rcflane(image, params, return_layers=True) | {"clean": image}
+    tiles = [layers[name][0].expand(3, -1, -1) for name in PREVIEW_LAYERS]
+    top, bottom = torch.cat(tiles[:3], dim=-1), torch.cat(tiles[3:], dim=-1)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_image(out, to_uint8(torch.cat([top, bottom], dim=-2)), quality=JPEG_QUALITY)
+    print(f"rainaug preview: {out} (top: clean | rain | o1; bottom: o2 | transmission | output)")
+    print(json.dumps(params.records()[0], sort_keys=True))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``rainaug`` argument parser."""
+    parser = argparse.ArgumentParser(prog="rainaug", description=__doc__.split("\n\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    for name, helptext in (("synth", "rain a folder of images"), ("preview", "grid of layers")):
+        sub = commands.add_parser(name, help=helptext)
+        if name == "synth":
+            sub.add_argument("src", help="folder of PNG/JPEG images (searched recursively)")
+            sub.add_argument("dst", help="output folder (same relative paths + manifest.jsonl)")
+            sub.add_argument("--batch", type=_positive_int, default=8, help="images per call")
+        else:
+            sub.add_argument("image", help="an image file")
+            sub.add_argument("out", help="output PNG/JPEG file")
+        sub.add_argument("--preset", choices=sorted(PRESETS), default="rainkitti")
+        sub.add_argument("--seed", type=int, default=0)
+        sub.add_argument("--device", default="cpu", help="e.g. cpu, cuda, cuda:1")
+    return parser
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
+    return value
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``rainaug`` console script."""
+    args = build_parser().parse_args(argv)
+    return synth(args) if args.command == "synth" else preview(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
