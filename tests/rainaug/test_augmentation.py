@@ -1,0 +1,151 @@
+"""RCFLaneAug: kornia conventions, input kinds, reproducibility, data loading."""
+
+import kornia.augmentation as K
+import numpy as np
+import pytest
+import torch
+from torch.utils.data import DataLoader, Dataset
+
+from rainaug import PRESETS, RCFLaneAug, RCFLaneParams
+from rainaug import functional as RF
+
+
+def test_batch_single_and_keepdim(device):
+    aug = RCFLaneAug.from_preset("rainkitti").to(device)
+    batch = torch.rand(3, 3, 40, 64, device=device)
+    out = aug(batch)
+    assert out.shape == batch.shape and out.device.type == device.type
+    assert not torch.equal(out, batch)
+    assert aug(batch[0]).shape == (1, 3, 40, 64)
+    assert RCFLaneAug(keepdim=True)(batch[0]).shape == (3, 40, 64)
+    assert aug(torch.rand(2, 1, 40, 64, device=device)).shape == (2, 1, 40, 64)
+
+
+def test_output_equals_functional_with_drawn_params():
+    aug = RCFLaneAug.from_preset("heavy")
+    img = torch.rand(2, 3, 32, 48)
+    out = aug(img)
+    expected = RF.rcflane(img, RCFLaneParams.from_dict(aug._params))
+    torch.testing.assert_close(out, expected)
+
+
+def test_seed_and_replay():
+    aug = RCFLaneAug.from_preset("heavy")
+    img = torch.rand(4, 3, 32, 48)
+    torch.manual_seed(5)
+    first = aug(img)
+    params = aug._params
+    torch.manual_seed(5)
+    torch.testing.assert_close(aug(img), first, atol=0, rtol=0)
+    torch.testing.assert_close(aug(img, params=params), first, atol=0, rtol=0)
+    assert not torch.equal(aug(img), first)  # a fresh draw differs
+
+
+def test_same_on_batch():
+    aug = RCFLaneAug.from_preset("heavy", same_on_batch=True)
+    out = aug(torch.full((3, 3, 30, 40), 0.5))
+    assert torch.equal(out[0], out[1]) and torch.equal(out[1], out[2])
+    different = RCFLaneAug.from_preset("heavy")(torch.full((3, 3, 30, 40), 0.5))
+    assert not torch.equal(different[0], different[1])
+
+
+def test_probability_gate():
+    img = torch.rand(64, 3, 16, 16)
+    torch.testing.assert_close(RCFLaneAug(p=0.0)(img), img)
+    torch.manual_seed(0)
+    out = RCFLaneAug(p=0.5)(img)
+    kept = (out == img).flatten(1).all(1)
+    assert 10 < int(kept.sum()) < 54
+
+
+def test_in_augmentation_sequential():
+    pipeline = K.AugmentationSequential(
+        K.RandomHorizontalFlip(p=1.0), RCFLaneAug.from_preset("light")
+    )
+    img = torch.rand(2, 3, 32, 48)
+    out = pipeline(img)
+    assert out.shape == img.shape
+    flipped = img.flip(-1)
+    params = RCFLaneParams.from_dict(pipeline[1]._params)
+    torch.testing.assert_close(out, RF.rcflane(flipped, params))
+
+
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32, np.float64])
+def test_numpy_hwc_images(dtype):
+    rng = np.random.default_rng(0)
+    image = rng.random((30, 40, 3))
+    image = (image * 255).astype(np.uint8) if dtype == np.uint8 else image.astype(dtype)
+    out = RCFLaneAug.from_preset("heavy")(image)
+    assert isinstance(out, np.ndarray) and out.dtype == dtype and out.shape == image.shape
+    assert not np.array_equal(out, image)
+    gray = RCFLaneAug.from_preset("heavy")(image[..., 0])
+    assert gray.shape == (30, 40) and gray.dtype == dtype
+
+
+def test_depth_guided_fog_keyword():
+    aug = RCFLaneAug.from_preset("rainkitti")
+    img, depth = torch.rand(2, 3, 24, 32), torch.full((2, 1, 24, 32), 30.0)
+    out = aug(img, depth=depth)
+    expected = RF.rcflane(img, RCFLaneParams.from_dict(aug._params), depth=depth)
+    torch.testing.assert_close(out, expected)
+
+
+def test_gradient_reaches_the_image():
+    img = torch.rand(2, 3, 16, 16, requires_grad=True)
+    RCFLaneAug.from_preset("rainkitti")(img).sum().backward()
+    assert img.grad is not None and img.grad.abs().sum() > 0
+
+
+class ConstantImages(Dataset):
+    def __init__(self):
+        self.aug = RCFLaneAug.from_preset("heavy")
+
+    def __len__(self):
+        return 4
+
+    def __getitem__(self, index):
+        image = np.full((24, 32, 3), 128, dtype=np.uint8)
+        return torch.from_numpy(self.aug(image))
+
+
+def test_dataloader_workers_draw_different_rain():
+    def load():
+        torch.manual_seed(123)
+        loader = DataLoader(ConstantImages(), batch_size=1, num_workers=2)
+        return torch.cat(list(loader))
+
+    first = load()
+    assert len({tuple(x.flatten().tolist()) for x in first}) == 4  # every sample its own rain
+    torch.testing.assert_close(load(), first)  # reproducible for a base seed
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"p": 1.5}, ValueError, "p"),
+        ({"p": -0.1}, ValueError, "p"),
+        ({"density": (0.2, 0.1)}, ValueError, "density"),
+        ({"density": 1.5}, ValueError, "density"),
+        ({"width": 4}, ValueError, "width"),
+        ({"width": (-1, 1)}, ValueError, "width"),
+        ({"length": 0}, ValueError, "length"),
+        ({"length": (2.5, 3)}, ValueError, "length"),
+    ],
+)
+def test_bad_arguments(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        RCFLaneAug(**kwargs)
+
+
+def test_bad_inputs_and_presets():
+    with pytest.raises(ValueError, match="preset"):
+        RCFLaneAug.from_preset("drizzle")
+    with pytest.raises(TypeError, match="floating"):
+        RCFLaneAug()(torch.ones(1, 3, 8, 8, dtype=torch.uint8))
+    with pytest.raises(ValueError, match="finite"):
+        RCFLaneAug()(torch.full((1, 3, 8, 8), float("nan")))
+    with pytest.raises(ValueError, match="channels"):
+        RCFLaneAug()(torch.rand(1, 4, 8, 8))
+    with pytest.raises(TypeError, match="uint8 or float"):
+        RCFLaneAug()(np.zeros((8, 8, 3), dtype=np.int32))
+    assert set(PRESETS) == {"none", "light", "rainkitti", "heavy"}

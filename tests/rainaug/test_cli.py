@@ -1,0 +1,100 @@
+"""The rainaug command: synth (deterministic, resumable, failure reporting) and preview."""
+
+import json
+from pathlib import Path
+
+import torch
+from kornia.io import ImageLoadType, load_image, write_image
+
+from rainaug import RCFLaneParams
+from rainaug import functional as RF
+from rainaug.cli import PREVIEW_LAYERS, draw_for, main
+
+NAMES = ["a.png", "b.jpg", "sub/c.png", "sub/deeper/d.PNG", "sub/e.jpeg"]
+
+
+def make_tree(root: Path) -> None:
+    g = torch.Generator().manual_seed(0)
+    for i, name in enumerate(NAMES):
+        size = (36, 52) if i % 2 else (40, 60)
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        write_image(root / name, (torch.rand(3, *size, generator=g) * 255).to(torch.uint8))
+    (root / "notes.txt").write_text("not an image")
+
+
+def tree_bytes(root: Path) -> dict[str, bytes]:
+    return {
+        p.relative_to(root).as_posix(): p.read_bytes()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_synth_mirrors_tree_with_manifest(tmp_path):
+    make_tree(tmp_path / "src")
+    assert main(["synth", str(tmp_path / "src"), str(tmp_path / "out"), "--batch", "2"]) == 0
+    written = tree_bytes(tmp_path / "out")
+    assert set(written) == set(NAMES) | {"manifest.jsonl"}
+    entries = [json.loads(line) for line in written["manifest.jsonl"].decode().splitlines()]
+    assert sorted(e["path"] for e in entries) == sorted(NAMES)
+    # The manifest holds everything needed to regenerate an image.
+    entry = next(e for e in entries if e["path"] == "a.png")
+    clean = load_image(tmp_path / "src" / "a.png", ImageLoadType.RGB32)[None]
+    params = RCFLaneParams.from_records([entry["params"]])
+    again = (RF.rcflane(clean, params)[0] * 255).round().to(torch.uint8)
+    on_disk = load_image(tmp_path / "out" / "a.png", ImageLoadType.RGB8)
+    assert (again.int() - on_disk.int()).abs().max() <= 1  # float32 params vs float64 draw
+    assert entry["params"] == draw_for("a.png", 0, "rainkitti", 40, 60).records()[0]
+
+
+def test_synth_is_deterministic_and_resumable(tmp_path):
+    make_tree(tmp_path / "src")
+    args = ["--batch", "2", "--seed", "3", "--preset", "heavy"]
+    main(["synth", str(tmp_path / "src"), str(tmp_path / "full"), *args])
+    main(["synth", str(tmp_path / "src"), str(tmp_path / "rerun"), *args])
+    full = tree_bytes(tmp_path / "full")
+    assert tree_bytes(tmp_path / "rerun") == full
+
+    # Simulate a crash: the last chunk's files half-done, its manifest lines gone, a torn line.
+    resumed = tmp_path / "resumed"
+    main(["synth", str(tmp_path / "src"), str(resumed), *args])
+    lines = (resumed / "manifest.jsonl").read_text().splitlines()
+    (resumed / "manifest.jsonl").write_text("\n".join(lines[:2]) + '\n{"path": "sub/c.pn')
+    (resumed / "sub" / "c.png").unlink()
+    (resumed / "sub" / "e.jpeg").write_bytes(b"garbage from a killed run")
+    assert main(["synth", str(tmp_path / "src"), str(resumed), *args]) == 0
+    after = tree_bytes(resumed)
+    assert {k: v for k, v in after.items() if k != "manifest.jsonl"} == {
+        k: v for k, v in full.items() if k != "manifest.jsonl"
+    }
+    entries = [json.loads(line) for line in after["manifest.jsonl"].decode().splitlines()]
+    assert sorted(e["path"] for e in entries) == sorted(NAMES)
+    assert not list(resumed.rglob("*.partial*"))
+
+
+def test_synth_reports_unreadable_files(tmp_path, capsys):
+    make_tree(tmp_path / "src")
+    (tmp_path / "src" / "broken.png").write_bytes(b"\x89PNG truncated")
+    code = main(["synth", str(tmp_path / "src"), str(tmp_path / "out")])
+    assert code == 1
+    assert "broken.png" in capsys.readouterr().err
+    assert set(tree_bytes(tmp_path / "out")) == set(NAMES) | {"manifest.jsonl"}
+
+
+def test_different_seed_gives_different_rain(tmp_path):
+    make_tree(tmp_path / "src")
+    main(["synth", str(tmp_path / "src"), str(tmp_path / "s0"), "--seed", "0"])
+    main(["synth", str(tmp_path / "src"), str(tmp_path / "s1"), "--seed", "1"])
+    assert (tmp_path / "s0" / "a.png").read_bytes() != (tmp_path / "s1" / "a.png").read_bytes()
+
+
+def test_preview_grid(tmp_path, capsys):
+    make_tree(tmp_path / "src")
+    out = tmp_path / "preview.png"
+    assert main(["preview", str(tmp_path / "src" / "a.png"), str(out), "--preset", "heavy"]) == 0
+    grid = load_image(out, ImageLoadType.RGB8)
+    assert grid.shape == (3, 2 * 40, 3 * 60)
+    assert len(PREVIEW_LAYERS) == 6
+    clean = load_image(tmp_path / "src" / "a.png", ImageLoadType.RGB8)
+    assert torch.equal(grid[:, :40, :60], clean)  # the first tile is the clean image
+    assert "transmission" in capsys.readouterr().out
