@@ -330,7 +330,10 @@ def test_sampler_ranges_and_generator():
         p.fog_center[:, 1] - 100
     ).abs().max() <= 20
     again = sample_params(500, 100, 200, ranges, generator=torch.Generator().manual_seed(0))
-    assert all(torch.equal(a, b) for a, b in zip(p.to_dict().values(), again.to_dict().values()))
+    assert all(
+        torch.equal(a, b)
+        for a, b in zip(p.to_dict().values(), again.to_dict().values(), strict=True)
+    )
     shared = sample_params(4, 10, 10, same_on_batch=True)
     assert all((v == v[0]).all() for v in shared.to_dict().values())
 
