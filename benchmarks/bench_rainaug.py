@@ -1,0 +1,124 @@
+"""Rain synthesis speed: RCFLaneAug vs albumentations RandomRain+RandomFog vs kornia RandomRain.
+
+    pip install -e ".[bench]"
+    python benchmarks/bench_rainaug.py [--device cuda] [--batch 8] [--repeats 5]
+
+Every method rains the same 1238x374 RGB images (preset rainkitti, streak lengths 20-40). Each
+runs in its own subprocess so its peak memory (CPU: resident-set growth; CUDA: peak allocated)
+is its own. albumentations runs per image on uint8 HWC arrays, as users run it in a dataloader.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+import torch
+
+HEIGHT, WIDTH = 374, 1238
+METHODS = ("rcflane_batch", "rcflane_numpy", "albumentations", "kornia_rain")
+
+
+def make_images(batch: int) -> np.ndarray:
+    rng = np.random.default_rng(0)
+    return (rng.random((batch, HEIGHT, WIDTH, 3)) * 255).astype(np.uint8)
+
+
+def build(method: str, images: np.ndarray, device: str):
+    """A zero-argument callable that rains the whole batch once."""
+    if method in ("rcflane_batch", "rcflane_numpy"):
+        from rainaug import RCFLaneAug
+
+        aug = RCFLaneAug.from_preset("rainkitti").to(device)
+        if method == "rcflane_numpy":
+            return lambda: [aug(image) for image in images]
+        batch = torch.from_numpy(images).permute(0, 3, 1, 2).float().div(255).to(device)
+        return lambda: aug(batch)
+    if method == "albumentations":
+        import albumentations as A
+
+        transform = A.Compose(
+            [
+                A.RandomRain(drop_length=30, blur_value=3, brightness_coefficient=0.8, p=1.0),
+                A.RandomFog(fog_coef_range=(0.3, 0.6), p=1.0),
+            ]
+        )
+        return lambda: [transform(image=image)["image"] for image in images]
+    import kornia.augmentation as K
+
+    rain = K.RandomRain(
+        p=1.0, number_of_drops=(1000, 2000), drop_height=(20, 40), drop_width=(-5, 5)
+    )
+    batch = torch.from_numpy(images).permute(0, 3, 1, 2).float().div(255).to(device)
+    return lambda: rain(batch)
+
+
+def peak_bytes(device: str) -> int:
+    if device.startswith("cuda"):
+        return torch.cuda.max_memory_allocated()
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
+
+
+def worker(method: str, batch: int, repeats: int, device: str) -> dict:
+    if method == "albumentations" and device != "cpu":
+        return {"method": method, "skipped": "CPU only"}
+    images = make_images(batch)
+    run = build(method, images, device)
+    sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
+    # CPU: resident-set growth from here on (inputs already built) is the method's working memory.
+    baseline = 0 if device.startswith("cuda") else peak_bytes(device)
+    run()  # warm-up (allocator, FFT plans)
+    sync()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        sync()
+        times.append(time.perf_counter() - start)
+    best = min(times)
+    peak_mb = (peak_bytes(device) - baseline) / 2**20
+    return {
+        "method": method,
+        "images_per_s": batch / best,
+        "ms_per_batch": 1e3 * best,
+        "peak_mb": peak_mb,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--batch", type=int, default=8)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--worker", choices=METHODS, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.worker:
+        print(json.dumps(worker(args.worker, args.batch, args.repeats, args.device)))
+        return
+    rows = []
+    for method in METHODS:
+        command = [sys.executable, __file__, "--worker", method, "--device", args.device]
+        command += ["--batch", str(args.batch), "--repeats", str(args.repeats)]
+        output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
+        rows.append(json.loads(output.strip().splitlines()[-1]))
+    reference = next(r for r in rows if r["method"] == "albumentations").get("images_per_s")
+    threads = torch.get_num_threads()
+    print(f"device={args.device} threads={threads} batch={args.batch} {WIDTH}x{HEIGHT} RGB")
+    print(f"{'method':<18}{'images/s':>10}{'ms/batch':>10}{'peak MB':>10}{'vs albu':>9}")
+    for r in rows:
+        if "skipped" in r:
+            print(f"{r['method']:<18}{'skipped: ' + r['skipped']:>39}")
+            continue
+        ratio = f"{r['images_per_s'] / reference:.2f}x" if reference else "-"
+        print(
+            f"{r['method']:<18}{r['images_per_s']:>10.1f}{r['ms_per_batch']:>10.1f}{r['peak_mb']:>10.0f}{ratio:>9}"
+        )
+
+
+if __name__ == "__main__":
+    main()
