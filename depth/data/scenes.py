@@ -1,0 +1,357 @@
+"""LaneScenes: procedural driving scenes with exact metric depth, rendered in batch with torch.
+
+A KITTI-like pinhole camera (1.65 m above a flat road, focal 721.5 px at 1242 px wide, scaled
+with the image) looks down a straight road with dashed lane markings, kerbs and pavements,
+buildings and walls, parked and moving vehicles, poles, and sky. Depth is the camera z of the
+first hit, computed exactly: ray-plane for the road, ray-box (slab test) for everything else.
+Sky, and ground farther than ``max_depth``, have depth 0 (invalid, like missing LiDAR).
+
+Every scene is drawn from its own generator, seeded by ``(seed, index)``, so a scene never
+depends on the batch it is rendered in, and the whole batch is rendered at once on any device.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+from torch.utils.data import Dataset
+
+KITTI_SIZE = (375, 1242)
+KITTI_FOCAL = 721.5377  # px at 1242 wide (KITTI raw calibration, 2011_09_26)
+KITTI_PRINCIPAL = (172.854, 609.5593)  # (row, col) at 375 x 1242
+CAMERA_HEIGHT = 1.65  # m above the road (KITTI's camera rig)
+KERB_HEIGHT = 0.15
+LANE_WIDTH = 3.5
+DASH_LENGTH, DASH_PERIOD = 3.0, 9.0  # m: dashed centre lines
+MARK_WIDTH = 0.15
+SCENE_LENGTH = 160.0  # m of road populated with objects
+
+# Box slots per scene; unused slots are empty boxes that nothing hits.
+N_BUILDINGS, N_VEHICLES, N_POLES = 12, 6, 6
+KIND_PAVEMENT, KIND_BUILDING, KIND_VEHICLE, KIND_POLE = 1, 2, 3, 4
+
+
+def camera_intrinsics(height: int, width: int) -> tuple[float, float, float]:
+    """``(focal, cy, cx)`` of the KITTI-like camera scaled to ``height x width``."""
+    return (
+        KITTI_FOCAL * width / KITTI_SIZE[1],
+        KITTI_PRINCIPAL[0] * height / KITTI_SIZE[0],
+        KITTI_PRINCIPAL[1] * width / KITTI_SIZE[1],
+    )
+
+
+def _u(g: torch.Generator, low: float, high: float, n: int = 1) -> Tensor:
+    return low + (high - low) * torch.rand(n, generator=g)
+
+
+def sample_scene(seed: int, index: int) -> dict[str, Tensor]:
+    """One scene's layout, colours and lighting, from its own generator (CPU, tiny)."""
+    g = torch.Generator().manual_seed(seed * 1_000_003 + index)
+    lanes = int(torch.randint(1, 3, (1,), generator=g))  # lanes per direction
+    half_road = lanes * LANE_WIDTH
+    pavement = float(_u(g, 1.5, 4.0))
+    boxes, kinds, colours = [], [], []
+
+    def add(lo, hi, kind, colour):
+        boxes.append(torch.tensor([*lo, *hi], dtype=torch.float32))
+        kinds.append(kind)
+        colours.append(colour)
+
+    kerb_top = CAMERA_HEIGHT - KERB_HEIGHT
+    stone = _u(g, 0.45, 0.7) * torch.tensor([1.0, 0.98, 0.93])
+    for side in (-1, 1):
+        x0, x1 = sorted((side * half_road, side * (half_road + pavement)))
+        add((x0, kerb_top, 0.0), (x1, CAMERA_HEIGHT, SCENE_LENGTH), KIND_PAVEMENT, stone)
+    for side in (-1, 1):
+        _add_buildings(g, add, side, half_road + pavement)
+    for _ in range(N_VEHICLES):
+        _add_vehicle(g, add, lanes)
+    for i in range(N_POLES):
+        side = -1 if i % 2 else 1
+        z = float(_u(g, 6.0, 70.0))
+        x = side * (half_road + 0.4)
+        present = bool(torch.rand(1, generator=g) < 0.6)
+        size = (0.1, float(_u(g, 4.0, 8.0))) if present else (0.0, 0.0)
+        add(
+            (x - size[0], CAMERA_HEIGHT - size[1], z - size[0]),
+            (x + size[0], CAMERA_HEIGHT, z + size[0]),
+            KIND_POLE,
+            _u(g, 0.3, 0.6, 1) * torch.ones(3),
+        )
+    return {
+        "boxes": torch.stack(boxes),
+        "kinds": torch.tensor(kinds),
+        "colours": torch.stack(colours),
+        "half_road": torch.tensor(half_road),
+        "yaw": _u(g, -0.06, 0.06)[0],  # radians: the road turns slightly across the image
+        "asphalt": _u(g, 0.18, 0.38)[0] * torch.tensor([1.0, 1.0, 1.04]),
+        "texture": torch.rand(8, generator=g),
+        "sky_top": torch.tensor([0.35, 0.55, 0.85]) * _u(g, 0.8, 1.1) + _u(g, 0.0, 0.15),
+        "sky_horizon": torch.tensor([0.75, 0.82, 0.9]) * _u(g, 0.85, 1.1),
+        "sun": torch.nn.functional.normalize(
+            torch.tensor([float(_u(g, -1, 1)), -1.0, float(_u(g, -0.5, 1))]), dim=0
+        ),
+        "yellow_centre": torch.rand(1, generator=g)[0] < 0.3,
+    }
+
+
+def _add_buildings(g, add, side: int, start: float) -> None:
+    z = float(_u(g, 0.0, 8.0))
+    for _ in range(N_BUILDINGS // 2):
+        length = float(_u(g, 8.0, 30.0))
+        open_lot = bool(torch.rand(1, generator=g) < 0.2) or z > SCENE_LENGTH
+        setback = start + float(_u(g, 0.0, 6.0))
+        height = (
+            float(_u(g, 2.0, 4.0)) if torch.rand(1, generator=g) < 0.3 else float(_u(g, 5.0, 22.0))
+        )
+        depth = float(_u(g, 6.0, 15.0))
+        x0, x1 = sorted((side * setback, side * (setback + depth)))
+        colour = torch.rand(3, generator=g) * 0.45 + 0.3
+        if open_lot:  # an empty slot: nothing is hit
+            add((0.0, 0.0, -2.0), (0.0, 0.0, -1.0), KIND_BUILDING, colour)
+        else:
+            add(
+                (x0, CAMERA_HEIGHT - height, z),
+                (x1, CAMERA_HEIGHT, z + length),
+                KIND_BUILDING,
+                colour,
+            )
+        z += length + float(_u(g, 0.0, 6.0))
+
+
+def _add_vehicle(g, add, lanes: int) -> None:
+    lane = int(torch.randint(-lanes, lanes, (1,), generator=g))
+    x = (lane + 0.5) * LANE_WIDTH + float(_u(g, -0.3, 0.3))
+    present = bool(torch.rand(1, generator=g) < 0.75)
+    z = float(_u(g, 6.0, 60.0))
+    width, height, length = float(_u(g, 1.6, 2.0)), float(_u(g, 1.3, 2.2)), float(_u(g, 3.8, 5.5))
+    colour = torch.rand(3, generator=g) * 0.7 + 0.1
+    if not present:
+        add((0.0, 0.0, -2.0), (0.0, 0.0, -1.0), KIND_VEHICLE, colour)
+        return
+    add(
+        (x - width / 2, CAMERA_HEIGHT - height, z),
+        (x + width / 2, CAMERA_HEIGHT, z + length),
+        KIND_VEHICLE,
+        colour,
+    )
+
+
+def stack_scenes(
+    scenes: list[dict[str, Tensor]], device: torch.device | str | None = None
+) -> dict[str, Tensor]:
+    """Batch scene dicts (same slot counts) onto ``device``."""
+    return {k: torch.stack([s[k] for s in scenes]).to(device) for k in scenes[0]}
+
+
+def _safe(d: Tensor) -> Tensor:
+    """Direction components away from zero, so slab divisions give +-inf-like values, not NaN."""
+    tiny = 1e-9
+    return torch.where(d.abs() < tiny, torch.full_like(d, tiny), d)
+
+
+def _slab_near(box: Tensor, inverse: list[Tensor]) -> tuple[list[Tensor], Tensor]:
+    """Per-axis entry distances and the exit distance of rays from the origin into ``box``."""
+    near, far = [], None
+    for a in range(3):
+        t1, t2 = box[:, a] * inverse[a], box[:, a + 3] * inverse[a]
+        near.append(torch.minimum(t1, t2))
+        exit_ = torch.maximum(t1, t2)
+        far = exit_ if far is None else torch.minimum(far, exit_)
+    return near, far
+
+
+def _ray_boxes(directions: tuple[Tensor, Tensor, Tensor], boxes: Tensor, t_road: Tensor):
+    """First hit among the boxes (slab test, camera at the origin) or the road.
+
+    Returns ``t`` (camera z of the hit, inf for none), ``slot`` (box index + 1, 0 for road/sky)
+    and ``axis`` (0/1/2: the axis of the hit face's normal).
+    """
+    inverse = [1 / _safe(d) for d in directions]
+    t, slot = t_road.clone(), torch.zeros_like(t_road, dtype=torch.long)
+    in_use = (boxes[..., 5] > 0).any(0).tolist()  # slots empty in every scene are skipped
+    for n in range(boxes.shape[1]):  # over the box slots of a scene, never over the batch
+        if not in_use[n]:
+            continue
+        near_axes, far = _slab_near(boxes[:, n].view(-1, 6, 1, 1), inverse)
+        near = torch.maximum(torch.maximum(near_axes[0], near_axes[1]), near_axes[2])
+        hit = (near <= far) & (near > 0) & (near < t)
+        t = torch.where(hit, near, t)
+        slot = torch.where(hit, n + 1, slot)
+    # The face hit is the axis whose slab the ray entered last; recomputed for the winning box only.
+    index = (slot - 1).clamp_min(0).flatten(1)
+    winner = torch.gather(boxes, 1, index[..., None].expand(-1, -1, 6)).transpose(1, 2)
+    near_axes, _ = _slab_near(winner.reshape(-1, 6, *slot.shape[1:]), inverse)
+    axis = torch.stack(near_axes).argmax(0)
+    return t, slot, axis
+
+
+def _texture(a: Tensor, b: Tensor, params: Tensor, t: Tensor, scale: float) -> Tensor:
+    """Smooth value texture of surface coordinates (a, b), faded with distance against aliasing."""
+    value = torch.zeros_like(t)
+    for k in range(4):
+        fa, fb, phase = params[:, k], params[:, (k + 3) % 8], params[:, (k + 5) % 8] * 6.283
+        value = value + torch.sin(
+            a * (0.7 + 3 * fa.view(-1, 1, 1)) * scale * (k + 1)
+            + b * (0.5 + 2 * fb.view(-1, 1, 1)) * scale * (k + 1)
+            + phase.view(-1, 1, 1)
+        ) / (k + 1)
+    return value / (1 + t / 15)
+
+
+def _frac(x: Tensor) -> Tensor:
+    return x - torch.floor(x)
+
+
+def render_scenes(scenes: dict[str, Tensor], height: int, width: int, max_depth: float = 80.0):
+    """Render a batch of scenes: images ``(B, 3, H, W)`` in [0, 1], depth ``(B, 1, H, W)`` in m."""
+    device = scenes["boxes"].device
+    focal, cy, cx = camera_intrinsics(height, width)
+    rows = ((torch.arange(height, device=device, dtype=torch.float32) - cy) / focal).view(1, -1, 1)
+    cols = ((torch.arange(width, device=device, dtype=torch.float32) - cx) / focal).view(1, 1, -1)
+    cos, sin = torch.cos(scenes["yaw"]).view(-1, 1, 1), torch.sin(scenes["yaw"]).view(-1, 1, 1)
+    # Camera ray (cols, rows, 1) turned into the road's frame by the yaw; t stays the camera z.
+    shape = (cos.shape[0], height, width)
+    dx = (cos * cols + sin).expand(shape)
+    dy = rows.expand(shape)
+    dz = (cos - sin * cols).expand(shape)
+    t_road = torch.where(rows > 0, CAMERA_HEIGHT / rows.clamp_min(1e-9), math.inf).expand_as(dx)
+    t, slot, axis = _ray_boxes((dx, dy, dz), scenes["boxes"], t_road)
+    px, py, pz = t * dx, t * dy, t * dz  # hit points in the road frame (garbage where t = inf)
+    px, py, pz = (torch.where(torch.isfinite(t), p, 0.0) for p in (px, py, pz))
+
+    ground = _shade_ground(scenes, px, pz, t)
+    objects = _shade_objects(scenes, slot, axis, (px, py, pz), (dx, dy, dz), t)
+    colour = torch.where((slot > 0).unsqueeze(1), objects, ground)
+    sky = _sky(scenes, rows, cols, dx.shape)
+    haze = (1 - torch.exp(-t.clamp_max(1e4) / 250)).unsqueeze(1)
+    horizon = scenes["sky_horizon"].view(-1, 3, 1, 1)
+    colour = torch.lerp(colour, horizon, haze)
+    image = torch.where(torch.isfinite(t).unsqueeze(1), colour, sky).clamp(0, 1)
+    depth = torch.where(torch.isfinite(t) & (t < max_depth), t, 0.0).unsqueeze(1)
+    return image, depth
+
+
+def _shade_ground(scenes: dict[str, Tensor], px: Tensor, pz: Tensor, t: Tensor) -> Tensor:
+    """Asphalt with lane markings on the road, grass and dirt beyond the pavements."""
+    half = scenes["half_road"].view(-1, 1, 1)
+    grain = _texture(px, pz, scenes["texture"], t, 2.0)
+    asphalt = scenes["asphalt"].view(-1, 3, 1, 1) * (1 + 0.12 * grain.unsqueeze(1))
+    to_line = (px - LANE_WIDTH * torch.round(px / LANE_WIDTH)).abs()
+    on_road = px.abs() <= half + MARK_WIDTH
+    edge = (px.abs() - half).abs() < MARK_WIDTH / 2
+    dashed = (to_line < MARK_WIDTH / 2) & (_frac(pz / DASH_PERIOD) < DASH_LENGTH / DASH_PERIOD)
+    mark = (on_road & (edge | dashed)).unsqueeze(1)
+    centre = (px.abs() < MARK_WIDTH).unsqueeze(1) & scenes["yellow_centre"].view(-1, 1, 1, 1)
+    paint = torch.where(
+        centre, torch.tensor([0.85, 0.7, 0.2], device=px.device).view(1, 3, 1, 1), 0.9
+    )
+    road = torch.where(mark, paint, asphalt)
+    grass = torch.tensor([0.3, 0.36, 0.2], device=px.device).view(1, 3, 1, 1) * (
+        1 + 0.25 * grain.unsqueeze(1)
+    )
+    return torch.where(on_road.unsqueeze(1) | (px.abs() < half + 4).unsqueeze(1), road, grass)
+
+
+def _shade_objects(scenes, slot, axis, points, directions, t) -> Tensor:
+    """Box colours with Lambert shading, windows on buildings and vehicles, textured stone."""
+    px, py, pz = points
+    index = (slot - 1).clamp_min(0)
+    base = torch.gather(scenes["colours"], 1, index.flatten(1)[..., None].expand(-1, -1, 3))
+    base = base.transpose(1, 2).reshape(-1, 3, *slot.shape[1:])
+    kind = torch.gather(scenes["kinds"], 1, index.flatten(1)).view_as(slot)
+    # Face normal: along the hit axis, facing back toward the camera.
+    normal = torch.stack(
+        [(axis == a).float() * -torch.sign(d) for a, d in enumerate(directions)], dim=1
+    )
+    light = (normal * scenes["sun"].view(-1, 3, 1, 1)).sum(1, keepdim=True).clamp_min(0)
+    shaded = base * (0.45 + 0.55 * light)
+    height_above_road = CAMERA_HEIGHT - py
+    along = torch.where(axis == 0, pz, px)  # facade coordinate of side faces
+    windows = (
+        (kind == KIND_BUILDING)
+        & (axis != 1)
+        & (_frac(along / 3.0) > 0.2)
+        & (_frac(along / 3.0) < 0.75)
+        & (_frac(height_above_road / 3.2) > 0.35)
+        & (_frac(height_above_road / 3.2) < 0.8)
+        & (height_above_road > 1.2)
+    )
+    box_top = torch.gather(scenes["boxes"][..., 1], 1, index.flatten(1)).view_as(slot)
+    glass_band = (kind == KIND_VEHICLE) & (axis != 1) & (py - box_top < 0.5)
+    glass = torch.tensor([0.12, 0.15, 0.2], device=px.device).view(1, 3, 1, 1)
+    shaded = torch.where((windows | glass_band).unsqueeze(1), glass, shaded)
+    grain = _texture(px + py, pz - py, scenes["texture"], t, 1.0).unsqueeze(1)
+    return shaded * (1 + 0.08 * grain)
+
+
+def _sky(scenes: dict[str, Tensor], rows: Tensor, cols: Tensor, shape: torch.Size) -> Tensor:
+    """Vertical gradient from the horizon colour to the zenith colour, with soft clouds."""
+    up = (-rows / 0.35).clamp(0, 1).expand(shape).unsqueeze(1)
+    gradient = torch.lerp(
+        scenes["sky_horizon"].view(-1, 3, 1, 1), scenes["sky_top"].view(-1, 3, 1, 1), up**0.7
+    )
+    phase = scenes["texture"].view(-1, 8, 1, 1)[:, :1] * 6.283
+    clouds = (
+        torch.sin(cols.unsqueeze(1) * 9 + phase) * torch.sin(rows.unsqueeze(1) * 23 + 2 * phase)
+    ).clamp_min(0)
+    return torch.lerp(gradient, torch.ones_like(gradient) * 0.92, 0.35 * clouds * up)
+
+
+class LaneScenes(Dataset):
+    """Procedural road scenes with exact depth: the embedded default dataset (no download).
+
+    Args:
+        length: number of scenes.
+        size: ``(H, W)``; the camera is KITTI's scaled to it.
+        seed: scene family; scene ``i`` of a seed is always the same.
+        max_depth: farther ground counts as invalid (0), like missing LiDAR returns.
+
+    Shape:
+        - ``dataset[i]``: image ``(3, H, W)`` in [0, 1], depth ``(1, H, W)`` in m (0 = invalid).
+
+    Example:
+        >>> scenes = LaneScenes(4, size=(64, 208))
+        >>> image, depth = scenes[0]
+        >>> image.shape, depth.shape
+        (torch.Size([3, 64, 208]), torch.Size([1, 64, 208]))
+        >>> images, depths = scenes.batch([0, 1, 2])  # rendered together, same scenes
+    """
+
+    def __init__(
+        self,
+        length: int,
+        size: tuple[int, int] = KITTI_SIZE,
+        seed: int = 0,
+        max_depth: float = 80.0,
+    ):
+        if isinstance(length, bool) or not isinstance(length, int) or length < 1:
+            raise ValueError(f"length: expected a positive int, got {length!r}")
+        if not (
+            isinstance(size, tuple | list) and len(size) == 2 and all(int(s) >= 16 for s in size)
+        ):
+            raise ValueError(f"size: expected (H, W) with both >= 16, got {size!r}")
+        self.length, self.size, self.seed, self.max_depth = (
+            length,
+            tuple(int(s) for s in size),
+            seed,
+            max_depth,
+        )
+
+    def __len__(self) -> int:
+        return self.length
+
+    def __getitem__(self, index: int) -> tuple[Tensor, Tensor]:
+        images, depths = self.batch([index])
+        return images[0], depths[0]
+
+    def batch(self, indices, device: torch.device | str | None = None) -> tuple[Tensor, Tensor]:
+        """Render scenes ``indices`` together on ``device``: ``(B, 3, H, W)``, ``(B, 1, H, W)``."""
+        indices = [int(i) for i in (indices.tolist() if isinstance(indices, Tensor) else indices)]
+        for i in indices:
+            if not 0 <= i < self.length:
+                raise IndexError(f"index: expected 0 <= index < {self.length}, got {i}")
+        scenes = stack_scenes([sample_scene(self.seed, i) for i in indices], device)
+        return render_scenes(scenes, *self.size, max_depth=self.max_depth)

@@ -1,0 +1,92 @@
+"""KPNDepth: a (frozen) restorer in front of a depth network."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+import kpn
+from depth.models import MODELS
+from kpn.engine import load_checkpoint, load_model
+
+
+class KPNDepth(nn.Module):
+    """Restore the rainy image, then estimate depth: ``depth_model(restorer(x))``.
+
+    ``restorer=None`` is the plain depth baseline; a KPN gives KPNDepth(S) and a DLKPN
+    KPNDepth(D). A frozen restorer (the default, as in the paper) stays in eval mode and
+    out of autograd while the depth model trains.
+
+    Args:
+        depth_model: image ``(B, 3, H, W)`` -> depth ``(B, 1, H, W)``.
+        restorer: image -> image of the same shape, or None.
+        freeze_restorer: keep the restorer fixed (eval mode, no gradients).
+
+    Shape:
+        - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 1, H, W)``.
+
+    Example:
+        >>> from depth import create_model
+        >>> model = KPNDepth(create_model("lapdepth_r18"), restorer=nn.Identity())
+        >>> model(torch.rand(1, 3, 32, 48)).shape
+        torch.Size([1, 1, 32, 48])
+    """
+
+    def __init__(
+        self,
+        depth_model: nn.Module,
+        restorer: nn.Module | None = None,
+        freeze_restorer: bool = True,
+    ):
+        super().__init__()
+        self.depth_model = depth_model
+        self.restorer = restorer
+        self.freeze_restorer = freeze_restorer
+        if restorer is not None and freeze_restorer:
+            restorer.requires_grad_(False)
+            restorer.eval()
+
+    def train(self, mode: bool = True) -> KPNDepth:
+        """Train mode for the depth model; a frozen restorer stays in eval mode."""
+        super().train(mode)
+        if self.restorer is not None and self.freeze_restorer:
+            self.restorer.eval()
+        return self
+
+    def restore(self, x: Tensor) -> Tensor:
+        """The restorer's output (the input itself without a restorer)."""
+        if self.restorer is None:
+            return x
+        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.freeze_restorer):
+            restored = self.restorer(x)
+        if restored.shape != x.shape:
+            raise ValueError(
+                f"restorer: expected an output of shape {tuple(x.shape)}, "
+                f"got {tuple(restored.shape)}"
+            )
+        return restored
+
+    def forward(self, x: Tensor) -> Tensor:
+        """Run the module (see the class docstring for shapes)."""
+        if x.ndim != 4 or x.shape[1] != 3:
+            raise ValueError(f"x: expected an RGB batch (B, 3, H, W), got {tuple(x.shape)}")
+        return self.depth_model(self.restore(x))
+
+    @classmethod
+    def from_checkpoints(
+        cls,
+        depth_checkpoint: str | Path,
+        restorer_checkpoint: str | Path | None = None,
+        freeze_restorer: bool = True,
+    ) -> KPNDepth:
+        """Build from a depth checkpoint and optionally a restorer (kpn) checkpoint.
+
+        Both are the files the trainers write (``model``, ``model_kwargs``, ``state_dict``).
+        """
+        depth_model = load_model(load_checkpoint(depth_checkpoint), MODELS)
+        restorer = None
+        if restorer_checkpoint is not None:
+            restorer = load_model(load_checkpoint(restorer_checkpoint), kpn.MODELS)
+        return cls(depth_model, restorer, freeze_restorer)

@@ -1,0 +1,233 @@
+"""Training machinery shared by the restorer and depth trainers.
+
+Model registries, atomic checkpoints that resume exactly, RNG state capture, torchrun/DDP
+set-up and rank-0 logging. It lives in ``kpn`` because the dependency direction is
+``rainaug <- kpn <- depth``: the depth trainer reuses it, the restorer trainer owns it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.distributed as dist
+from torch import Tensor, nn
+
+__all__ = [
+    "CheckpointError",
+    "Distributed",
+    "JsonlLogger",
+    "Registry",
+    "capture_rng",
+    "load_checkpoint",
+    "restore_rng",
+    "save_checkpoint",
+    "setup_distributed",
+]
+
+
+class Registry:
+    """A timm-style registry of named model variants: ``name -> factory(**kwargs)``.
+
+    Example:
+        >>> models = Registry("toy")
+        >>> @models.register("toy_linear")
+        ... def toy_linear(width: int = 4) -> nn.Module:
+        ...     return nn.Linear(width, width)
+        >>> models.create("toy_linear", width=2).weight.shape
+        torch.Size([2, 2])
+    """
+
+    def __init__(self, family: str) -> None:
+        self.family = family
+        self._factories: dict[str, Callable[..., nn.Module]] = {}
+
+    def register(self, name: str) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
+        """Decorator that registers a factory under ``name``."""
+
+        def decorator(factory: Callable[..., nn.Module]) -> Callable[..., nn.Module]:
+            if name in self._factories:
+                raise ValueError(f"name: {self.family} model {name!r} is already registered")
+            self._factories[name] = factory
+            return factory
+
+        return decorator
+
+    def names(self) -> list[str]:
+        """Registered names, sorted."""
+        return sorted(self._factories)
+
+    def create(self, name: str, **kwargs: Any) -> nn.Module:
+        """Build the model registered as ``name``; unknown names list the known ones."""
+        if name not in self._factories:
+            raise ValueError(f"name: unknown {self.family} model {name!r}; known: {self.names()}")
+        model = self._factories[name](**kwargs)
+        model.registry_name = name  # lets checkpoints record what to rebuild
+        model.registry_kwargs = dict(kwargs)
+        return model
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that cannot be read or does not fit the model."""
+
+
+def save_checkpoint(folder: str | Path, state: Mapping[str, Any], keep: int = 3) -> Path:
+    """Write ``folder/ckpt_{step:08d}.pt`` atomically and keep only the newest ``keep`` of them.
+
+    The file is written under a temporary name and renamed (``os.replace``), so a crash leaves
+    either the previous checkpoint or the new one, never half of one. Older files are removed
+    only after the new one is in place.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"ckpt_{int(state.get('step', 0)):08d}.pt"
+    tmp = folder / f".{path.name}.tmp"
+    torch.save(dict(state), tmp)
+    os.replace(tmp, path)
+    for old in sorted(folder.glob("ckpt_*.pt"))[:-keep] if keep > 0 else []:
+        old.unlink(missing_ok=True)
+    return path
+
+
+def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Load with ``weights_only=True``; a missing or corrupt file raises :class:`CheckpointError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint: no file at {path}")
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as error:  # truncated zip, pickle garbage, wrong format
+        raise CheckpointError(f"checkpoint: {path} is corrupt or truncated ({error})") from error
+    if not isinstance(state, dict):
+        raise CheckpointError(f"checkpoint: {path} holds a {type(state).__name__}, expected a dict")
+    return state
+
+
+def latest_checkpoint(folder: str | Path) -> Path | None:
+    """The newest readable ``ckpt_*.pt`` in ``folder`` (a corrupt newest one falls back)."""
+    for path in sorted(Path(folder).glob("ckpt_*.pt"), reverse=True):
+        try:
+            load_checkpoint(path)
+        except CheckpointError:
+            continue
+        return path
+    return None
+
+
+def model_state(model: nn.Module) -> dict[str, Any]:
+    """What a checkpoint needs to rebuild ``model``: registry name, kwargs and weights."""
+    model = model.module if hasattr(model, "module") else model
+    return {
+        "model": getattr(model, "registry_name", type(model).__name__),
+        "model_kwargs": getattr(model, "registry_kwargs", {}),
+        "state_dict": model.state_dict(),
+    }
+
+
+def load_model(state: Mapping[str, Any], registry: Registry) -> nn.Module:
+    """Rebuild a model from :func:`model_state`'s dict; a mismatched architecture raises."""
+    for key in ("model", "state_dict"):
+        if key not in state:
+            raise CheckpointError(
+                f"checkpoint: missing {key!r}; is this a {registry.family} checkpoint?"
+            )
+    model = registry.create(state["model"], **state.get("model_kwargs", {}))
+    try:
+        model.load_state_dict(state["state_dict"])
+    except RuntimeError as error:
+        raise CheckpointError(
+            f"checkpoint: weights do not fit {state['model']}: {error}"
+        ) from error
+    return model
+
+
+def capture_rng() -> dict[str, Any]:
+    """Every RNG state our training steps draw from (python, torch CPU and CUDA)."""
+    state = {"python": random.getstate(), "torch": torch.get_rng_state()}
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def restore_rng(state: Mapping[str, Any]) -> None:
+    """Inverse of :func:`capture_rng`."""
+    random.setstate(_as_python_state(state["python"]))
+    torch.set_rng_state(state["torch"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def _as_python_state(state: Any) -> tuple:
+    # torch.save turns the nested tuples into lists; random.setstate wants tuples back
+    version, internal, gauss = state
+    return (version, tuple(internal), gauss)
+
+
+@dataclass(frozen=True)
+class Distributed:
+    """Where this process stands: rank, world size and device."""
+
+    rank: int
+    world_size: int
+    local_rank: int
+    device: torch.device
+
+    @property
+    def is_main(self) -> bool:
+        """True on rank 0, the one that logs and saves."""
+        return self.rank == 0
+
+    def mean(self, value: Tensor) -> Tensor:
+        """All-reduce average across ranks (identity in a single process)."""
+        if self.world_size == 1:
+            return value
+        value = value.detach().clone()
+        dist.all_reduce(value, op=dist.ReduceOp.SUM)
+        return value / self.world_size
+
+
+def setup_distributed(device: str = "auto") -> Distributed:
+    """Single process, or DDP when launched by torchrun (nccl on GPU, gloo on CPU).
+
+    Args:
+        device: ``"auto"`` (cuda when available), ``"cpu"``, ``"cuda"``.
+    """
+    if device == "auto":
+        device = "cuda" if torch.cuda.is_available() else "cpu"
+    world_size = int(os.environ.get("WORLD_SIZE", "1"))
+    rank, local_rank = int(os.environ.get("RANK", "0")), int(os.environ.get("LOCAL_RANK", "0"))
+    if world_size > 1 and not dist.is_initialized():
+        dist.init_process_group(backend="nccl" if device.startswith("cuda") else "gloo")
+    if device.startswith("cuda"):
+        torch.cuda.set_device(local_rank)
+        return Distributed(rank, world_size, local_rank, torch.device("cuda", local_rank))
+    return Distributed(rank, world_size, local_rank, torch.device(device))
+
+
+class JsonlLogger:
+    """Append one JSON object per line (rank 0 only); flushed so a crash loses nothing logged."""
+
+    def __init__(self, path: str | Path, enabled: bool = True) -> None:
+        self.path = Path(path)
+        self.enabled = enabled
+        if enabled:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+
+    def log(self, **record: Any) -> None:
+        """Write ``record`` (numbers and strings)."""
+        if not self.enabled:
+            return
+        with self.path.open("a") as f:
+            f.write(json.dumps(record, sort_keys=True) + "\n")
+
+    def read(self) -> list[dict[str, Any]]:
+        """Every record logged so far."""
+        if not self.path.exists():
+            return []
+        return [json.loads(line) for line in self.path.read_text().splitlines() if line.strip()]
