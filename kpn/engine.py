@@ -96,7 +96,7 @@ def save_checkpoint(folder: str | Path, state: Mapping[str, Any], keep: int = 3)
 
 
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Load with ``weights_only=True``; a missing or corrupt file raises :class:`CheckpointError`."""
+    """Load with ``weights_only=True``; a missing or corrupt file raises ``CheckpointError``."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint: no file at {path}")
