@@ -1,0 +1,336 @@
+"""Depth training with rain synthesised on the device, inside the loop.
+
+Clean batches (LaneScenes rendered on the device, or KITTI from a DataLoader) are rained there by
+:class:`~rainaug.RCFLaneAug`, passed through the (frozen) restorer, then the depth model. One
+function, :func:`train`, runs single-process or under torchrun (DDP) unchanged; rank 0 logs,
+evaluates and saves. ``examples/train_depth.py`` is its command line.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+from torch.nn.parallel import DistributedDataParallel
+
+from depth.data import KITTIDepth, LaneScenes
+from depth.framework import KPNDepth
+from depth.losses import gradient_loss, silog_loss
+from depth.metrics import DepthMetrics
+from depth.models import MODELS
+from kpn.engine import (
+    Distributed,
+    JsonlLogger,
+    capture_rng,
+    latest_checkpoint,
+    load_checkpoint,
+    load_model,
+    model_state,
+    restore_rng,
+    save_checkpoint,
+    setup_distributed,
+)
+from rainaug import PRESETS, RCFLaneAug
+from rainaug.functional import rcflane, sample_params
+
+SCENE_POOL = 1_000_000  # procedural scenes available for training (never repeats in practice)
+HELD_OUT_SEED_OFFSET = 1000  # held-out scenes come from another seed family than training ones
+HELD_OUT_RAIN_SEED = 12345  # fixed rain on the held-out set: numbers compare across runs
+
+
+@dataclass
+class DepthTrainConfig:
+    """Everything a run needs; saved in every checkpoint as a plain dict."""
+
+    model: str = "lapdepth_r18"
+    restorer: str | None = None  # a kpn checkpoint put in front (frozen)
+    data: str = "scenes"  # "scenes" or "kitti"
+    raw_root: str | None = None
+    gt_root: str | None = None
+    split: str | None = None
+    eval_split: str | None = None
+    rain: str = "rainkitti"
+    size: tuple[int, int] = (352, 704)  # scene render size / KITTI training crop
+    steps: int = 2000
+    batch: int = 4
+    lr: float = 1e-4
+    weight_decay: float = 1e-2
+    gradient_weight: float = 0.0
+    eval_every: int = 500
+    eval_size: int = 16
+    ckpt_every: int = 500
+    keep: int = 3
+    log_every: int = 10
+    out: str = "runs/depth"
+    seed: int = 0
+    device: str = "auto"
+    workers: int = 2
+    resume: str | None = None  # a checkpoint path, or "auto" for the newest in out/checkpoints
+    max_depth: float = 80.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def quick(cls, **overrides: Any) -> DepthTrainConfig:
+        """A CPU run of a couple of minutes: small images, few steps."""
+        base = {
+            "size": (96, 320),
+            "steps": 60,
+            "batch": 4,
+            "eval_every": 30,
+            "eval_size": 8,
+            "ckpt_every": 30,
+        }
+        return cls(**(base | overrides))
+
+
+def poly_schedule(optimizer: torch.optim.Optimizer, steps: int, power: float = 0.9):
+    """LapDepth's polynomial learning-rate decay to 1% of the initial rate."""
+    return torch.optim.lr_scheduler.LambdaLR(
+        optimizer, lambda step: max(0.01, (1 - min(step, steps) / steps) ** power)
+    )
+
+
+class SceneBatches:
+    """LaneScenes batches rendered on the device; the position is the step, so resume is exact."""
+
+    def __init__(self, config: DepthTrainConfig, dist: Distributed) -> None:
+        self.scenes = LaneScenes(
+            SCENE_POOL, size=tuple(config.size), seed=config.seed, max_depth=config.max_depth
+        )
+        self.batch, self.dist = config.batch, dist
+
+    def get(self, step: int) -> tuple[Tensor, Tensor]:
+        """The clean batch of this rank at ``step``."""
+        start = (step * self.dist.world_size + self.dist.rank) * self.batch
+        indices = [(start + i) % SCENE_POOL for i in range(self.batch)]
+        return self.scenes.batch(indices, self.dist.device)
+
+
+class KittiBatches:
+    """KITTI batches: an epoch-seeded permutation, sharded per rank, resumable at a step."""
+
+    def __init__(self, config: DepthTrainConfig, dist: Distributed) -> None:
+        for name in ("raw_root", "gt_root", "split"):
+            if getattr(config, name) is None:
+                raise ValueError(f"{name}: required with data='kitti'")
+        self.dataset = KITTIDepth(
+            config.raw_root, config.gt_root, config.split, "train", tuple(config.size)
+        )
+        self.config, self.dist = config, dist
+        self.per_epoch = len(self.dataset) // (config.batch * dist.world_size)
+        if self.per_epoch == 0:
+            raise ValueError(
+                f"split: {len(self.dataset)} samples cannot fill one batch on every rank"
+            )
+        self._epoch, self._iterator = None, None
+
+    def _loader(self, epoch: int, skip: int):
+        """This rank's share of epoch ``epoch``, from batch ``skip`` on."""
+        order = torch.randperm(
+            len(self.dataset), generator=torch.Generator().manual_seed(self.config.seed + epoch)
+        )
+        per_step = self.config.batch * self.dist.world_size
+        steps = order[skip * per_step : self.per_epoch * per_step].view(-1, per_step)
+        mine = steps[:, self.dist.rank :: self.dist.world_size].flatten().tolist()
+        # Worker seeds come from this generator: a resumed epoch draws the same augmentations.
+        generator = torch.Generator().manual_seed(hash((self.config.seed, epoch, skip)) % 2**31)
+        loader = torch.utils.data.DataLoader(
+            torch.utils.data.Subset(self.dataset, mine),
+            batch_size=self.config.batch,
+            num_workers=self.config.workers,
+            generator=generator,
+        )
+        return iter(loader)
+
+    def get(self, step: int) -> tuple[Tensor, Tensor]:
+        epoch, position = divmod(step, self.per_epoch)
+        if self._epoch != epoch or self._iterator is None:
+            self._iterator, self._epoch = self._loader(epoch, position), epoch
+        images, depths = next(self._iterator)
+        return images.to(self.dist.device, non_blocking=True), depths.to(
+            self.dist.device, non_blocking=True
+        )
+
+
+def held_out_set(config: DepthTrainConfig, device: torch.device) -> tuple[Tensor, Tensor, Tensor]:
+    """Fixed evaluation batch: ``(clean, rainy, depth)`` with fixed scenes and fixed rain seeds."""
+    if config.data == "kitti" and config.eval_split:
+        dataset = KITTIDepth(config.raw_root, config.gt_root, config.eval_split, "eval")
+        samples = [dataset[i] for i in range(min(config.eval_size, len(dataset)))]
+        clean, depth = (torch.stack(x).to(device) for x in zip(*samples, strict=True))
+    else:
+        scenes = LaneScenes(
+            config.eval_size,
+            tuple(config.size),
+            config.seed + HELD_OUT_SEED_OFFSET,
+            config.max_depth,
+        )
+        clean, depth = scenes.batch(range(config.eval_size), device)
+    generator = torch.Generator().manual_seed(HELD_OUT_RAIN_SEED)
+    params = sample_params(
+        clean.shape[0], *clean.shape[-2:], PRESETS[config.rain], generator=generator
+    )
+    return clean, rcflane(clean, params), depth
+
+
+@torch.no_grad()
+def evaluate(
+    model: nn.Module, rainy: Tensor, depth: Tensor, batch: int, max_depth: float
+) -> dict[str, float]:
+    """Eigen metrics and SILog of ``model`` on a fixed set."""
+    was_training = model.training
+    model.eval()
+    metrics, losses = DepthMetrics(max_depth=max_depth), []
+    for i in range(0, rainy.shape[0], batch):
+        pred = model(rainy[i : i + batch])
+        metrics.update(pred, depth[i : i + batch])
+        losses.append(float(silog_loss(pred, depth[i : i + batch])))
+    model.train(was_training)
+    return metrics.compute() | {"silog": sum(losses) / len(losses)}
+
+
+def build_model(config: DepthTrainConfig, device: torch.device) -> KPNDepth:
+    """The depth model from the registry, behind the restorer checkpoint if one is given."""
+    depth_model = MODELS.create(config.model, max_depth=config.max_depth)
+    restorer = None
+    if config.restorer:
+        import kpn
+
+        restorer = load_model(load_checkpoint(config.restorer), kpn.MODELS)
+    return KPNDepth(depth_model, restorer).to(device)
+
+
+def train(config: DepthTrainConfig) -> dict[str, Any]:
+    """Run (or resume) a training run; returns the last held-out metrics."""
+    dist = setup_distributed(config.device)
+    out = Path(config.out)
+    torch.manual_seed(config.seed + dist.rank)  # per-rank rain and augmentation draws
+    model = build_model(config, dist.device)
+    trainable = [p for p in model.parameters() if p.requires_grad]
+    optimizer = torch.optim.AdamW(trainable, lr=config.lr, weight_decay=config.weight_decay)
+    scheduler = poly_schedule(optimizer, config.steps)
+    step = _maybe_resume(config, model, optimizer, scheduler, dist)
+    wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model
+    batches = (KittiBatches if config.data == "kitti" else SceneBatches)(config, dist)
+    rain = RCFLaneAug.from_preset(config.rain).to(dist.device)
+    logger = JsonlLogger(out / "log.jsonl", enabled=dist.is_main)
+    held_out = held_out_set(config, dist.device) if dist.is_main else None
+    progress = _progress_bar(config.steps, step, dist.is_main)
+    metrics: dict[str, Any] = {}
+    model.train()
+    while step < config.steps:
+        clean, depth = batches.get(step)
+        with torch.no_grad():
+            rainy = rain(clean)
+        pred = wrapped(rainy)
+        loss = silog_loss(pred, depth)
+        if config.gradient_weight:
+            loss = loss + config.gradient_weight * gradient_loss(pred, depth)
+        if not torch.isfinite(loss):
+            raise FloatingPointError(
+                f"step {step}: loss is {float(loss)}; stopping before weights are corrupted"
+            )
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        scheduler.step()
+        step += 1
+        mean_loss = float(dist.mean(loss.detach()))
+        if progress is not None:
+            progress.update(1)
+            progress.set_postfix(silog=f"{mean_loss:.3f}")
+        if step % config.log_every == 0 or step == config.steps:
+            logger.log(step=step, silog=mean_loss, lr=scheduler.get_last_lr()[0], time=time.time())
+        if dist.is_main and (step % config.eval_every == 0 or step == config.steps):
+            metrics = evaluate(model, held_out[1], held_out[2], config.batch, config.max_depth)
+            logger.log(step=step, **{f"eval_{k}": v for k, v in metrics.items()})
+            _save_figure(model, held_out, out / f"depth_step{step:06d}.png", config.max_depth)
+        if dist.is_main and (step % config.ckpt_every == 0 or step == config.steps):
+            save_checkpoint(
+                out / "checkpoints",
+                _training_state(config, model, optimizer, scheduler, step),
+                config.keep,
+            )
+    if progress is not None:
+        progress.close()
+    return metrics
+
+
+def _training_state(config, model, optimizer, scheduler, step) -> dict[str, Any]:
+    depth_state = model_state(model.depth_model)
+    return depth_state | {
+        "optimizer": optimizer.state_dict(),
+        "scheduler": scheduler.state_dict(),
+        "step": step,
+        "rng": capture_rng(),
+        "config": _plain(asdict(config)),
+        "restorer": config.restorer,
+    }
+
+
+def _plain(value: Any) -> Any:
+    """Checkpoint-safe values (``weights_only`` loading accepts lists, not tuples of tuples)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _maybe_resume(config, model, optimizer, scheduler, dist) -> int:
+    if config.resume is None:
+        return 0
+    path = (
+        latest_checkpoint(Path(config.out) / "checkpoints")
+        if config.resume == "auto"
+        else Path(config.resume)
+    )
+    if path is None:
+        return 0  # "auto" with nothing saved yet: a fresh start
+    state = load_checkpoint(path, map_location=dist.device)
+    if state.get("model") != config.model:
+        raise ValueError(
+            f"resume: {path} holds a {state.get('model')!r} model, not {config.model!r}"
+        )
+    model.depth_model.load_state_dict(state["state_dict"])
+    optimizer.load_state_dict(state["optimizer"])
+    scheduler.load_state_dict(state["scheduler"])
+    restore_rng(state["rng"])
+    if dist.rank:  # the saved RNG is rank 0's; other ranks keep distinct streams
+        torch.manual_seed(config.seed + dist.rank + 7919 * int(state["step"]))
+    return int(state["step"])
+
+
+def _progress_bar(total: int, initial: int, enabled: bool):
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:  # tqdm comes with the [examples] extra
+        return None
+    return tqdm(total=total, initial=initial, desc="train depth", unit="step")
+
+
+@torch.no_grad()
+def _save_figure(model: KPNDepth, held_out, path: Path, max_depth: float, rows: int = 3) -> None:
+    """Columns: rainy | restored | predicted depth | ground truth, first held-out scenes."""
+    from depth.viz import depth_figure
+
+    _, rainy, depth = (x[:rows] for x in held_out)
+    was_training = model.training
+    model.eval()
+    restored, pred = model.restore(rainy), model(rainy)
+    model.train(was_training)
+    depth_figure(
+        path,
+        [rainy, restored, pred, depth],
+        ["rainy", "restored", "prediction", "ground truth"],
+        max_depth,
+    )
+
+
+__all__ = ["DepthTrainConfig", "evaluate", "held_out_set", "train"]

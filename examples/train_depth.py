@@ -1,0 +1,67 @@
+"""Train a depth network with rain synthesised on the device, inside the training loop.
+
+    python examples/train_depth.py --quick                                   # CPU, about 2 minutes
+    python examples/train_depth.py --model lapdepth_r50 --device cuda --steps 20000 --batch 8
+    python examples/train_depth.py --restorer runs/dlkpn/checkpoints/ckpt_00010000.pt   # KPNDepth
+    python examples/train_depth.py --data kitti --raw-root RAW --gt-root GT --split train.txt \
+        --eval-split eval.txt
+    torchrun --nproc_per_node 4 examples/train_depth.py --device cuda ...    # DDP, unchanged
+    python examples/train_depth.py --quick --resume auto                     # continue a run
+"""
+
+import argparse
+import json
+from dataclasses import fields
+
+from depth.models import list_models
+from depth.train import DepthTrainConfig, train
+from rainaug import PRESETS
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    height, width = (int(v) for v in text.lower().split("x"))
+    return height, width
+
+
+def main() -> None:
+    defaults = DepthTrainConfig()
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small CPU run (96x320, 60 steps)")
+    parser.add_argument("--model", default=defaults.model, choices=list_models())
+    parser.add_argument("--restorer", help="a kpn checkpoint to put in front, frozen")
+    parser.add_argument("--data", default=defaults.data, choices=["scenes", "kitti"])
+    parser.add_argument("--raw-root")
+    parser.add_argument("--gt-root")
+    parser.add_argument("--split")
+    parser.add_argument("--eval-split")
+    parser.add_argument("--rain", default=defaults.rain, choices=sorted(PRESETS))
+    parser.add_argument("--size", type=parse_size, help="HxW of scenes / KITTI training crops")
+    for name in (
+        "steps",
+        "batch",
+        "eval_every",
+        "eval_size",
+        "ckpt_every",
+        "keep",
+        "seed",
+        "workers",
+    ):
+        parser.add_argument(f"--{name.replace('_', '-')}", type=int)
+    for name in ("lr", "gradient_weight", "max_depth"):
+        parser.add_argument(f"--{name.replace('_', '-')}", type=float)
+    parser.add_argument("--out", default=defaults.out)
+    parser.add_argument("--device", default=defaults.device)
+    parser.add_argument(
+        "--resume", help="checkpoint path, or 'auto' for the newest in OUT/checkpoints"
+    )
+    args = vars(parser.parse_args())
+    quick = args.pop("quick")
+    known = {f.name for f in fields(DepthTrainConfig)}
+    given = {k: v for k, v in args.items() if k in known and v is not None}
+    config = DepthTrainConfig.quick(**given) if quick else DepthTrainConfig(**given)
+    metrics = train(config)
+    print(json.dumps({"held_out": metrics}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
