@@ -232,7 +232,8 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
             loss = loss + config.gradient_weight * gradient_loss(pred, depth)
         if not torch.isfinite(loss):
             raise FloatingPointError(
-                f"step {step}: loss is {float(loss)}; stopping before weights are corrupted"
+                f"step {step}: loss is {float(loss.detach())}; "
+                "stopping before the weights are corrupted"
             )
         optimizer.zero_grad(set_to_none=True)
         loss.backward()

@@ -135,7 +135,7 @@ class KITTIDepth(Dataset):
 
 
 def _uniform(low: float, high: float, *shape: int) -> Tensor:
-    return low + (high - low) * torch.rand(*shape)
+    return low + (high - low) * torch.rand(shape)
 
 
 def _jitter(image: Tensor) -> Tensor:

@@ -1,0 +1,90 @@
+"""LaneScenes: determinism, exact camera geometry, valid ranges."""
+
+import pytest
+import torch
+
+from depth.data import LaneScenes
+from depth.data.scenes import (
+    CAMERA_HEIGHT,
+    camera_intrinsics,
+    render_scenes,
+    sample_scene,
+    stack_scenes,
+)
+
+
+def test_deterministic_and_batch_independent():
+    scenes = LaneScenes(10, size=(64, 208), seed=3)
+    image, depth = scenes[4]
+    again_image, again_depth = scenes[4]
+    assert torch.equal(image, again_image) and torch.equal(depth, again_depth)
+    images, depths = scenes.batch([7, 4, 1])
+    torch.testing.assert_close(images[1], image)
+    torch.testing.assert_close(depths[1], depth)
+    other, _ = LaneScenes(10, size=(64, 208), seed=4)[4]
+    assert not torch.equal(other, image)
+    assert not torch.equal(images[0], images[2])
+
+
+def test_ranges_and_sky():
+    images, depths = LaneScenes(6, size=(96, 320)).batch(range(6))
+    assert images.shape == (6, 3, 96, 320) and depths.shape == (6, 1, 96, 320)
+    assert images.min() >= 0 and images.max() <= 1
+    assert ((depths == 0) | ((depths > 0) & (depths < 80))).all()
+    assert (depths[:, :, 0] == 0).float().mean() > 0.3  # the top row is mostly sky
+    assert (depths[:, :, -1] > 0).all()  # the bottom row is all ground or objects
+    assert 0.4 < (depths > 0).float().mean() < 0.98
+
+
+def empty_road(index=0):
+    scene = sample_scene(0, index)
+    scene["boxes"] = (
+        torch.tensor([[0.0, 0.0, -2.0, 0.0, 0.0, -1.0]]).expand_as(scene["boxes"]).clone()
+    )
+    return scene
+
+
+def test_road_depth_follows_the_camera_model():
+    height, width = 120, 400
+    _, depth = render_scenes(stack_scenes([empty_road()]), height, width)
+    focal, cy, _ = camera_intrinsics(height, width)
+    rows = torch.arange(height, dtype=torch.float32)
+    expected = focal * CAMERA_HEIGHT / (rows - cy)
+    expected = torch.where((rows > cy) & (expected < 80), expected, 0.0)
+    torch.testing.assert_close(
+        depth[0, 0], expected[:, None].expand(height, width), rtol=1e-5, atol=1e-4
+    )
+
+
+def test_box_front_face_depth_is_exact():
+    scene = empty_road()
+    scene["boxes"][0] = torch.tensor(
+        [-3.0, -2.0, 17.5, 3.0, CAMERA_HEIGHT, 25.0]
+    )  # a wall across the road
+    scene["yaw"] = torch.tensor(0.0)
+    height, width = 120, 400
+    _, depth = render_scenes(stack_scenes([scene]), height, width)
+    _, cy, cx = camera_intrinsics(height, width)
+    assert depth[0, 0, int(cy), int(cx)] == pytest.approx(17.5, abs=1e-4)
+    assert depth[0, 0, int(cy) - 10, int(cx) + 20] == pytest.approx(17.5, abs=1e-4)
+
+
+def test_focal_scales_with_the_image():
+    assert camera_intrinsics(375, 1242)[0] == pytest.approx(721.5377)
+    assert camera_intrinsics(188, 621)[0] == pytest.approx(721.5377 / 2)
+
+
+def test_runs_on_device(device):
+    images, _ = LaneScenes(3, size=(48, 160)).batch([0, 1], device=device)
+    assert images.device.type == device.type
+    cpu_images, _ = LaneScenes(3, size=(48, 160)).batch([0, 1])
+    torch.testing.assert_close(images.cpu(), cpu_images, atol=1e-4, rtol=0)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="length"):
+        LaneScenes(0)
+    with pytest.raises(ValueError, match="size"):
+        LaneScenes(3, size=(8, 8))
+    with pytest.raises(IndexError, match="index"):
+        LaneScenes(3, size=(32, 64))[3]
