@@ -78,11 +78,11 @@ class DepthTrainConfig:
         """A CPU run of a couple of minutes: small images, few steps."""
         base = {
             "size": (96, 320),
-            "steps": 60,
+            "steps": 300,
             "batch": 4,
-            "eval_every": 30,
+            "eval_every": 100,
             "eval_size": 8,
-            "ckpt_every": 30,
+            "ckpt_every": 100,
         }
         return cls(**(base | overrides))
 

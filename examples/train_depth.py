@@ -26,7 +26,7 @@ def parse_size(text: str) -> tuple[int, int]:
 def main() -> None:
     defaults = DepthTrainConfig()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="small CPU run (96x320, 60 steps)")
+    parser.add_argument("--quick", action="store_true", help="small CPU run (96x320, 300 steps)")
     parser.add_argument("--model", default=defaults.model, choices=list_models())
     parser.add_argument("--restorer", help="a kpn checkpoint to put in front, frozen")
     parser.add_argument("--data", default=defaults.data, choices=["scenes", "kitti"])

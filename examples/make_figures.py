@@ -1,0 +1,43 @@
+"""The README's figures, from the embedded data: LaneScenes samples and RCFLane's layers.
+
+python examples/make_figures.py --out docs
+"""
+
+import argparse
+from pathlib import Path
+
+import torch
+from kornia.io import write_image
+
+from depth.data import LaneScenes
+from depth.viz import colorize, depth_figure
+from rainaug import PRESETS
+from rainaug import functional as RF
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", default="docs")
+    parser.add_argument("--size", default="188x621", help="HxW (half of KITTI's 375x1242)")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    height, width = (int(v) for v in args.size.split("x"))
+    out = Path(args.out)
+
+    images, depths = LaneScenes(4, size=(height, width), seed=args.seed).batch(range(4))
+    depth_figure(out / "lane_scenes.png", [images, depths], ["image", "depth"])
+
+    generator = torch.Generator().manual_seed(args.seed)
+    params = RF.sample_params(1, height, width, PRESETS["rainkitti"], generator=generator)
+    layers = RF.rcflane(images[:1], params, return_layers=True)
+    tiles = [images[0], layers["rain"][0], layers["o1"][0], layers["o2"][0]]
+    tiles += [layers["transmission"][0], layers["output"][0]]
+    tiles = [t.expand(3, -1, -1) for t in tiles]
+    grid = torch.cat([torch.cat(tiles[:3], dim=-1), torch.cat(tiles[3:], dim=-1)], dim=-2)
+    write_image(out / "rcflane_layers.png", (grid * 255).round().to(torch.uint8))
+    print(f"wrote {out / 'lane_scenes.png'} (image | depth, {colorize.__name__} log scale)")
+    print(f"wrote {out / 'rcflane_layers.png'} (clean | rain | o1 / o2 | transmission | output)")
+
+
+if __name__ == "__main__":
+    main()
