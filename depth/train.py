@@ -25,14 +25,16 @@ from depth.models import MODELS
 from kpn.engine import (
     Distributed,
     JsonlLogger,
-    capture_rng,
-    latest_checkpoint,
+    StepLoader,
+    check_finite,
     load_checkpoint,
     load_model,
-    model_state,
-    restore_rng,
+    progress_bar,
+    restore_training,
+    resume_state,
     save_checkpoint,
     setup_distributed,
+    training_state,
 )
 from rainaug import PRESETS, RCFLaneAug
 from rainaug.functional import rcflane, sample_params
@@ -110,50 +112,13 @@ class SceneBatches:
         return self.scenes.batch(indices, self.dist.device)
 
 
-class KittiBatches:
-    """KITTI batches: an epoch-seeded permutation, sharded per rank, resumable at a step."""
-
-    def __init__(self, config: DepthTrainConfig, dist: Distributed) -> None:
-        for name in ("raw_root", "gt_root", "split"):
-            if getattr(config, name) is None:
-                raise ValueError(f"{name}: required with data='kitti'")
-        self.dataset = KITTIDepth(
-            config.raw_root, config.gt_root, config.split, "train", tuple(config.size)
-        )
-        self.config, self.dist = config, dist
-        self.per_epoch = len(self.dataset) // (config.batch * dist.world_size)
-        if self.per_epoch == 0:
-            raise ValueError(
-                f"split: {len(self.dataset)} samples cannot fill one batch on every rank"
-            )
-        self._epoch, self._iterator = None, None
-
-    def _loader(self, epoch: int, skip: int):
-        """This rank's share of epoch ``epoch``, from batch ``skip`` on."""
-        order = torch.randperm(
-            len(self.dataset), generator=torch.Generator().manual_seed(self.config.seed + epoch)
-        )
-        per_step = self.config.batch * self.dist.world_size
-        steps = order[skip * per_step : self.per_epoch * per_step].view(-1, per_step)
-        mine = steps[:, self.dist.rank :: self.dist.world_size].flatten().tolist()
-        # Worker seeds come from this generator: a resumed epoch draws the same augmentations.
-        generator = torch.Generator().manual_seed(hash((self.config.seed, epoch, skip)) % 2**31)
-        loader = torch.utils.data.DataLoader(
-            torch.utils.data.Subset(self.dataset, mine),
-            batch_size=self.config.batch,
-            num_workers=self.config.workers,
-            generator=generator,
-        )
-        return iter(loader)
-
-    def get(self, step: int) -> tuple[Tensor, Tensor]:
-        epoch, position = divmod(step, self.per_epoch)
-        if self._epoch != epoch or self._iterator is None:
-            self._iterator, self._epoch = self._loader(epoch, position), epoch
-        images, depths = next(self._iterator)
-        return images.to(self.dist.device, non_blocking=True), depths.to(
-            self.dist.device, non_blocking=True
-        )
+def kitti_batches(config: DepthTrainConfig, dist: Distributed) -> StepLoader:
+    """KITTI training batches, resumable at a step."""
+    for name in ("raw_root", "gt_root", "split"):
+        if getattr(config, name) is None:
+            raise ValueError(f"{name}: required with data='kitti'")
+    dataset = KITTIDepth(config.raw_root, config.gt_root, config.split, "train", tuple(config.size))
+    return StepLoader(dataset, config.batch, config.seed, dist, config.workers)
 
 
 def held_out_set(config: DepthTrainConfig, device: torch.device) -> tuple[Tensor, Tensor, Tensor]:
@@ -213,13 +178,13 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
     trainable = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.AdamW(trainable, lr=config.lr, weight_decay=config.weight_decay)
     scheduler = poly_schedule(optimizer, config.steps)
-    step = _maybe_resume(config, model, optimizer, scheduler, dist)
+    step = _maybe_resume(config, model, optimizer, scheduler, dist.device, dist.rank)
     wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model
-    batches = (KittiBatches if config.data == "kitti" else SceneBatches)(config, dist)
+    batches = (kitti_batches if config.data == "kitti" else SceneBatches)(config, dist)
     rain = RCFLaneAug.from_preset(config.rain).to(dist.device)
     logger = JsonlLogger(out / "log.jsonl", enabled=dist.is_main)
     held_out = held_out_set(config, dist.device) if dist.is_main else None
-    progress = _progress_bar(config.steps, step, dist.is_main)
+    progress = progress_bar(config.steps, step, dist.is_main, "train depth")
     metrics: dict[str, Any] = {}
     model.train()
     while step < config.steps:
@@ -230,11 +195,7 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
         loss = silog_loss(pred, depth)
         if config.gradient_weight:
             loss = loss + config.gradient_weight * gradient_loss(pred, depth)
-        if not torch.isfinite(loss):
-            raise FloatingPointError(
-                f"step {step}: loss is {float(loss.detach())}; "
-                "stopping before the weights are corrupted"
-            )
+        check_finite(loss, step)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
@@ -262,58 +223,19 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
 
 
 def _training_state(config, model, optimizer, scheduler, step) -> dict[str, Any]:
-    depth_state = model_state(model.depth_model)
-    return depth_state | {
-        "optimizer": optimizer.state_dict(),
-        "scheduler": scheduler.state_dict(),
-        "step": step,
-        "rng": capture_rng(),
-        "config": _plain(asdict(config)),
-        "restorer": config.restorer,
-    }
+    state = training_state(model.depth_model, optimizer, scheduler, step, asdict(config))
+    return state | {"restorer": config.restorer}
 
 
-def _plain(value: Any) -> Any:
-    """Checkpoint-safe values (``weights_only`` loading accepts lists, not tuples of tuples)."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, tuple | list):
-        return [_plain(v) for v in value]
-    return value
-
-
-def _maybe_resume(config, model, optimizer, scheduler, dist) -> int:
-    if config.resume is None:
-        return 0
-    path = (
-        latest_checkpoint(Path(config.out) / "checkpoints")
-        if config.resume == "auto"
-        else Path(config.resume)
-    )
-    if path is None:
-        return 0  # "auto" with nothing saved yet: a fresh start
-    state = load_checkpoint(path, map_location=dist.device)
+def _maybe_resume(config, model, optimizer, scheduler, device, rank) -> int:
+    state = resume_state(config.resume, config.out, device)
+    if state is None:
+        return 0  # nothing to resume ("auto" before the first checkpoint): a fresh start
     if state.get("model") != config.model:
         raise ValueError(
-            f"resume: {path} holds a {state.get('model')!r} model, not {config.model!r}"
+            f"resume: the checkpoint holds a {state.get('model')!r} model, not {config.model!r}"
         )
-    model.depth_model.load_state_dict(state["state_dict"])
-    optimizer.load_state_dict(state["optimizer"])
-    scheduler.load_state_dict(state["scheduler"])
-    restore_rng(state["rng"])
-    if dist.rank:  # the saved RNG is rank 0's; other ranks keep distinct streams
-        torch.manual_seed(config.seed + dist.rank + 7919 * int(state["step"]))
-    return int(state["step"])
-
-
-def _progress_bar(total: int, initial: int, enabled: bool):
-    if not enabled:
-        return None
-    try:
-        from tqdm import tqdm
-    except ImportError:  # tqdm comes with the [examples] extra
-        return None
-    return tqdm(total=total, initial=initial, desc="train depth", unit="step")
+    return restore_training(state, model.depth_model, optimizer, scheduler, config.seed, rank)
 
 
 @torch.no_grad()

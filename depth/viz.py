@@ -6,8 +6,9 @@ import math
 from pathlib import Path
 
 import torch
-from kornia.io import write_image
 from torch import Tensor
+
+from kpn.viz import write_grid
 
 # Anchor colours of matplotlib's "magma" map at 0, 1/4, 1/2, 3/4, 1 (dark = far, bright = near).
 _MAGMA = (
@@ -50,8 +51,4 @@ def depth_figure(
     if len(panels) != len(names):
         raise ValueError(f"names: expected {len(panels)} names, got {len(names)}")
     columns = [p.float().clamp(0, 1) if p.shape[1] == 3 else colorize(p, max_depth) for p in panels]
-    grid = torch.cat([torch.cat(list(column), dim=-2) for column in columns], dim=-1)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_image(path, (grid * 255).round().to(torch.uint8).cpu())
-    return path
+    return write_grid(path, columns)

@@ -1,16 +1,44 @@
 """kpn: per-pixel kernel prediction networks (KPN, DLKPN) that restore rainy images.
 
-The networks arrive with the kpn issue; this package already holds the registry that names them
-and the training machinery (:mod:`kpn.engine`) both trainers share.
+>>> from kpn import create_model
+>>> model = create_model("dlkpn_s")
 """
 
+from torch import nn
+
 from kpn.engine import Registry
+from kpn.filtering import pixel_filter, pixel_filter_dilations
+from kpn.models import DLKPN, KPN
 
 MODELS = Registry("kpn")
 
+# name: (class, kwargs). kpn_efderain has EfDeRain's widths (about 27M parameters).
+_VARIANTS = {
+    "kpn_s": (KPN, {"widths": (32, 64, 128, 256, 256)}),
+    "kpn_efderain": (KPN, {"widths": (64, 128, 256, 512, 512)}),
+    "dlkpn_s": (DLKPN, {"widths": (32, 64, 128, 256, 256), "light_widths": (8, 16, 32, 64, 64)}),
+    "dlkpn_base": (
+        DLKPN,
+        {"widths": (64, 128, 256, 512, 512), "light_widths": (16, 32, 64, 128, 128)},
+    ),
+}
 
-def create_model(name: str, **kwargs) -> "torch.nn.Module":  # noqa: F821
-    """Build a registered restorer by name (see :func:`list_models`)."""
+
+def _register(name: str, cls: type[nn.Module], defaults: dict) -> None:
+    MODELS.register(name)(lambda **kwargs: cls(**(defaults | kwargs)))
+
+
+for _name, (_cls, _defaults) in _VARIANTS.items():
+    _register(_name, _cls, _defaults)
+
+
+def create_model(name: str, **kwargs) -> nn.Module:
+    """Build a registered restorer by name (see :func:`list_models`).
+
+    Example:
+        >>> type(create_model("kpn_s")).__name__
+        'KPN'
+    """
     return MODELS.create(name, **kwargs)
 
 
@@ -19,4 +47,12 @@ def list_models() -> list[str]:
     return MODELS.names()
 
 
-__all__ = ["MODELS", "create_model", "list_models"]
+__all__ = [
+    "DLKPN",
+    "KPN",
+    "MODELS",
+    "create_model",
+    "list_models",
+    "pixel_filter",
+    "pixel_filter_dilations",
+]

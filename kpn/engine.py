@@ -231,3 +231,123 @@ class JsonlLogger:
         if not self.path.exists():
             return []
         return [json.loads(line) for line in self.path.read_text().splitlines() if line.strip()]
+
+
+def plain(value: Any) -> Any:
+    """Checkpoint-safe values: tuples become lists (``weights_only`` loading takes plain types)."""
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items()}
+    if isinstance(value, tuple | list):
+        return [plain(v) for v in value]
+    return value
+
+
+def check_finite(loss: Tensor, step: int) -> None:
+    """Stop before a non-finite loss reaches the weights, naming the step."""
+    if not torch.isfinite(loss):
+        raise FloatingPointError(
+            f"step {step}: loss is {float(loss.detach())}; stopping before the weights are corrupted"
+        )
+
+
+def progress_bar(total: int, initial: int, enabled: bool, desc: str):
+    """A tqdm bar on rank 0 when tqdm is installed (the [examples] extra), else None."""
+    if not enabled:
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, initial=initial, desc=desc, unit="step")
+
+
+def resume_state(
+    resume: str | None, out: str | Path, device: torch.device
+) -> dict[str, Any] | None:
+    """The checkpoint to resume from: a path, ``"auto"`` (newest in ``out/checkpoints``) or None."""
+    if resume is None:
+        return None
+    path = latest_checkpoint(Path(out) / "checkpoints") if resume == "auto" else Path(resume)
+    return None if path is None else load_checkpoint(path, map_location=device)
+
+
+def restore_training(
+    state: Mapping[str, Any], model: nn.Module, optimizer, scheduler, seed: int, rank: int
+) -> int:
+    """Load weights, optimiser, scheduler and RNG from ``state``; returns the step to continue at.
+
+    The saved RNG state is rank 0's; other ranks reseed from (seed, rank, step), so each keeps a
+    distinct and reproducible stream.
+    """
+    model.load_state_dict(state["state_dict"])
+    optimizer.load_state_dict(state["optimizer"])
+    scheduler.load_state_dict(state["scheduler"])
+    restore_rng(state["rng"])
+    step = int(state["step"])
+    if rank:
+        torch.manual_seed(seed + rank + 7919 * step)
+    return step
+
+
+def training_state(
+    model: nn.Module, optimizer, scheduler, step: int, config: Mapping[str, Any]
+) -> dict[str, Any]:
+    """Everything needed to resume exactly, as plain data."""
+    return model_state(model) | {
+        "optimizer": optimizer.state_dict(),
+        "scheduler": scheduler.state_dict(),
+        "step": step,
+        "rng": capture_rng(),
+        "config": plain(dict(config)),
+    }
+
+
+class StepLoader:
+    """Batches of a map-style dataset addressed by step: an epoch-seeded permutation, sharded per
+    rank, that a resumed run re-enters at the exact batch (and worker seeds) where it stopped."""
+
+    def __init__(self, dataset, batch: int, seed: int, dist: Distributed, workers: int = 2) -> None:
+        self.dataset, self.batch, self.seed, self.dist, self.workers = (
+            dataset,
+            batch,
+            seed,
+            dist,
+            workers,
+        )
+        self.per_epoch = len(dataset) // (batch * dist.world_size)
+        if self.per_epoch == 0:
+            raise ValueError(
+                f"dataset: {len(dataset)} samples cannot fill one batch on each of {dist.world_size} ranks"
+            )
+        self._epoch: int | None = None
+        self._iterator = None
+
+    def _loader(self, epoch: int, skip: int):
+        order = torch.randperm(
+            len(self.dataset), generator=torch.Generator().manual_seed(self.seed + epoch)
+        )
+        per_step = self.batch * self.dist.world_size
+        steps = order[skip * per_step : self.per_epoch * per_step].view(-1, per_step)
+        mine = steps[:, self.dist.rank :: self.dist.world_size].flatten().tolist()
+        # Worker seeds come from this generator: a resumed epoch draws the same augmentations.
+        generator = torch.Generator().manual_seed(
+            (self.seed * 1_000_003 + epoch * 7919 + skip) % 2**31
+        )
+        subset = torch.utils.data.Subset(self.dataset, mine)
+        loader = torch.utils.data.DataLoader(
+            subset, self.batch, num_workers=self.workers, generator=generator
+        )
+        return iter(loader)
+
+    def get(self, step: int):
+        """The batch of this rank at ``step``, moved to the rank's device."""
+        epoch, position = divmod(step, self.per_epoch)
+        if self._epoch != epoch or self._iterator is None:
+            self._iterator, self._epoch = self._loader(epoch, position), epoch
+        return tuple(
+            t.to(self.dist.device, non_blocking=True) for t in _as_tuple(next(self._iterator))
+        )
+
+
+def _as_tuple(batch: Any) -> tuple:
+    return tuple(batch) if isinstance(batch, list | tuple) else (batch,)

@@ -1,0 +1,33 @@
+"""Restoration losses: EfDeRain v3's L1 + 0.2 (1 - SSIM), and DLKPN's deep supervision."""
+
+from __future__ import annotations
+
+from torch import Tensor
+
+from kpn.metrics import ssim
+
+SSIM_WEIGHT = 0.2  # EfDeRain v3
+FINAL_WEIGHT, LAYER1_WEIGHT = 0.6, 0.4  # DLKPN: most weight on Of, layer 1 supervised too
+
+
+def restoration_loss(pred: Tensor, target: Tensor) -> Tensor:
+    """``L1 + 0.2 * (1 - SSIM)``.
+
+    Shape:
+        - pred, target: ``(B, C, H, W)``.
+    """
+    return (pred - target).abs().mean() + SSIM_WEIGHT * (1 - ssim(pred, target))
+
+
+def dlkpn_loss(
+    stages: dict[str, Tensor], target: Tensor, layer1_target: Tensor | None = None
+) -> Tensor:
+    """``0.6 L(Of, target) + 0.4 L(Om, layer1_target or target)``.
+
+    ``layer1_target`` gives layer 1 a stage target, e.g. RCFLane's ``o1`` (rain without darkening
+    and fog), so that layer 1 learns the photometric part and layer 2 the streaks.
+    """
+    om_target = target if layer1_target is None else layer1_target
+    return FINAL_WEIGHT * restoration_loss(stages["of"], target) + LAYER1_WEIGHT * restoration_loss(
+        stages["om"], om_target
+    )

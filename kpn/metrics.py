@@ -1,0 +1,57 @@
+"""Restoration quality on [0, 1] images: PSNR and SSIM per image, averaged over the batch."""
+
+from __future__ import annotations
+
+import torch
+from kornia.metrics import ssim as kornia_ssim
+from torch import Tensor
+
+SSIM_WINDOW = 11  # Wang et al.'s Gaussian window (sigma 1.5), as in skimage's gaussian_weights mode
+
+
+def _check(pred: Tensor, target: Tensor) -> None:
+    if pred.shape != target.shape or pred.ndim != 4:
+        raise ValueError(
+            f"target: expected the shape of pred {tuple(pred.shape)} (B, C, H, W), got {tuple(target.shape)}"
+        )
+
+
+def psnr(pred: Tensor, target: Tensor, max_val: float = 1.0, reduction: str = "mean") -> Tensor:
+    """Peak signal-to-noise ratio in dB, per image: ``10 log10(max^2 / mse)``.
+
+    Args:
+        pred: restored images.
+        target: clean images.
+        max_val: the dynamic range (1 for [0, 1] images).
+        reduction: ``"mean"`` over the batch or ``"none"`` for ``(B,)``.
+
+    Shape:
+        - pred, target: ``(B, C, H, W)``.
+
+    Example:
+        >>> x = torch.rand(2, 3, 16, 16)
+        >>> round(float(psnr((x + 0.1).clamp(0, 1), x)), 0) >= 20
+        True
+    """
+    _check(pred, target)
+    mse = ((pred.float() - target.float()) ** 2).flatten(1).mean(1)
+    values = 10 * torch.log10(max_val**2 / mse.clamp_min(1e-12))
+    return values.mean() if reduction == "mean" else values
+
+
+def ssim(pred: Tensor, target: Tensor, max_val: float = 1.0, reduction: str = "mean") -> Tensor:
+    """Structural similarity (11x11 Gaussian window), per image, through ``kornia.metrics.ssim``.
+
+    Shape:
+        - pred, target: ``(B, C, H, W)``.
+
+    Example:
+        >>> x = torch.rand(1, 3, 16, 16)
+        >>> float(ssim(x, x))
+        1.0
+    """
+    _check(pred, target)
+    values = (
+        kornia_ssim(pred.float(), target.float(), SSIM_WINDOW, max_val=max_val).flatten(1).mean(1)
+    )
+    return values.mean() if reduction == "mean" else values

@@ -1,0 +1,216 @@
+"""KPN (EfDeRain-style) and the dual-layer DLKPN, with a registry of named variants."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from kpn.filtering import DEFAULT_DILATIONS, pixel_filter_dilations
+
+PAD_MULTIPLE = 16  # four 2x poolings in the U-Net
+MODES = ("full", "single", "adaptive")
+
+
+class PlainBlock(nn.Sequential):
+    """Three 3x3 conv + ReLU (EfDeRain's ``Basic`` without attention)."""
+
+    def __init__(self, cin: int, cout: int) -> None:
+        layers: list[nn.Module] = []
+        for i in range(3):
+            layers += [
+                nn.Conv2d(cin if i == 0 else cout, cout, 3, padding=1),
+                nn.ReLU(inplace=True),
+            ]
+        super().__init__(*layers)
+
+
+def _up(x: Tensor, like: Tensor) -> Tensor:
+    return F.interpolate(x, size=like.shape[-2:], mode="bilinear", align_corners=False)
+
+
+class KernelUNet(nn.Module):
+    """U-Net predicting ``out_channels`` maps at full resolution (EfDeRain's layout).
+
+    Encoder levels at 1, 1/2, ... 1/2^(n-1) (average-pool down); the decoder climbs back to 1/2
+    with skips, and the last level is upsampled to full resolution and mixed by a 1x1 conv.
+    """
+
+    def __init__(self, cin: int, widths: tuple[int, ...], out_channels: int) -> None:
+        super().__init__()
+        self.encoder = nn.ModuleList(
+            PlainBlock(a, b) for a, b in zip((cin, *widths[:-1]), widths, strict=True)
+        )
+        decoder, below = [], widths[-1]
+        for level in range(len(widths) - 2, 0, -1):  # decode back to 1/2 resolution
+            width = widths[level] if level > 1 else out_channels
+            decoder.append(PlainBlock(widths[level] + below, width))
+            below = width
+        self.decoder = nn.ModuleList(decoder)
+        self.head = nn.Conv2d(out_channels, out_channels, 1)
+
+    def forward(self, x: Tensor) -> Tensor:
+        """Run the module (see the class docstring for shapes)."""
+        features = [self.encoder[0](x)]
+        for block in self.encoder[1:]:
+            features.append(block(F.avg_pool2d(features[-1], 2)))
+        y = features[-1]
+        for block, skip in zip(self.decoder, reversed(features[1:-1]), strict=True):
+            y = block(torch.cat([skip, _up(y, skip)], dim=1))
+        return self.head(_up(y, x))
+
+
+def _pad(x: Tensor) -> tuple[Tensor, tuple[int, int]]:
+    height, width = x.shape[-2:]
+    pad_h, pad_w = (-height) % PAD_MULTIPLE, (-width) % PAD_MULTIPLE
+    return (F.pad(x, (0, pad_w, 0, pad_h), mode="replicate") if pad_h or pad_w else x), (
+        height,
+        width,
+    )
+
+
+def _check_image(x: Tensor, channels: int) -> None:
+    if not isinstance(x, Tensor) or not x.is_floating_point():
+        raise TypeError(
+            f"x: expected a float image tensor, got {getattr(x, 'dtype', type(x).__name__)}"
+        )
+    if x.ndim != 4 or x.shape[1] != channels:
+        raise ValueError(f"x: expected shape (B, {channels}, H, W), got {tuple(x.shape)}")
+
+
+class KernelLayer(nn.Module):
+    """Predict per-pixel kernels from ``guide``, apply them to ``source`` at every dilation, fuse."""
+
+    def __init__(
+        self,
+        guide_channels: int,
+        widths: tuple[int, ...],
+        kernel_size: int,
+        channels: int = 3,
+        dilations: tuple[int, ...] = DEFAULT_DILATIONS,
+    ) -> None:
+        super().__init__()
+        self.dilations = dilations
+        self.predictor = KernelUNet(guide_channels, widths, channels * kernel_size**2)
+        self.fuse = nn.Conv2d(channels * len(dilations), channels, 3, padding=1)
+
+    def forward(self, guide: Tensor, source: Tensor) -> Tensor:
+        """Filter ``source`` with the kernels predicted from ``guide`` (same size, padded)."""
+        kernels = self.predictor(guide)
+        return self.fuse(pixel_filter_dilations(source, kernels, self.dilations))
+
+
+class KPN(nn.Module):
+    """Single-layer kernel prediction network (EfDeRain).
+
+    A U-Net of plain blocks predicts one K x K kernel per pixel and channel; the same kernels are
+    applied at dilations 1, 2, 3, 4 and the four results fused by a 3x3 conv. Any H, W (padded to
+    a multiple of 16 inside, cropped back); eval-mode output is clamped to [0, 1].
+
+    Args:
+        widths: U-Net widths per level (EfDeRain: 64, 128, 256, 512, 512).
+        kernel_size: K (odd).
+        channels: image channels.
+
+    Shape:
+        - Input: ``(B, C, H, W)`` in [0, 1]; Output: ``(B, C, H, W)``.
+
+    Example:
+        >>> KPN(widths=(8, 16, 16, 32, 32))(torch.rand(1, 3, 30, 41)).shape
+        torch.Size([1, 3, 30, 41])
+    """
+
+    def __init__(
+        self,
+        widths: tuple[int, ...] = (32, 64, 128, 256, 256),
+        kernel_size: int = 3,
+        channels: int = 3,
+    ):
+        super().__init__()
+        if kernel_size % 2 == 0 or kernel_size < 1:
+            raise ValueError(f"kernel_size: expected an odd size >= 1, got {kernel_size}")
+        self.channels = channels
+        self.layer = KernelLayer(channels, tuple(widths), kernel_size, channels)
+
+    def forward(self, x: Tensor) -> Tensor:
+        """Restore ``x``."""
+        _check_image(x, self.channels)
+        padded, (height, width) = _pad(x)
+        out = self.layer(padded, padded)[..., :height, :width]
+        return out if self.training else out.clamp(0, 1)
+
+
+class DLKPN(nn.Module):
+    """Dual-layer KPN: layer 1 (a KPN) gives ``Om``; a lighter layer 2 predicts a second,
+    independent kernel set from ``(x, Om)`` and filters ``Om`` into ``Of``.
+
+    Modes: ``"full"`` (both layers), ``"single"`` (layer 1 only) and ``"adaptive"``: a cheap
+    per-sample severity, the mean absolute change layer 1 made (``|Om - x|``), decides which
+    samples need layer 2; near-clean inputs (severity below ``threshold``) skip it.
+
+    Args:
+        widths: layer-1 U-Net widths.
+        light_widths: layer-2 U-Net widths (small: layer 2 must stay cheap).
+        kernel_size: K for both layers.
+        mode: ``"full"``, ``"single"`` or ``"adaptive"``.
+        threshold: adaptive-mode severity below which layer 2 is skipped.
+
+    Shape:
+        - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 3, H, W)``.
+
+    Example:
+        >>> model = DLKPN(widths=(8, 16, 16, 32, 32), light_widths=(8, 8, 16, 16, 16))
+        >>> stages = model(torch.rand(2, 3, 32, 48), return_stages=True)
+        >>> sorted(stages)
+        ['of', 'om', 'severity', 'used_layer2']
+    """
+
+    def __init__(
+        self,
+        widths: tuple[int, ...] = (32, 64, 128, 256, 256),
+        light_widths: tuple[int, ...] = (8, 16, 32, 64, 64),
+        kernel_size: int = 3,
+        mode: str = "full",
+        threshold: float = 0.02,
+        channels: int = 3,
+    ) -> None:
+        super().__init__()
+        self.layer1 = KPN(widths, kernel_size, channels)
+        self.layer2 = KernelLayer(2 * channels, tuple(light_widths), kernel_size, channels)
+        self.channels = channels
+        self.threshold = threshold
+        self.mode = mode
+
+    @property
+    def mode(self) -> str:
+        """``"full"``, ``"single"`` or ``"adaptive"``."""
+        return self._mode
+
+    @mode.setter
+    def mode(self, value: str) -> None:
+        if value not in MODES:
+            raise ValueError(f"mode: expected one of {MODES}, got {value!r}")
+        self._mode = value
+
+    def forward(self, x: Tensor, return_stages: bool = False) -> Tensor | dict[str, Tensor]:
+        """Restore ``x``; with ``return_stages`` also ``om``, ``severity`` and ``used_layer2``."""
+        _check_image(x, self.channels)
+        padded, (height, width) = _pad(x)
+        om = self.layer1.layer(padded, padded)
+        severity = (om - padded).abs().mean(dim=(1, 2, 3)).detach()
+        use = torch.full_like(severity, self.mode != "single", dtype=torch.bool)
+        if self.mode == "adaptive":
+            use = severity >= self.threshold
+        of = om
+        if bool(use.all()):
+            of = self.layer2(torch.cat([padded, om], dim=1), om)
+        elif bool(use.any()):  # layer 2 on the severe samples only, one batched call
+            index = use.nonzero().flatten()
+            refined = self.layer2(torch.cat([padded[index], om[index]], dim=1), om[index])
+            of = om.index_copy(0, index, refined)
+        om, of = om[..., :height, :width], of[..., :height, :width]
+        if not self.training:
+            om, of = om.clamp(0, 1), of.clamp(0, 1)
+        if return_stages:
+            return {"om": om, "of": of, "severity": severity, "used_layer2": use}
+        return of
