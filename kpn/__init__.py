@@ -14,12 +14,14 @@ MODELS = Registry("kpn")
 
 # name: (class, kwargs). kpn_efderain has EfDeRain's widths (about 27M parameters).
 _VARIANTS = {
+    "kpn_t": (KPN, {"widths": (16, 32, 64, 128, 128)}),  # tiny: CPU quick runs
     "kpn_s": (KPN, {"widths": (32, 64, 128, 256, 256)}),
     "kpn_efderain": (KPN, {"widths": (64, 128, 256, 512, 512)}),
+    "dlkpn_t": (DLKPN, {"widths": (16, 32, 64, 128, 128), "light_widths": (8, 8, 16, 32, 32)}),
     "dlkpn_s": (DLKPN, {"widths": (32, 64, 128, 256, 256), "light_widths": (8, 16, 32, 64, 64)}),
     "dlkpn_base": (
         DLKPN,
-        {"widths": (64, 128, 256, 512, 512), "light_widths": (16, 32, 64, 128, 128)},
+        {"widths": (64, 128, 256, 512, 512), "light_widths": (8, 16, 32, 64, 64)},
     ),
 }
 

@@ -246,7 +246,8 @@ def check_finite(loss: Tensor, step: int) -> None:
     """Stop before a non-finite loss reaches the weights, naming the step."""
     if not torch.isfinite(loss):
         raise FloatingPointError(
-            f"step {step}: loss is {float(loss.detach())}; stopping before the weights are corrupted"
+            f"step {step}: loss is {float(loss.detach())}; "
+            "stopping before the weights are corrupted"
         )
 
 
@@ -303,8 +304,12 @@ def training_state(
 
 
 class StepLoader:
-    """Batches of a map-style dataset addressed by step: an epoch-seeded permutation, sharded per
-    rank, that a resumed run re-enters at the exact batch (and worker seeds) where it stopped."""
+    """Batches of a map-style dataset addressed by step, resumable at the exact batch.
+
+    Each epoch is a seeded permutation, sharded per rank. Every item's random draws (crops,
+    flips, jitter) are seeded by (seed, epoch, position in the epoch), so a resumed run sees the
+    same augmented batches as an uninterrupted one, whatever the number of workers.
+    """
 
     def __init__(self, dataset, batch: int, seed: int, dist: Distributed, workers: int = 2) -> None:
         self.dataset, self.batch, self.seed, self.dist, self.workers = (
@@ -317,7 +322,8 @@ class StepLoader:
         self.per_epoch = len(dataset) // (batch * dist.world_size)
         if self.per_epoch == 0:
             raise ValueError(
-                f"dataset: {len(dataset)} samples cannot fill one batch on each of {dist.world_size} ranks"
+                f"dataset: {len(dataset)} samples cannot fill a batch of {batch} "
+                f"on {dist.world_size} ranks"
             )
         self._epoch: int | None = None
         self._iterator = None
@@ -327,17 +333,15 @@ class StepLoader:
             len(self.dataset), generator=torch.Generator().manual_seed(self.seed + epoch)
         )
         per_step = self.batch * self.dist.world_size
-        steps = order[skip * per_step : self.per_epoch * per_step].view(-1, per_step)
-        mine = steps[:, self.dist.rank :: self.dist.world_size].flatten().tolist()
-        # Worker seeds come from this generator: a resumed epoch draws the same augmentations.
-        generator = torch.Generator().manual_seed(
-            (self.seed * 1_000_003 + epoch * 7919 + skip) % 2**31
+        positions = torch.arange(skip * per_step, self.per_epoch * per_step).view(-1, per_step)
+        mine = positions[:, self.dist.rank :: self.dist.world_size].flatten()
+        items = _SeededItems(
+            self.dataset,
+            order[mine].tolist(),
+            (self.seed * 1_000_003 + epoch) * 100_003,
+            mine.tolist(),
         )
-        subset = torch.utils.data.Subset(self.dataset, mine)
-        loader = torch.utils.data.DataLoader(
-            subset, self.batch, num_workers=self.workers, generator=generator
-        )
-        return iter(loader)
+        return iter(torch.utils.data.DataLoader(items, self.batch, num_workers=self.workers))
 
     def get(self, step: int):
         """The batch of this rank at ``step``, moved to the rank's device."""
@@ -347,6 +351,21 @@ class StepLoader:
         return tuple(
             t.to(self.dist.device, non_blocking=True) for t in _as_tuple(next(self._iterator))
         )
+
+
+class _SeededItems(torch.utils.data.Dataset):
+    """``dataset[indices[i]]``, the torch RNG seeded by ``base + positions[i]`` (then restored)."""
+
+    def __init__(self, dataset, indices: list[int], base: int, positions: list[int]) -> None:
+        self.dataset, self.indices, self.base, self.positions = dataset, indices, base, positions
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    def __getitem__(self, i: int):
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed((self.base + self.positions[i]) % 2**63)
+            return self.dataset[self.indices[i]]
 
 
 def _as_tuple(batch: Any) -> tuple:

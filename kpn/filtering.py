@@ -32,7 +32,8 @@ def _kernel_size(x: Tensor, kernels: Tensor) -> tuple[int, bool]:
     batch, channels = x.shape[:2]
     if kernels.shape[0] != batch or kernels.shape[-2:] != x.shape[-2:]:
         raise ValueError(
-            f"kernels: expected batch {batch} and size {tuple(x.shape[-2:])} like x, got {tuple(kernels.shape)}"
+            f"kernels: expected batch {batch} and size {tuple(x.shape[-2:])} like x, "
+            f"got {tuple(kernels.shape)}"
         )
     taps = kernels.shape[1]
     if taps % channels == 0 and _is_square(taps // channels):

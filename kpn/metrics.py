@@ -12,7 +12,8 @@ SSIM_WINDOW = 11  # Wang et al.'s Gaussian window (sigma 1.5), as in skimage's g
 def _check(pred: Tensor, target: Tensor) -> None:
     if pred.shape != target.shape or pred.ndim != 4:
         raise ValueError(
-            f"target: expected the shape of pred {tuple(pred.shape)} (B, C, H, W), got {tuple(target.shape)}"
+            f"target: expected the shape of pred {tuple(pred.shape)} (B, C, H, W), "
+            f"got {tuple(target.shape)}"
         )
 
 
@@ -34,13 +35,14 @@ def psnr(pred: Tensor, target: Tensor, max_val: float = 1.0, reduction: str = "m
         True
     """
     _check(pred, target)
-    mse = ((pred.float() - target.float()) ** 2).flatten(1).mean(1)
+    dtype = torch.promote_types(pred.dtype, torch.float32)
+    mse = ((pred.to(dtype) - target.to(dtype)) ** 2).flatten(1).mean(1)
     values = 10 * torch.log10(max_val**2 / mse.clamp_min(1e-12))
     return values.mean() if reduction == "mean" else values
 
 
 def ssim(pred: Tensor, target: Tensor, max_val: float = 1.0, reduction: str = "mean") -> Tensor:
-    """Structural similarity (11x11 Gaussian window), per image, through ``kornia.metrics.ssim``.
+    """SSIM (11x11 Gaussian window, sigma 1.5) per image, via ``kornia.metrics.ssim``.
 
     Shape:
         - pred, target: ``(B, C, H, W)``.
@@ -51,7 +53,10 @@ def ssim(pred: Tensor, target: Tensor, max_val: float = 1.0, reduction: str = "m
         1.0
     """
     _check(pred, target)
-    values = (
-        kornia_ssim(pred.float(), target.float(), SSIM_WINDOW, max_val=max_val).flatten(1).mean(1)
+    dtype = torch.promote_types(pred.dtype, torch.float32)  # float64 stays float64
+    # "valid": the window never leaves the image, as in scikit-image (they agree to 1e-9)
+    ssim_map = kornia_ssim(
+        pred.to(dtype), target.to(dtype), SSIM_WINDOW, max_val=max_val, padding="valid"
     )
+    values = ssim_map.flatten(1).mean(1)
     return values.mean() if reduction == "mean" else values

@@ -79,7 +79,7 @@ def _check_image(x: Tensor, channels: int) -> None:
 
 
 class KernelLayer(nn.Module):
-    """Predict per-pixel kernels from ``guide``, apply them to ``source`` at every dilation, fuse."""
+    """Predict per-pixel kernels from ``guide``; apply them to ``source`` at each dilation; fuse."""
 
     def __init__(
         self,
@@ -93,6 +93,25 @@ class KernelLayer(nn.Module):
         self.dilations = dilations
         self.predictor = KernelUNet(guide_channels, widths, channels * kernel_size**2)
         self.fuse = nn.Conv2d(channels * len(dilations), channels, 3, padding=1)
+        self._start_as_identity(kernel_size, channels)
+
+    @torch.no_grad()
+    def _start_as_identity(self, kernel_size: int, channels: int) -> None:
+        """Initialise so the layer begins as the identity: centre-tap kernels, averaged dilations.
+
+        Training then starts from "output = input" (the rainy image's PSNR) and learns the
+        correction, instead of first having to learn to reproduce the image from random kernels.
+        """
+        head = self.predictor.head
+        head.weight.mul_(0.01)
+        head.bias.zero_()
+        centre = (kernel_size**2) // 2
+        head.bias.view(channels, kernel_size**2)[:, centre] = 1.0
+        self.fuse.weight.zero_()
+        self.fuse.bias.zero_()
+        for d in range(len(self.dilations)):
+            for c in range(channels):
+                self.fuse.weight[c, d * channels + c, 1, 1] = 1.0 / len(self.dilations)
 
     def forward(self, guide: Tensor, source: Tensor) -> Tensor:
         """Filter ``source`` with the kernels predicted from ``guide`` (same size, padded)."""
@@ -141,8 +160,9 @@ class KPN(nn.Module):
 
 
 class DLKPN(nn.Module):
-    """Dual-layer KPN: layer 1 (a KPN) gives ``Om``; a lighter layer 2 predicts a second,
-    independent kernel set from ``(x, Om)`` and filters ``Om`` into ``Of``.
+    """Dual-layer KPN: a KPN gives ``Om``, a lighter second layer refines it into ``Of``.
+
+    Layer 2 predicts a second, independent kernel set from ``(x, Om)`` and filters ``Om``.
 
     Modes: ``"full"`` (both layers), ``"single"`` (layer 1 only) and ``"adaptive"``: a cheap
     per-sample severity, the mean absolute change layer 1 made (``|Om - x|``), decides which

@@ -14,7 +14,8 @@ def write_grid(path: str | Path, columns: list[Tensor]) -> Path:
 
     Example:
         >>> import tempfile, os
-        >>> out = write_grid(os.path.join(tempfile.mkdtemp(), "g.png"), [torch.rand(2, 3, 4, 4)] * 3)
+        >>> path = os.path.join(tempfile.mkdtemp(), "g.png")
+        >>> out = write_grid(path, [torch.rand(2, 3, 4, 4)] * 3)
         >>> out.name
         'g.png'
     """

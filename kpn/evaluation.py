@@ -1,0 +1,63 @@
+"""The paper's Table 1/3 columns for restorers: SSIM, PSNR and milliseconds per image."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+import kpn
+from kpn.engine import load_checkpoint, load_model
+from kpn.metrics import psnr, ssim
+
+KITTI_EVAL_SIZE = (374, 1238)  # the paper times restorers on 1238 x 374 images
+
+
+def load_restorer(path: str | Path, device: torch.device | str = "cpu") -> nn.Module:
+    """A restorer from a trainer checkpoint, in eval mode."""
+    return load_model(load_checkpoint(path), kpn.MODELS).to(device).eval()
+
+
+@torch.no_grad()
+def ms_per_image(
+    model: nn.Module,
+    size: tuple[int, int] = KITTI_EVAL_SIZE,
+    device: torch.device | str = "cpu",
+    repeats: int = 3,
+) -> float:
+    """Best-of-``repeats`` inference time of one ``size`` image, in milliseconds."""
+    x = torch.rand(1, 3, *size, device=device)
+    sync = torch.cuda.synchronize if torch.device(device).type == "cuda" else (lambda: None)
+    model(x)  # warm-up
+    sync()
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        model(x)
+        sync()
+        best = min(best, time.perf_counter() - start)
+    return 1e3 * best
+
+
+@torch.no_grad()
+def quality(
+    model: nn.Module | None, rainy: Tensor, clean: Tensor, batch: int = 4
+) -> dict[str, float]:
+    """SSIM and PSNR of ``model(rainy)`` against ``clean`` (of ``rainy`` itself for None)."""
+    if model is None:
+        restored = rainy
+    else:
+        restored = torch.cat([model(rainy[i : i + batch]) for i in range(0, rainy.shape[0], batch)])
+    return {"ssim": float(ssim(restored, clean)), "psnr": float(psnr(restored, clean))}
+
+
+def format_table(rows: list[dict[str, object]]) -> str:
+    """A markdown table: method | SSIM | PSNR | ms / image."""
+    lines = ["| method | SSIM | PSNR (dB) | ms / 1238×374 image |", "|---|---:|---:|---:|"]
+    for row in rows:
+        ms = row.get("ms")
+        timing = f"{ms:.1f}" if isinstance(ms, float) else "–"
+        lines.append(f"| {row['method']} | {row['ssim']:.3f} | {row['psnr']:.2f} | {timing} |")
+    return "\n".join(lines)

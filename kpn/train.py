@@ -1,0 +1,290 @@
+"""Restorer training on rain synthesised on the fly: clean batches -> device -> RCFLaneAug -> KPN.
+
+One function, :func:`train`, runs single-process or under torchrun unchanged; rank 0 evaluates
+on a fixed held-out set (fixed scenes, fixed rain seeds), logs, draws figures and saves.
+``examples/train_restorer.py`` is its command line.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from kornia.io import ImageLoadType, load_image
+from torch import Tensor, nn
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import Dataset
+
+import kpn
+from kpn.engine import (
+    Distributed,
+    JsonlLogger,
+    StepLoader,
+    check_finite,
+    progress_bar,
+    restore_training,
+    resume_state,
+    save_checkpoint,
+    setup_distributed,
+    training_state,
+)
+from kpn.losses import dlkpn_loss, restoration_loss
+from kpn.metrics import psnr, ssim
+from kpn.models import DLKPN
+from kpn.viz import write_grid
+from rainaug import PRESETS, RCFLaneAug, RCFLaneParams
+from rainaug.functional import rcflane, sample_params
+
+HELD_OUT_SEED_OFFSET = 1000  # held-out scenes: another seed family than the training scenes
+HELD_OUT_RAIN_SEED = 12345  # fixed rain on the held-out set, so numbers compare across runs
+SCENE_POOL = 1_000_000
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+# Adam settings of EfDeRain (lr 2e-4, betas (0.5, 0.999)).
+ADAM_BETAS = (0.5, 0.999)
+
+
+@dataclass
+class RestorerTrainConfig:
+    """Everything a restorer run needs; saved in every checkpoint as a plain dict."""
+
+    model: str = "dlkpn_s"
+    data: str = "scenes"  # "scenes" or "folder:PATH"
+    rain: str = "rainkitti"
+    crop: tuple[int, int] = (128, 256)
+    steps: int = 2000
+    batch: int = 8
+    lr: float = 2e-4
+    stage_targets: bool = False  # supervise DLKPN's layer 1 with RCFLane's o1 (rain only)
+    # Share of training images left clean: the restorer learns to leave clean input alone, which
+    # is what makes DLKPN's adaptive severity (how much layer 1 changes the image) meaningful.
+    clean_fraction: float = 0.1
+    eval_every: int = 250
+    eval_size: int = 8
+    ckpt_every: int = 250
+    keep: int = 3
+    log_every: int = 10
+    out: str = "runs/restorer"
+    seed: int = 0
+    device: str = "auto"
+    workers: int = 2
+    resume: str | None = None
+
+    @classmethod
+    def quick(cls, **overrides: Any) -> RestorerTrainConfig:
+        """A CPU run of about two minutes."""
+        base = {"model": "dlkpn_t", "crop": (64, 160), "steps": 200, "batch": 4, "eval_every": 100}
+        return cls(**(base | {"ckpt_every": 100, "eval_size": 8} | overrides))
+
+
+class ImageFolderCrops(Dataset):
+    """Random crops of the PNG/JPEG images under a folder (recursive), as clean ``(3, h, w)``."""
+
+    def __init__(self, root: str | Path, crop: tuple[int, int]) -> None:
+        root = Path(root)
+        self.files = sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
+        if not self.files:
+            raise ValueError(f"data: no PNG/JPEG image under {root}")
+        self.crop = crop
+
+    def __len__(self) -> int:
+        return len(self.files)
+
+    def __getitem__(self, index: int) -> Tensor:
+        image = load_image(self.files[index], ImageLoadType.RGB32)
+        height, width = self.crop
+        if image.shape[-2] < height or image.shape[-1] < width:
+            raise ValueError(f"{self.files[index]}: smaller than the crop {self.crop}")
+        top = int(torch.randint(0, image.shape[-2] - height + 1, ()))
+        left = int(torch.randint(0, image.shape[-1] - width + 1, ()))
+        return image[:, top : top + height, left : left + width].contiguous()
+
+
+class SceneImages:
+    """Clean procedural scenes rendered on the device; the position is the step (exact resume).
+
+    ``scenes`` is a dataset with ``batch(indices, device) -> (images, ...)``, such as
+    ``depth.data.LaneScenes`` (passed in: kpn does not import depth).
+    """
+
+    def __init__(self, scenes, config: RestorerTrainConfig, dist: Distributed) -> None:
+        self.scenes = scenes
+        self.batch, self.dist = config.batch, dist
+
+    def get(self, step: int) -> tuple[Tensor]:
+        """The clean batch of this rank at ``step``."""
+        start = (step * self.dist.world_size + self.dist.rank) * self.batch
+        indices = [(start + i) % len(self.scenes) for i in range(self.batch)]
+        return (self.scenes.batch(indices, self.dist.device)[0],)
+
+
+SceneFactory = Callable[[int, tuple[int, int], int], Any]  # (length, size, seed) -> scenes
+
+
+def clean_batches(
+    config: RestorerTrainConfig, dist: Distributed, scene_factory: SceneFactory | None
+):
+    """The training source named by ``config.data``."""
+    if config.data == "scenes":
+        return SceneImages(
+            _scenes(scene_factory)(SCENE_POOL, tuple(config.crop), config.seed), config, dist
+        )
+    if config.data.startswith("folder:"):
+        dataset = ImageFolderCrops(config.data.removeprefix("folder:"), tuple(config.crop))
+        return StepLoader(dataset, config.batch, config.seed, dist, config.workers)
+    raise ValueError(f"data: expected 'scenes' or 'folder:PATH', got {config.data!r}")
+
+
+def _scenes(scene_factory: SceneFactory | None) -> SceneFactory:
+    if scene_factory is None:
+        raise ValueError("data: 'scenes' needs a scene factory such as depth.data.LaneScenes")
+    return scene_factory
+
+
+def held_out_set(
+    config: RestorerTrainConfig, device: torch.device, scene_factory: SceneFactory | None = None
+) -> dict[str, Tensor]:
+    """Fixed clean images, their fixed rain and RCFLane's layers."""
+    if config.data == "scenes":
+        scenes = _scenes(scene_factory)(
+            config.eval_size, tuple(config.crop), config.seed + HELD_OUT_SEED_OFFSET
+        )
+        clean = scenes.batch(range(config.eval_size), device)[0]
+    else:
+        dataset = ImageFolderCrops(config.data.removeprefix("folder:"), tuple(config.crop))
+        generator_state = torch.get_rng_state()
+        torch.manual_seed(HELD_OUT_RAIN_SEED)  # fixed crops, without disturbing the training RNG
+        clean = torch.stack([dataset[i % len(dataset)] for i in range(config.eval_size)]).to(device)
+        torch.set_rng_state(generator_state)
+    generator = torch.Generator().manual_seed(HELD_OUT_RAIN_SEED)
+    params = sample_params(
+        clean.shape[0], *clean.shape[-2:], PRESETS[config.rain], generator=generator
+    )
+    return rcflane(clean, params, return_layers=True) | {"clean": clean}
+
+
+def forward_stages(model: nn.Module, rainy: Tensor) -> dict[str, Tensor]:
+    """``{"om", "of"}`` for a DLKPN, ``{"of"}`` for a single-layer restorer."""
+    inner = model.module if isinstance(model, DistributedDataParallel) else model
+    if isinstance(inner, DLKPN):
+        return model(rainy, return_stages=True)
+    return {"of": model(rainy)}
+
+
+@torch.no_grad()
+def evaluate(model: nn.Module, held_out: dict[str, Tensor], batch: int) -> dict[str, float]:
+    """PSNR/SSIM of the rainy input and of each stage on the held-out set."""
+    was_training = model.training
+    model.eval()
+    rainy, clean = held_out["output"], held_out["clean"]
+    outputs: dict[str, list[Tensor]] = {}
+    for i in range(0, rainy.shape[0], batch):
+        for name, value in forward_stages(model, rainy[i : i + batch]).items():
+            if name in ("om", "of"):
+                outputs.setdefault(name, []).append(value)
+    model.train(was_training)
+    results = {"psnr_rainy": float(psnr(rainy, clean)), "ssim_rainy": float(ssim(rainy, clean))}
+    for name, chunks in outputs.items():
+        restored = torch.cat(chunks)
+        results |= {
+            f"psnr_{name}": float(psnr(restored, clean)),
+            f"ssim_{name}": float(ssim(restored, clean)),
+        }
+    return results
+
+
+def train(
+    config: RestorerTrainConfig, scene_factory: SceneFactory | None = None
+) -> dict[str, float]:
+    """Run (or resume) a restorer training run; returns the last held-out metrics.
+
+    ``scene_factory(length, size, seed)`` builds the procedural scenes of ``data="scenes"``,
+    e.g. ``depth.data.LaneScenes``.
+    """
+    dist = setup_distributed(config.device)
+    out = Path(config.out)
+    torch.manual_seed(config.seed + dist.rank)
+    model = kpn.create_model(config.model).to(dist.device)
+    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, betas=ADAM_BETAS)
+    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
+        optimizer, config.steps, eta_min=config.lr / 100
+    )
+    step = _maybe_resume(config, model, optimizer, scheduler, dist)
+    wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model
+    batches = clean_batches(config, dist, scene_factory)
+    rain = RCFLaneAug.from_preset(config.rain, p=1 - config.clean_fraction).to(dist.device)
+    logger = JsonlLogger(out / "log.jsonl", enabled=dist.is_main)
+    held_out = held_out_set(config, dist.device, scene_factory) if dist.is_main else None
+    progress = progress_bar(config.steps, step, dist.is_main, f"train {config.model}")
+    metrics: dict[str, float] = {}
+    model.train()
+    while step < config.steps:
+        (clean,) = batches.get(step)
+        rainy, layer1_target = _rain(rain, clean, config.stage_targets)
+        stages = forward_stages(wrapped, rainy)
+        if "om" in stages:
+            loss = dlkpn_loss(stages, clean, layer1_target)
+        else:
+            loss = restoration_loss(stages["of"], clean)
+        check_finite(loss, step)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        scheduler.step()
+        step += 1
+        mean_loss = float(dist.mean(loss.detach()))
+        if progress is not None:
+            progress.update(1)
+            progress.set_postfix(loss=f"{mean_loss:.4f}")
+        if step % config.log_every == 0 or step == config.steps:
+            logger.log(step=step, loss=mean_loss, lr=scheduler.get_last_lr()[0], time=time.time())
+        if dist.is_main and (step % config.eval_every == 0 or step == config.steps):
+            metrics = evaluate(model, held_out, config.batch)
+            logger.log(step=step, **{f"eval_{k}": v for k, v in metrics.items()})
+            _save_figure(model, held_out, out / f"restored_step{step:06d}.png")
+        if dist.is_main and (step % config.ckpt_every == 0 or step == config.steps):
+            state = training_state(model, optimizer, scheduler, step, asdict(config))
+            save_checkpoint(out / "checkpoints", state, config.keep)
+    if progress is not None:
+        progress.close()
+    return metrics
+
+
+def _rain(rain: RCFLaneAug, clean: Tensor, stage_targets: bool) -> tuple[Tensor, Tensor | None]:
+    """Rainy batch, and RCFLane's ``o1`` (rain only) when layer 1 gets a stage target."""
+    with torch.no_grad():
+        if not stage_targets:
+            return rain(clean), None
+        drawn = rain.forward_parameters(clean.shape)
+        layers = rcflane(clean, RCFLaneParams.from_dict(drawn), return_layers=True)
+        rained = (drawn["batch_prob"] > 0.5).to(clean.device).view(-1, 1, 1, 1)  # RCFLaneAug's p
+        return torch.where(rained, layers["output"], clean), torch.where(
+            rained, layers["o1"].clamp(0, 1), clean
+        )
+
+
+def _maybe_resume(config, model, optimizer, scheduler, dist) -> int:
+    state = resume_state(config.resume, config.out, dist.device)
+    if state is None:
+        return 0
+    if state.get("model") != config.model:
+        raise ValueError(
+            f"resume: the checkpoint holds a {state.get('model')!r} model, not {config.model!r}"
+        )
+    return restore_training(state, model, optimizer, scheduler, config.seed, dist.rank)
+
+
+@torch.no_grad()
+def _save_figure(model: nn.Module, held_out: dict[str, Tensor], path: Path, rows: int = 3) -> None:
+    """Columns: rainy | layer 1 | layer 2 (the output) | clean."""
+    was_training = model.training
+    model.eval()
+    rainy = held_out["output"][:rows]
+    stages = forward_stages(model, rainy)
+    model.train(was_training)
+    write_grid(
+        path, [rainy, stages.get("om", stages["of"]), stages["of"], held_out["clean"][:rows]]
+    )

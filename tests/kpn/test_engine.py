@@ -1,0 +1,88 @@
+"""Training machinery: registry, atomic checkpoints, RNG capture, resumable step loader."""
+
+import random
+
+import pytest
+import torch
+from torch import nn
+
+from kpn.engine import (
+    CheckpointError,
+    Distributed,
+    Registry,
+    StepLoader,
+    capture_rng,
+    latest_checkpoint,
+    load_checkpoint,
+    restore_rng,
+    save_checkpoint,
+)
+
+
+def test_registry_create_list_and_errors():
+    models = Registry("toy")
+    models.register("lin")(lambda width=2: nn.Linear(width, width))
+    model = models.create("lin", width=3)
+    assert (
+        models.names() == ["lin"]
+        and model.registry_name == "lin"
+        and model.registry_kwargs == {"width": 3}
+    )
+    with pytest.raises(ValueError, match="known: \\['lin'\\]"):
+        models.create("conv")
+    with pytest.raises(ValueError, match="already registered"):
+        models.register("lin")(nn.Identity)
+
+
+def test_checkpoints_are_atomic_keep_the_last_k_and_skip_corrupt(tmp_path):
+    for step in range(1, 6):
+        save_checkpoint(tmp_path, {"step": step, "w": torch.full((2,), float(step))}, keep=3)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == [
+        "ckpt_00000003.pt",
+        "ckpt_00000004.pt",
+        "ckpt_00000005.pt",
+    ]  # no temp files left
+    assert latest_checkpoint(tmp_path).name == "ckpt_00000005.pt"
+    (tmp_path / "ckpt_00000005.pt").write_bytes(b"half a file")  # a crash mid-write of a copy
+    assert latest_checkpoint(tmp_path).name == "ckpt_00000004.pt"
+    with pytest.raises(CheckpointError, match="corrupt or truncated"):
+        load_checkpoint(tmp_path / "ckpt_00000005.pt")
+    assert float(load_checkpoint(tmp_path / "ckpt_00000004.pt")["w"][0]) == 4.0
+
+
+def test_rng_capture_and_restore():
+    state = capture_rng()
+    expected = (random.random(), torch.rand(3))
+    torch.save(state, "/dev/null")  # the state must be saveable
+    restore_rng(state)
+    again = (random.random(), torch.rand(3))
+    assert expected[0] == again[0] and torch.equal(expected[1], again[1])
+
+
+class Numbers(torch.utils.data.Dataset):
+    def __len__(self):
+        return 10
+
+    def __getitem__(self, index):
+        return torch.tensor(index), torch.rand(())  # the random part checks worker seeding
+
+
+def test_step_loader_resumes_at_the_exact_batch():
+    single = Distributed(0, 1, 0, torch.device("cpu"))
+    loader = StepLoader(Numbers(), batch=3, seed=5, dist=single, workers=0)
+    run = [loader.get(step) for step in range(7)]  # crosses an epoch boundary (3 batches each)
+    resumed = StepLoader(Numbers(), batch=3, seed=5, dist=single, workers=0)
+    for step in range(4, 7):
+        index, noise = resumed.get(step)
+        assert torch.equal(index, run[step][0]) and torch.equal(noise, run[step][1])
+    first_epoch = torch.cat([run[s][0] for s in range(3)]).tolist()
+    assert len(set(first_epoch)) == 9  # an epoch never repeats an item
+
+
+def test_step_loader_shards_ranks():
+    ranks = [
+        StepLoader(Numbers(), 2, 0, Distributed(r, 2, r, torch.device("cpu")), 0) for r in range(2)
+    ]
+    first, second = (loader.get(0)[0].tolist() for loader in ranks)
+    assert not set(first) & set(second)

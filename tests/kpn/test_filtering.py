@@ -1,0 +1,119 @@
+"""pixel_filter against an explicit per-pixel loop, unfold == shift, gradients, bad input."""
+
+import pytest
+import torch
+
+from kpn import pixel_filter, pixel_filter_dilations
+
+
+def loop_reference(x, kernels, dilation):
+    """out[b, c, p] = sum_k kernels[b, c*K*K + k (or k), p] * x[b, c, p + d * offset_k]."""
+    batch, channels, height, width = x.shape
+    taps = kernels.shape[1]
+    shared = (
+        taps != channels * (taps // channels)
+        or int((taps // channels) ** 0.5) ** 2 != taps // channels
+    )
+    size = round((taps if shared else taps // channels) ** 0.5)
+    out = torch.zeros_like(x)
+    for b in range(batch):
+        for c in range(channels):
+            for r in range(height):
+                for q in range(width):
+                    total = 0.0
+                    for i in range(size):
+                        for j in range(size):
+                            rr, qq = r + dilation * (i - size // 2), q + dilation * (j - size // 2)
+                            if 0 <= rr < height and 0 <= qq < width:
+                                k = i * size + j if shared else c * size * size + i * size + j
+                                total += float(kernels[b, k, r, q]) * float(x[b, c, rr, qq])
+                    out[b, c, r, q] = total
+    return out
+
+
+@pytest.mark.parametrize("impl", ["unfold", "shift"])
+@pytest.mark.parametrize("dilation", [1, 2, 3, 4])
+@pytest.mark.parametrize(("size", "shared"), [(3, False), (3, True), (5, False)])
+def test_matches_the_loop(impl, dilation, size, shared):
+    g = torch.Generator().manual_seed(dilation)
+    x = torch.rand(2, 3, 6, 7, generator=g, dtype=torch.float64)
+    kernels = torch.randn(
+        2, (1 if shared else 3) * size * size, 6, 7, generator=g, dtype=torch.float64
+    )
+    torch.testing.assert_close(
+        pixel_filter(x, kernels, dilation, impl), loop_reference(x, kernels, dilation)
+    )
+
+
+def test_single_channel_images():
+    x, kernels = (
+        torch.rand(1, 1, 5, 5, dtype=torch.float64),
+        torch.rand(1, 9, 5, 5, dtype=torch.float64),
+    )
+    torch.testing.assert_close(pixel_filter(x, kernels, 2), loop_reference(x, kernels, 2))
+
+
+@pytest.mark.parametrize("shared", [False, True])
+def test_unfold_equals_shift(device, shared):
+    x = torch.rand(2, 3, 33, 47, device=device)
+    kernels = torch.randn(2, 9 if shared else 27, 33, 47, device=device)
+    for dilation in (1, 2, 3, 4):
+        a = pixel_filter(x, kernels, dilation, "unfold")
+        b = pixel_filter(x, kernels, dilation, "shift")
+        torch.testing.assert_close(a, b, atol=1e-6, rtol=1e-6)
+
+
+@pytest.mark.parametrize("impl", ["unfold", "shift"])
+@pytest.mark.parametrize("shared", [False, True])
+def test_gradcheck(impl, shared):
+    x = torch.rand(1, 3, 5, 6, dtype=torch.float64, requires_grad=True)
+    kernels = torch.randn(1, 9 if shared else 27, 5, 6, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda a, k: pixel_filter(a, k, 2, impl), (x, kernels))
+
+
+def test_shift_gradients_equal_unfold_gradients():
+    x = torch.rand(2, 3, 9, 10, requires_grad=True)
+    kernels = torch.randn(2, 27, 9, 10, requires_grad=True)
+    grads = []
+    for impl in ("unfold", "shift"):
+        out = pixel_filter_dilations(x, kernels, impl=impl)
+        grads.append(
+            torch.autograd.grad(
+                (out * torch.linspace(0, 1, out.numel()).view_as(out)).sum(), (x, kernels)
+            )
+        )
+    for a, b in zip(*grads, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
+
+
+@pytest.mark.parametrize("dtype", [torch.float16, torch.bfloat16])
+@pytest.mark.parametrize("impl", ["unfold", "shift"])
+def test_half_precision(dtype, impl):
+    x, kernels = torch.rand(1, 3, 8, 9), torch.rand(1, 27, 8, 9) / 9
+    out = pixel_filter(x.to(dtype), kernels.to(dtype), 2, impl)
+    assert out.dtype == dtype
+    torch.testing.assert_close(out.float(), pixel_filter(x, kernels, 2), atol=2e-2, rtol=2e-2)
+
+
+def test_dilation_stack_order():
+    x, kernels = torch.rand(1, 3, 8, 8), torch.rand(1, 27, 8, 8)
+    stack = pixel_filter_dilations(x, kernels, (1, 3))
+    torch.testing.assert_close(stack[:, 3:], pixel_filter(x, kernels, 3))
+
+
+@pytest.mark.parametrize(
+    ("x", "kernels", "kwargs", "error", "match"),
+    [
+        (torch.rand(1, 3, 4, 4), torch.rand(1, 10, 4, 4), {}, ValueError, "K\\*K or C\\*K\\*K"),
+        (torch.rand(1, 3, 4, 4), torch.rand(1, 12, 4, 4), {}, ValueError, "odd"),
+        (torch.rand(1, 3, 4, 4), torch.rand(1, 27, 4, 5), {}, ValueError, "size"),
+        (torch.rand(1, 3, 4, 4), torch.rand(2, 27, 4, 4), {}, ValueError, "batch"),
+        (torch.rand(1, 3, 4, 4), torch.rand(1, 27, 4, 4), {"dilation": 0}, ValueError, "dilation"),
+        (torch.ones(1, 3, 4, 4, dtype=torch.int64), torch.rand(1, 27, 4, 4), {}, TypeError, "x"),
+        (torch.rand(3, 4, 4), torch.rand(1, 27, 4, 4), {}, TypeError, "x"),
+        (torch.rand(1, 3, 4, 4), torch.rand(1, 27, 4, 4), {"impl": "cuda"}, ValueError, "impl"),
+    ],
+)
+def test_bad_input(x, kernels, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        pixel_filter(x, kernels, **kwargs)

@@ -1,0 +1,59 @@
+"""PSNR and SSIM against scikit-image; the losses against their formulas."""
+
+import numpy as np
+import pytest
+import torch
+from skimage.metrics import peak_signal_noise_ratio, structural_similarity
+
+from kpn.losses import dlkpn_loss, restoration_loss
+from kpn.metrics import psnr, ssim
+
+
+def pair(seed=0, batch=3):
+    g = torch.Generator().manual_seed(seed)
+    clean = torch.rand(batch, 3, 40, 52, generator=g, dtype=torch.float64)
+    noisy = (clean + 0.1 * torch.randn(clean.shape, generator=g, dtype=torch.float64)).clamp(0, 1)
+    return noisy, clean
+
+
+def test_psnr_matches_skimage_per_image():
+    noisy, clean = pair()
+    ours = psnr(noisy, clean, reduction="none")
+    ref = [
+        peak_signal_noise_ratio(c.numpy(), n.numpy(), data_range=1)
+        for n, c in zip(noisy, clean, strict=True)
+    ]
+    np.testing.assert_allclose(ours.numpy(), ref, rtol=1e-5)
+    assert float(psnr(noisy, clean)) == pytest.approx(np.mean(ref), rel=1e-5)
+
+
+def test_ssim_matches_skimage_per_image():
+    noisy, clean = pair(1)
+    ours = ssim(noisy, clean, reduction="none")
+    ref = [
+        structural_similarity(
+            c.permute(1, 2, 0).numpy(),
+            n.permute(1, 2, 0).numpy(),
+            channel_axis=2,
+            data_range=1,
+            gaussian_weights=True,
+            sigma=1.5,
+            use_sample_covariance=False,
+        )
+        for n, c in zip(noisy, clean, strict=True)
+    ]
+    np.testing.assert_allclose(ours.numpy(), ref, rtol=1e-5)
+
+
+def test_losses_follow_their_formulas():
+    noisy, clean = pair(2)
+    expected = (noisy - clean).abs().mean() + 0.2 * (1 - ssim(noisy, clean))
+    torch.testing.assert_close(restoration_loss(noisy, clean), expected)
+    stages = {"om": noisy, "of": clean}
+    torch.testing.assert_close(dlkpn_loss(stages, clean), 0.4 * restoration_loss(noisy, clean))
+    assert float(dlkpn_loss(stages, clean, layer1_target=noisy)) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_shape_mismatch():
+    with pytest.raises(ValueError, match="target"):
+        psnr(torch.rand(1, 3, 16, 16), torch.rand(1, 3, 16, 17))
