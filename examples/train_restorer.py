@@ -27,7 +27,7 @@ def main() -> None:
     defaults = RestorerTrainConfig()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
-        "--quick", action="store_true", help="small CPU run (dlkpn_t, 64x160, 200 steps)"
+        "--quick", action="store_true", help="small CPU run (dlkpn_t, 64x160, 400 steps)"
     )
     parser.add_argument("--model", choices=kpn.list_models())
     parser.add_argument("--data", help="'scenes' (default) or 'folder:PATH'")

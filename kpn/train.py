@@ -76,8 +76,8 @@ class RestorerTrainConfig:
     @classmethod
     def quick(cls, **overrides: Any) -> RestorerTrainConfig:
         """A CPU run of about two minutes."""
-        base = {"model": "dlkpn_t", "crop": (64, 160), "steps": 200, "batch": 4, "eval_every": 100}
-        return cls(**(base | {"ckpt_every": 100, "eval_size": 8} | overrides))
+        base = {"model": "dlkpn_t", "crop": (64, 160), "steps": 400, "batch": 4, "eval_every": 200}
+        return cls(**(base | {"ckpt_every": 200, "eval_size": 8} | overrides))
 
 
 class ImageFolderCrops(Dataset):
