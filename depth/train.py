@@ -8,8 +8,7 @@ evaluates and saves. ``examples/train_depth.py`` is its command line.
 
 from __future__ import annotations
 
-import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,13 +24,14 @@ from depth.models import MODELS
 from kpn.engine import (
     Distributed,
     JsonlLogger,
+    LoopSettings,
     StepLoader,
-    check_finite,
     load_checkpoint,
     load_model,
     progress_bar,
     restore_training,
     resume_state,
+    run_loop,
     save_checkpoint,
     setup_distributed,
     training_state,
@@ -73,7 +73,8 @@ class DepthTrainConfig:
     workers: int = 2
     resume: str | None = None  # a checkpoint path, or "auto" for the newest in out/checkpoints
     max_depth: float = 80.0
-    extra: dict[str, Any] = field(default_factory=dict)
+    skip_nonfinite: bool = False  # skip (and count) NaN/inf steps instead of stopping
+    rank_logs: bool = False  # every rank logs its own loss and final weights (DDP diagnostics)
 
     @classmethod
     def quick(cls, **overrides: Any) -> DepthTrainConfig:
@@ -187,7 +188,8 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
     progress = progress_bar(config.steps, step, dist.is_main, "train depth")
     metrics: dict[str, Any] = {}
     model.train()
-    while step < config.steps:
+
+    def compute_loss(step: int) -> Tensor:
         clean, depth = batches.get(step)
         with torch.no_grad():
             rainy = rain(clean)
@@ -195,30 +197,39 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
         loss = silog_loss(pred, depth)
         if config.gradient_weight:
             loss = loss + config.gradient_weight * gradient_loss(pred, depth)
-        check_finite(loss, step)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        scheduler.step()
-        step += 1
-        mean_loss = float(dist.mean(loss.detach()))
-        if progress is not None:
-            progress.update(1)
-            progress.set_postfix(silog=f"{mean_loss:.3f}")
-        if step % config.log_every == 0 or step == config.steps:
-            logger.log(step=step, silog=mean_loss, lr=scheduler.get_last_lr()[0], time=time.time())
-        if dist.is_main and (step % config.eval_every == 0 or step == config.steps):
-            metrics = evaluate(model, held_out[1], held_out[2], config.batch, config.max_depth)
-            logger.log(step=step, **{f"eval_{k}": v for k, v in metrics.items()})
-            _save_figure(model, held_out, out / f"depth_step{step:06d}.png", config.max_depth)
-        if dist.is_main and (step % config.ckpt_every == 0 or step == config.steps):
-            save_checkpoint(
-                out / "checkpoints",
-                _training_state(config, model, optimizer, scheduler, step),
-                config.keep,
-            )
-    if progress is not None:
-        progress.close()
+        return loss
+
+    def evaluate_now(step: int) -> None:
+        metrics.clear()
+        metrics.update(evaluate(model, held_out[1], held_out[2], config.batch, config.max_depth))
+        logger.log(step=step, **{f"eval_{k}": v for k, v in metrics.items()})
+        _save_figure(model, held_out, out / f"depth_step{step:06d}.png", config.max_depth)
+
+    def save(step: int) -> None:
+        state = _training_state(config, model, optimizer, scheduler, step)
+        save_checkpoint(out / "checkpoints", state, config.keep)
+
+    settings = LoopSettings(
+        config.steps,
+        config.log_every,
+        config.eval_every,
+        config.ckpt_every,
+        config.skip_nonfinite,
+        config.rank_logs,
+    )
+    run_loop(
+        step,
+        settings,
+        compute_loss,
+        optimizer,
+        scheduler,
+        dist,
+        logger,
+        evaluate_now,
+        save,
+        progress,
+        model,
+    )
     return metrics
 
 

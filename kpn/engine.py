@@ -10,6 +10,9 @@ from __future__ import annotations
 import json
 import os
 import random
+import signal
+import time
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -114,7 +117,8 @@ def latest_checkpoint(folder: str | Path) -> Path | None:
     for path in sorted(Path(folder).glob("ckpt_*.pt"), reverse=True):
         try:
             load_checkpoint(path)
-        except CheckpointError:
+        except CheckpointError as error:
+            warnings.warn(f"skipping an unreadable checkpoint: {error}", stacklevel=2)
             continue
         return path
     return None
@@ -242,15 +246,6 @@ def plain(value: Any) -> Any:
     return value
 
 
-def check_finite(loss: Tensor, step: int) -> None:
-    """Stop before a non-finite loss reaches the weights, naming the step."""
-    if not torch.isfinite(loss):
-        raise FloatingPointError(
-            f"step {step}: loss is {float(loss.detach())}; "
-            "stopping before the weights are corrupted"
-        )
-
-
 def progress_bar(total: int, initial: int, enabled: bool, desc: str):
     """A tqdm bar on rank 0 when tqdm is installed (the [examples] extra), else None."""
     if not enabled:
@@ -370,3 +365,124 @@ class _SeededItems(torch.utils.data.Dataset):
 
 def _as_tuple(batch: Any) -> tuple:
     return tuple(batch) if isinstance(batch, list | tuple) else (batch,)
+
+
+class StopRequest:
+    """Turn SIGINT (Ctrl-C) into a request the loop honours between steps.
+
+    The first Ctrl-C lets the current step finish, so the checkpoint written on the way out
+    holds a consistent state; a second one interrupts at once.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous = None
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __enter__(self) -> StopRequest:
+        try:
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        except ValueError:  # not the main thread: no handler, Ctrl-C behaves as usual
+            self._previous = None
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+
+
+@dataclass
+class LoopSettings:
+    """The schedule of a training loop."""
+
+    steps: int
+    log_every: int
+    eval_every: int
+    ckpt_every: int
+    skip_nonfinite: bool = (
+        False  # skip (and count) a step whose loss is NaN/inf instead of stopping
+    )
+    rank_logs: bool = (
+        False  # every rank logs its own loss (out/log_rank{r}.jsonl): a DDP diagnostic
+    )
+
+
+def run_loop(
+    step: int,
+    settings: LoopSettings,
+    compute_loss: Callable[[int], Tensor],
+    optimizer: torch.optim.Optimizer,
+    scheduler,
+    dist: Distributed,
+    logger: JsonlLogger,
+    evaluate: Callable[[int], None],
+    save: Callable[[int], None],
+    progress=None,
+    model: nn.Module | None = None,
+) -> int:
+    """The training loop both trainers share; returns the step it stopped at.
+
+    Per step: loss, finiteness check agreed across ranks, backward, optimiser and scheduler step,
+    then rank-0 logging, evaluation and checkpoints on their schedules. Ctrl-C saves and stops
+    after the current step.
+    """
+    skipped = 0
+    rank_log = JsonlLogger(logger.path.with_name(f"log_rank{dist.rank}.jsonl"), settings.rank_logs)
+    with StopRequest() as stop:
+        while step < settings.steps:
+            loss = compute_loss(step)
+            finite = (
+                float(dist.mean(torch.isfinite(loss.detach()).float())) == 1.0
+            )  # all ranks agree
+            optimizer.zero_grad(set_to_none=True)
+            if finite:
+                loss.backward()
+                optimizer.step()
+            elif settings.skip_nonfinite:
+                skipped += 1
+            else:
+                raise FloatingPointError(
+                    f"step {step}: loss is {float(loss.detach())} on some rank; stopping before "
+                    "the weights are corrupted (--skip-nonfinite skips such steps instead)"
+                )
+            scheduler.step()
+            step += 1
+            _after_step(step, settings, loss, skipped, dist, logger, rank_log, scheduler, progress)
+            if dist.is_main and (step % settings.eval_every == 0 or step == settings.steps):
+                evaluate(step)
+            if dist.is_main and (
+                step % settings.ckpt_every == 0 or step == settings.steps or stop.requested
+            ):
+                save(step)
+            if stop.requested:
+                break
+    if progress is not None:
+        progress.close()
+    if model is not None:
+        rank_log.log(step=step, rank=dist.rank, **weight_fingerprint(model))
+    return step
+
+
+def weight_fingerprint(model: nn.Module) -> dict[str, float]:
+    """Sum and sum of squares of all weights (float64): equal on every rank of a healthy DDP run."""
+    values = [p.detach().double() for p in model.parameters()]
+    return {
+        "weight_sum": float(sum(v.sum() for v in values)),
+        "weight_sq": float(sum((v * v).sum() for v in values)),
+    }
+
+
+def _after_step(step, settings, loss, skipped, dist, logger, rank_log, scheduler, progress) -> None:
+    own = float(loss.detach())
+    mean_loss = float(dist.mean(loss.detach()))
+    if progress is not None:
+        progress.update(1)
+        progress.set_postfix(loss=f"{mean_loss:.4f}")
+    if step % settings.log_every == 0 or step == settings.steps:
+        lr = scheduler.get_last_lr()[0]
+        logger.log(step=step, loss=mean_loss, lr=lr, skipped=skipped, time=time.time())
+        rank_log.log(step=step, loss=own, rank=dist.rank)

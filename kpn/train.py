@@ -7,7 +7,6 @@ on a fixed held-out set (fixed scenes, fixed rain seeds), logs, draws figures an
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -23,11 +22,12 @@ import kpn
 from kpn.engine import (
     Distributed,
     JsonlLogger,
+    LoopSettings,
     StepLoader,
-    check_finite,
     progress_bar,
     restore_training,
     resume_state,
+    run_loop,
     save_checkpoint,
     setup_distributed,
     training_state,
@@ -72,6 +72,8 @@ class RestorerTrainConfig:
     device: str = "auto"
     workers: int = 2
     resume: str | None = None
+    skip_nonfinite: bool = False  # skip (and count) NaN/inf steps instead of stopping
+    rank_logs: bool = False  # every rank logs its own loss and final weights (DDP diagnostics)
 
     @classmethod
     def quick(cls, **overrides: Any) -> RestorerTrainConfig:
@@ -221,35 +223,46 @@ def train(
     progress = progress_bar(config.steps, step, dist.is_main, f"train {config.model}")
     metrics: dict[str, float] = {}
     model.train()
-    while step < config.steps:
+
+    def compute_loss(step: int) -> Tensor:
         (clean,) = batches.get(step)
         rainy, layer1_target = _rain(rain, clean, config.stage_targets)
         stages = forward_stages(wrapped, rainy)
         if "om" in stages:
-            loss = dlkpn_loss(stages, clean, layer1_target)
-        else:
-            loss = restoration_loss(stages["of"], clean)
-        check_finite(loss, step)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-        scheduler.step()
-        step += 1
-        mean_loss = float(dist.mean(loss.detach()))
-        if progress is not None:
-            progress.update(1)
-            progress.set_postfix(loss=f"{mean_loss:.4f}")
-        if step % config.log_every == 0 or step == config.steps:
-            logger.log(step=step, loss=mean_loss, lr=scheduler.get_last_lr()[0], time=time.time())
-        if dist.is_main and (step % config.eval_every == 0 or step == config.steps):
-            metrics = evaluate(model, held_out, config.batch)
-            logger.log(step=step, **{f"eval_{k}": v for k, v in metrics.items()})
-            _save_figure(model, held_out, out / f"restored_step{step:06d}.png")
-        if dist.is_main and (step % config.ckpt_every == 0 or step == config.steps):
-            state = training_state(model, optimizer, scheduler, step, asdict(config))
-            save_checkpoint(out / "checkpoints", state, config.keep)
-    if progress is not None:
-        progress.close()
+            return dlkpn_loss(stages, clean, layer1_target)
+        return restoration_loss(stages["of"], clean)
+
+    def evaluate_now(step: int) -> None:
+        metrics.clear()
+        metrics.update(evaluate(model, held_out, config.batch))
+        logger.log(step=step, **{f"eval_{k}": v for k, v in metrics.items()})
+        _save_figure(model, held_out, out / f"restored_step{step:06d}.png")
+
+    def save(step: int) -> None:
+        state = training_state(model, optimizer, scheduler, step, asdict(config))
+        save_checkpoint(out / "checkpoints", state, config.keep)
+
+    settings = LoopSettings(
+        config.steps,
+        config.log_every,
+        config.eval_every,
+        config.ckpt_every,
+        config.skip_nonfinite,
+        config.rank_logs,
+    )
+    run_loop(
+        step,
+        settings,
+        compute_loss,
+        optimizer,
+        scheduler,
+        dist,
+        logger,
+        evaluate_now,
+        save,
+        progress,
+        model,
+    )
     return metrics
 
 

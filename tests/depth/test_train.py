@@ -29,7 +29,7 @@ def tiny(tmp_path, **overrides):
 
 def test_short_run_learns_and_writes_everything(tmp_path):
     metrics = train(tiny(tmp_path))
-    losses = [r["silog"] for r in JsonlLogger(tmp_path / "log.jsonl").read() if "silog" in r]
+    losses = [r["loss"] for r in JsonlLogger(tmp_path / "log.jsonl").read() if "loss" in r]
     assert len(losses) == 30
     assert sum(losses[-5:]) / 5 < 0.85 * sum(losses[:5]) / 5
     assert all(0 <= metrics[k] for k in ("abs_rel", "rmse", "a1")) and metrics["n_images"] == 2
@@ -67,3 +67,15 @@ def test_non_finite_loss_stops_with_the_step(tmp_path, monkeypatch):
     monkeypatch.setattr(trainer, "silog_loss", lambda pred, gt: pred.mean() * float("nan"))
     with pytest.raises(FloatingPointError, match="step 0"):
         train(tiny(tmp_path, steps=2))
+    assert not (tmp_path / "checkpoints").exists()  # nothing corrupted was saved
+
+
+def test_skip_nonfinite_counts_and_keeps_weights(tmp_path, monkeypatch):
+    monkeypatch.setattr(trainer, "silog_loss", lambda pred, gt: pred.mean() * float("nan"))
+    train(tiny(tmp_path, steps=3, ckpt_every=3, eval_every=100, skip_nonfinite=True))
+    records = JsonlLogger(tmp_path / "log.jsonl").read()
+    assert [r["skipped"] for r in records if "skipped" in r] == [1, 2, 3]
+    state = load_checkpoint(tmp_path / "checkpoints" / "ckpt_00000003.pt")
+    assert all(
+        torch.isfinite(v).all() for v in state["state_dict"].values() if v.is_floating_point()
+    )
