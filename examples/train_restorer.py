@@ -53,6 +53,12 @@ def main() -> None:
     parser.add_argument(
         "--resume", help="checkpoint path, or 'auto' for the newest in OUT/checkpoints"
     )
+    parser.add_argument(
+        "--skip-nonfinite", action="store_true", default=None, help="skip NaN/inf steps"
+    )
+    parser.add_argument(
+        "--rank-logs", action="store_true", default=None, help="per-rank logs (DDP)"
+    )
     args = vars(parser.parse_args())
     quick = args.pop("quick")
     known = {f.name for f in fields(RestorerTrainConfig)}
