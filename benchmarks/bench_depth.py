@@ -10,26 +10,13 @@ Target: render + rain <= 20% of a lapdepth_r18 step on the same device.
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
+from benchmarks_common import best_ms
 
 from depth import create_model, silog_loss
 from depth.data import LaneScenes
 from rainaug import RCFLaneAug
-
-
-def best_ms(run, repeats: int, device: str) -> float:
-    sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
-    run()  # warm-up
-    sync()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        sync()
-        times.append(time.perf_counter() - start)
-    return 1e3 * min(times)
 
 
 def training_step(name: str, images, depths, device: str):

@@ -13,9 +13,9 @@
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
+from benchmarks_common import best_ms
 
 import kpn
 from kpn import pixel_filter
@@ -40,19 +40,6 @@ def saved_bytes(run) -> int:
     return sum(storages.values())
 
 
-def timed(run, repeats: int, device: str) -> float:
-    sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
-    run()
-    sync()
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        sync()
-        best = min(best, time.perf_counter() - start)
-    return 1e3 * best
-
-
 def filtering(batch: int, repeats: int, device: str, image_grad: bool) -> None:
     x = torch.rand(batch, 3, HEIGHT, WIDTH, device=device, requires_grad=image_grad)
     kernels = torch.randn(batch, 27, HEIGHT, WIDTH, device=device, requires_grad=True)
@@ -67,8 +54,8 @@ def filtering(batch: int, repeats: int, device: str, image_grad: bool) -> None:
             (forward() * weight).sum().backward()
 
         with torch.no_grad():
-            fwd = timed(forward, repeats, device)
-        rows[impl] = (fwd, timed(forward_backward, repeats, device), saved_bytes(forward) / 2**20)
+            fwd = best_ms(forward, repeats, device)
+        rows[impl] = (fwd, best_ms(forward_backward, repeats, device), saved_bytes(forward) / 2**20)
     grads = "image and kernels (DLKPN layer 2)" if image_grad else "kernels only (KPN layer 1)"
     print(
         f"pixel_filter B={batch} C=3 K=3 dilations 1-4, {WIDTH}x{HEIGHT}, {device}; "

@@ -23,7 +23,7 @@ from depth.models import MODELS as DEPTH_MODELS
 from depth.viz import depth_figure
 from kpn import MODELS as KPN_MODELS
 from kpn.engine import JsonlLogger, latest_checkpoint, load_checkpoint, load_model
-from kpn.evaluation import ms_per_image, quality
+from kpn.evaluation import KITTI_EVAL_SIZE, ms_per_image, quality
 from kpn.viz import write_grid
 from rainaug import PRESETS
 from rainaug.functional import rcflane, sample_params
@@ -154,6 +154,17 @@ def calibrate_adaptive(dlkpn: nn.Module, size: tuple[int, int], seed: int, devic
     return float((clean_severity + rainy_severity) / 2)
 
 
+def _rainy_kitti_sized_image(seed: int, device) -> Tensor:
+    """One rained 374 x 1238 scene: restorers are timed on the paper's image size and content."""
+    clean = LaneScenes(1, KITTI_EVAL_SIZE, seed + kpn_train.HELD_OUT_SEED_OFFSET).batch(
+        [0], device
+    )[0]
+    generator = torch.Generator().manual_seed(kpn_train.HELD_OUT_RAIN_SEED)
+    return rcflane(
+        clean, sample_params(1, *KITTI_EVAL_SIZE, PRESETS["rainkitti"], generator=generator)
+    )
+
+
 @torch.no_grad()
 def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any]:
     """Tables 1/3 and 2, and the figures, from the trained runs."""
@@ -173,6 +184,7 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
         dlkpn, tuple(runs["lapdepth_clean"].size), config.seed, device
     )
 
+    timing_image = _rainy_kitti_sized_image(config.seed, device)
     table1 = [{"method": "rainy input"} | quality(None, data["rainy"], data["clean"])]
     for label, model, mode in (
         ("KPN", restorer["kpn"], None),
@@ -184,7 +196,7 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
         row = {"method": f"{label} [{model.registry_name}]"} | quality(
             model, data["rainy"], data["clean"]
         )
-        table1.append(row | {"ms": ms_per_image(model, device=device)})
+        table1.append(row | {"ms": ms_per_image(model, device=device, image=timing_image)})
     dlkpn.mode = "full"
 
     pipelines = {
@@ -298,6 +310,31 @@ def _table2(results: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _findings(results: dict[str, Any]) -> list[str]:
+    """What the tables say, computed from them (so the text can never disagree with the numbers)."""
+    psnr = {row["method"].split(" [")[0]: row["psnr"] for row in results["table1"]}
+    depth = {row["method"].split(":")[0]: row for row in results["table2"]}
+    rainy = depth["LapDepth (trained clean) on rainy input"]["abs_rel"]
+    best = min(results["table2"], key=lambda row: row["abs_rel"])["method"]
+    dl_vs_kpn = psnr["DLKPN"] - psnr["KPN"]
+    lines = ["## What the numbers say", ""]
+    lines.append(
+        f"- Restoration gains {psnr['KPN'] - psnr['rainy input']:+.2f} dB (KPN) and "
+        f"{psnr['DLKPN'] - psnr['rainy input']:+.2f} dB (DLKPN) over the rainy input; DLKPN "
+        + (
+            f"beats KPN by {dl_vs_kpn:.2f} dB."
+            if dl_vs_kpn > 0
+            else f"does not beat KPN here ({dl_vs_kpn:+.2f} dB)."
+        )
+    )
+    for name in ("KPNDepth(S)", "KPNDepth(D)"):
+        change = depth[name]["abs_rel"] - rainy
+        verdict = "improves on" if change < 0 else "does not improve on"
+        lines.append(f"- {name} {verdict} LapDepth on rainy input (Abs Rel {change:+.3f}).")
+    lines.append(f"- Lowest Abs Rel: {best}.")
+    return lines
+
+
 def report(
     config: ReproduceConfig, runs: dict[str, Any], results: dict[str, Any], command: str
 ) -> Path:
@@ -308,7 +345,16 @@ def report(
     trained = ", ".join(f"{name} = `{run.model}` ({run.steps} steps)" for name, run in runs.items())
     lines = [f"# KPNDepth reproduction{' (quick CPU run)' if config.quick else ''}", ""]
     lines += [f"Made by `{command}` (seed {config.seed}); data: {data}; runs: {trained}.", ""]
-    lines += [*_table1(results), "", *_table2(results), "", "## Figures", ""]
+    lines += [
+        *_table1(results),
+        "",
+        *_table2(results),
+        "",
+        *_findings(results),
+        "",
+        "## Figures",
+        "",
+    ]
     lines += ["Rainy | KPN | DLKPN | clean:", "", "![restoration](restoration.png)", ""]
     columns = " | ".join(r["method"] for r in results["table2"])
     lines += [f"Rainy image | {columns} | ground truth:", "", "![depth maps](depth_maps.png)", ""]

@@ -209,26 +209,18 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
         state = _training_state(config, model, optimizer, scheduler, step)
         save_checkpoint(out / "checkpoints", state, config.keep)
 
-    settings = LoopSettings(
-        config.steps,
-        config.log_every,
-        config.eval_every,
-        config.ckpt_every,
-        config.skip_nonfinite,
-        config.rank_logs,
-    )
     run_loop(
         step,
-        settings,
+        LoopSettings.of(config),
         compute_loss,
         optimizer,
         scheduler,
         dist,
         logger,
-        evaluate_now,
-        save,
-        progress,
-        model,
+        evaluate=evaluate_now,
+        save=save,
+        progress=progress,
+        model=model,
     )
     return metrics
 

@@ -11,16 +11,11 @@
 
 import argparse
 import json
-from dataclasses import fields
 
 from depth.models import list_models
 from depth.train import DepthTrainConfig, train
+from kpn.engine import config_from_args, parse_size
 from rainaug import PRESETS
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    height, width = (int(v) for v in text.lower().split("x"))
-    return height, width
 
 
 def main() -> None:
@@ -45,6 +40,7 @@ def main() -> None:
         "keep",
         "seed",
         "workers",
+        "log_every",
     ):
         parser.add_argument(f"--{name.replace('_', '-')}", type=int)
     for name in ("lr", "gradient_weight", "max_depth"):
@@ -62,9 +58,7 @@ def main() -> None:
     )
     args = vars(parser.parse_args())
     quick = args.pop("quick")
-    known = {f.name for f in fields(DepthTrainConfig)}
-    given = {k: v for k, v in args.items() if k in known and v is not None}
-    config = DepthTrainConfig.quick(**given) if quick else DepthTrainConfig(**given)
+    config = config_from_args(DepthTrainConfig, args, quick)
     metrics = train(config)
     print(json.dumps({"held_out": metrics}, indent=2))
 

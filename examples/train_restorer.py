@@ -10,17 +10,12 @@
 
 import argparse
 import json
-from dataclasses import fields
 
 import kpn
 from depth.data import LaneScenes
+from kpn.engine import config_from_args, parse_size
 from kpn.train import RestorerTrainConfig, train
 from rainaug import PRESETS
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    height, width = (int(v) for v in text.lower().split("x"))
-    return height, width
 
 
 def main() -> None:
@@ -42,6 +37,7 @@ def main() -> None:
         "keep",
         "seed",
         "workers",
+        "log_every",
     ):
         parser.add_argument(f"--{name.replace('_', '-')}", type=int)
     parser.add_argument("--lr", type=float)
@@ -61,9 +57,7 @@ def main() -> None:
     )
     args = vars(parser.parse_args())
     quick = args.pop("quick")
-    known = {f.name for f in fields(RestorerTrainConfig)}
-    given = {k: v for k, v in args.items() if k in known and v is not None}
-    config = RestorerTrainConfig.quick(**given) if quick else RestorerTrainConfig(**given)
+    config = config_from_args(RestorerTrainConfig, args, quick)
     metrics = train(config, scene_factory=lambda length, size, seed: LaneScenes(length, size, seed))
     print(json.dumps({"held_out": metrics}, indent=2))
 

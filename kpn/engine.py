@@ -403,12 +403,13 @@ class LoopSettings:
     log_every: int
     eval_every: int
     ckpt_every: int
-    skip_nonfinite: bool = (
-        False  # skip (and count) a step whose loss is NaN/inf instead of stopping
-    )
-    rank_logs: bool = (
-        False  # every rank logs its own loss (out/log_rank{r}.jsonl): a DDP diagnostic
-    )
+    skip_nonfinite: bool = False  # skip (and count) NaN/inf steps instead of stopping
+    rank_logs: bool = False  # each rank logs its loss (log_rank{r}.jsonl): a DDP diagnostic
+
+    @classmethod
+    def of(cls, config: Any) -> LoopSettings:
+        """The loop settings of a trainer config (fields of the same names)."""
+        return cls(**{name: getattr(config, name) for name in cls.__dataclass_fields__})
 
 
 def run_loop(
@@ -449,7 +450,11 @@ def run_loop(
                     f"step {step}: loss is {float(loss.detach())} on some rank; stopping before "
                     "the weights are corrupted (--skip-nonfinite skips such steps instead)"
                 )
-            scheduler.step()
+            with (
+                warnings.catch_warnings()
+            ):  # a skipped step steps the schedule without the optimiser
+                warnings.filterwarnings("ignore", "Detected call of `lr_scheduler.step()`")
+                scheduler.step()
             step += 1
             _after_step(step, settings, loss, skipped, dist, logger, rank_log, scheduler, progress)
             if dist.is_main and (step % settings.eval_every == 0 or step == settings.steps):
@@ -486,3 +491,19 @@ def _after_step(step, settings, loss, skipped, dist, logger, rank_log, scheduler
         lr = scheduler.get_last_lr()[0]
         logger.log(step=step, loss=mean_loss, lr=lr, skipped=skipped, time=time.time())
         rank_log.log(step=step, loss=own, rank=dist.rank)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"HxW"`` -> ``(H, W)`` for command lines."""
+    try:
+        height, width = (int(v) for v in text.lower().split("x"))
+    except ValueError as error:
+        raise ValueError(f"size: expected HxW such as 352x704, got {text!r}") from error
+    return height, width
+
+
+def config_from_args(cls: type, args: Mapping[str, Any], quick: bool) -> Any:
+    """A trainer config: the given (non-None) arguments over the defaults (or ``cls.quick()``)."""
+    names = set(cls.__dataclass_fields__)
+    given = {k: v for k, v in args.items() if k in names and v is not None}
+    return cls.quick(**given) if quick else cls(**given)

@@ -26,9 +26,14 @@ def ms_per_image(
     size: tuple[int, int] = KITTI_EVAL_SIZE,
     device: torch.device | str = "cpu",
     repeats: int = 3,
+    image: Tensor | None = None,
 ) -> float:
-    """Best-of-``repeats`` inference time of one ``size`` image, in milliseconds."""
-    x = torch.rand(1, 3, *size, device=device)
+    """Best-of-``repeats`` inference time of one image, in milliseconds.
+
+    ``image`` (``(1, 3, H, W)``) is timed when given: adaptive models decide on the content, so
+    time them on a real (rainy) image; otherwise a random ``size`` image.
+    """
+    x = torch.rand(1, 3, *size, device=device) if image is None else image.to(device)
     sync = torch.cuda.synchronize if torch.device(device).type == "cuda" else (lambda: None)
     model(x)  # warm-up
     sync()

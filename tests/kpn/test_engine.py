@@ -45,7 +45,8 @@ def test_checkpoints_are_atomic_keep_the_last_k_and_skip_corrupt(tmp_path):
     ]  # no temp files left
     assert latest_checkpoint(tmp_path).name == "ckpt_00000005.pt"
     (tmp_path / "ckpt_00000005.pt").write_bytes(b"half a file")  # a crash mid-write of a copy
-    assert latest_checkpoint(tmp_path).name == "ckpt_00000004.pt"
+    with pytest.warns(UserWarning, match="skipping an unreadable checkpoint"):
+        assert latest_checkpoint(tmp_path).name == "ckpt_00000004.pt"
     with pytest.raises(CheckpointError, match="corrupt or truncated"):
         load_checkpoint(tmp_path / "ckpt_00000005.pt")
     assert float(load_checkpoint(tmp_path / "ckpt_00000004.pt")["w"][0]) == 4.0

@@ -1,0 +1,67 @@
+"""What does raining on the fly cost a depth training step? From one run, on one device.
+
+    python benchmarks/bench_train.py [--device cuda] [--size 352x704] [--batch 4] [--repeats 3]
+
+Times a lapdepth_r18 training step (forward, SILog, backward, AdamW) on a pre-rained batch, and
+the same step with RCFLaneAug (rainkitti) applied to the clean batch inside it, as the trainers
+do. Target: on-the-fly rain adds <= 10% to the step.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import torch
+from benchmarks_common import best_ms
+
+from depth import create_model, silog_loss
+from depth.data import LaneScenes
+from rainaug import RCFLaneAug
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--size", default="352x704")
+    parser.add_argument("--batch", type=int, default=4)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--model", default="lapdepth_r18")
+    args = parser.parse_args()
+    height, width = (int(v) for v in args.size.split("x"))
+    clean, depth = LaneScenes(args.batch, (height, width)).batch(range(args.batch), args.device)
+    rain = RCFLaneAug.from_preset("rainkitti").to(args.device)
+    pre_rained = rain(clean)
+    model = create_model(args.model).to(args.device).train()
+    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4)
+
+    def step(images_fn):
+        def run():
+            images = images_fn()
+            loss = silog_loss(model(images), depth)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+
+        return run
+
+    def on_the_fly():
+        with torch.no_grad():
+            return rain(clean)
+
+    # Interleave the two so drift on a noisy machine hits both alike.
+    plain, rained = [], []
+    for _ in range(args.repeats):
+        plain.append(best_ms(step(lambda: pre_rained), 1, args.device))
+        rained.append(best_ms(step(on_the_fly), 1, args.device))
+    plain_ms, rained_ms = min(plain), min(rained)
+    threads = torch.get_num_threads()
+    print(
+        f"device={args.device} threads={threads} {args.model} batch={args.batch} {height}x{width}"
+    )
+    print(f"{'step on pre-rained batch':<32}{plain_ms:>10.1f} ms")
+    print(f"{'step with on-device RCFLaneAug':<32}{rained_ms:>10.1f} ms")
+    print(f"{'overhead':<32}{100 * (rained_ms / plain_ms - 1):>10.1f} %  (target <= 10 %)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,34 @@
+"""The reproduction pipeline end to end, shrunk to two steps per run."""
+
+import json
+
+from depth.reproduce import ReproduceConfig, evaluate_all, plan, report, train_all
+
+
+def test_reproduce_writes_tables_figures_and_report(tmp_path):
+    config = ReproduceConfig(out=str(tmp_path), quick=True, device="cpu")
+    runs = plan(config)
+    assert set(runs) == {"kpn", "dlkpn", "lapdepth_clean", "lapdepth_rain"}
+    assert runs["lapdepth_clean"].rain == "none" and runs["lapdepth_rain"].rain == "rainkitti"
+    for run in runs.values():
+        run.steps, run.eval_every, run.ckpt_every, run.eval_size = 2, 2, 2, 2
+        if hasattr(run, "crop"):
+            run.crop = (32, 96)
+        else:
+            run.size = (32, 96)
+    train_all(runs)
+    results = evaluate_all(config, runs)
+    assert [r["method"].split(" [")[0] for r in results["table1"]] == [
+        "rainy input",
+        "KPN",
+        "DLKPN",
+        "DLKPN (adaptive)",
+    ]
+    assert len(results["table2"]) == 5 and all(r["n_images"] == 8 for r in results["table2"])
+    path = report(config, runs, results, "python examples/reproduce_paper.py --quick")
+    text = path.read_text()
+    assert "KPNDepth(D)" in text and "(paper)" in text and "--quick" in text
+    for figure in ("restoration.png", "depth_maps.png"):
+        assert (tmp_path / figure).stat().st_size > 0
+    assert json.loads((tmp_path / "results.json").read_text())["table2"][0]["abs_rel"] > 0
+    train_all(runs)  # a rerun resumes finished runs: nothing left to train, nothing breaks
