@@ -453,7 +453,7 @@ def run_loop(
             with (
                 warnings.catch_warnings()
             ):  # a skipped step steps the schedule without the optimiser
-                warnings.filterwarnings("ignore", "Detected call of `lr_scheduler.step()`")
+                warnings.filterwarnings("ignore", "Detected call of `lr_scheduler")
                 scheduler.step()
             step += 1
             _after_step(step, settings, loss, skipped, dist, logger, rank_log, scheduler, progress)
