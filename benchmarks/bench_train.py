@@ -10,6 +10,7 @@ do. Target: on-the-fly rain adds <= 10% to the step.
 from __future__ import annotations
 
 import argparse
+import statistics
 
 import torch
 from benchmarks_common import best_ms
@@ -48,19 +49,26 @@ def main() -> None:
         with torch.no_grad():
             return rain(clean)
 
-    # Interleave the two so drift on a noisy machine hits both alike.
+    # Warm both up, then interleave single timed steps so drift on a noisy machine hits both alike.
+    plain_step, rained_step = step(lambda: pre_rained), step(on_the_fly)
+    plain_step(), rained_step()
     plain, rained = [], []
     for _ in range(args.repeats):
-        plain.append(best_ms(step(lambda: pre_rained), 1, args.device))
-        rained.append(best_ms(step(on_the_fly), 1, args.device))
-    plain_ms, rained_ms = min(plain), min(rained)
+        plain.append(best_ms(plain_step, 1, args.device))
+        rained.append(best_ms(rained_step, 1, args.device))
+    plain_ms, rained_ms = statistics.median(plain), statistics.median(rained)
+    rain_ms = best_ms(on_the_fly, args.repeats, args.device)
     threads = torch.get_num_threads()
     print(
         f"device={args.device} threads={threads} {args.model} batch={args.batch} {height}x{width}"
     )
-    print(f"{'step on pre-rained batch':<32}{plain_ms:>10.1f} ms")
-    print(f"{'step with on-device RCFLaneAug':<32}{rained_ms:>10.1f} ms")
-    print(f"{'overhead':<32}{100 * (rained_ms / plain_ms - 1):>10.1f} %  (target <= 10 %)")
+    print(f"{'step on pre-rained batch':<32}{plain_ms:>10.1f} ms (median of {args.repeats})")
+    print(f"{'step with on-device RCFLaneAug':<32}{rained_ms:>10.1f} ms (median of {args.repeats})")
+    print(
+        f"{'overhead (medians)':<32}{100 * (rained_ms / plain_ms - 1):>10.1f} %  (target <= 10 %)"
+    )
+    share = 100 * rain_ms / plain_ms
+    print(f"{'RCFLaneAug alone':<32}{rain_ms:>10.1f} ms = {share:.1f} % of the step")
 
 
 if __name__ == "__main__":
