@@ -107,11 +107,10 @@ def plan(config: ReproduceConfig) -> dict[str, Any]:
 
 def train_all(runs: dict[str, Any]) -> None:
     """Train (or resume, or skip when finished) every run."""
-    scenes = lambda length, size, seed: LaneScenes(length, size, seed)  # noqa: E731
     for name, run in runs.items():
         print(f"== {name}: {run.model}, {run.steps} steps -> {run.out}", flush=True)
         if name in ("kpn", "dlkpn"):
-            kpn_train.train(run, scene_factory=scenes)
+            kpn_train.train(run, scene_factory=LaneScenes)
         else:
             depth_train.train(run)
 

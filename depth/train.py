@@ -26,6 +26,7 @@ from kpn.engine import (
     JsonlLogger,
     LoopSettings,
     StepLoader,
+    StepScenes,
     load_checkpoint,
     load_model,
     progress_bar,
@@ -97,20 +98,12 @@ def poly_schedule(optimizer: torch.optim.Optimizer, steps: int, power: float = 0
     )
 
 
-class SceneBatches:
-    """LaneScenes batches rendered on the device; the position is the step, so resume is exact."""
-
-    def __init__(self, config: DepthTrainConfig, dist: Distributed) -> None:
-        self.scenes = LaneScenes(
-            SCENE_POOL, size=tuple(config.size), seed=config.seed, max_depth=config.max_depth
-        )
-        self.batch, self.dist = config.batch, dist
-
-    def get(self, step: int) -> tuple[Tensor, Tensor]:
-        """The clean batch of this rank at ``step``."""
-        start = (step * self.dist.world_size + self.dist.rank) * self.batch
-        indices = [(start + i) % SCENE_POOL for i in range(self.batch)]
-        return self.scenes.batch(indices, self.dist.device)
+def scene_batches(config: DepthTrainConfig, dist: Distributed) -> StepScenes:
+    """LaneScenes training batches rendered on the device, resumable at a step."""
+    scenes = LaneScenes(
+        SCENE_POOL, size=tuple(config.size), seed=config.seed, max_depth=config.max_depth
+    )
+    return StepScenes(scenes, config.batch, dist)
 
 
 def kitti_batches(config: DepthTrainConfig, dist: Distributed) -> StepLoader:
@@ -181,7 +174,7 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
     scheduler = poly_schedule(optimizer, config.steps)
     step = _maybe_resume(config, model, optimizer, scheduler, dist.device, dist.rank)
     wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model
-    batches = (kitti_batches if config.data == "kitti" else SceneBatches)(config, dist)
+    batches = (kitti_batches if config.data == "kitti" else scene_batches)(config, dist)
     rain = RCFLaneAug.from_preset(config.rain).to(dist.device)
     logger = JsonlLogger(out / "log.jsonl", enabled=dist.is_main)
     held_out = held_out_set(config, dist.device) if dist.is_main else None

@@ -58,7 +58,7 @@ def main() -> None:
     args = vars(parser.parse_args())
     quick = args.pop("quick")
     config = config_from_args(RestorerTrainConfig, args, quick)
-    metrics = train(config, scene_factory=lambda length, size, seed: LaneScenes(length, size, seed))
+    metrics = train(config, scene_factory=LaneScenes)  # (length, size, seed) -> scenes
     print(json.dumps({"held_out": metrics}, indent=2))
 
 

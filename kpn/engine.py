@@ -348,6 +348,24 @@ class StepLoader:
         )
 
 
+class StepScenes:
+    """Procedural scenes rendered on the device, batch by step, each rank its own shard.
+
+    The position is the step, so a resumed run renders exactly what an uninterrupted one would.
+
+    ``scenes`` has ``len()`` and ``batch(indices, device) -> tuple of tensors`` (LaneScenes).
+    """
+
+    def __init__(self, scenes, batch: int, dist: Distributed) -> None:
+        self.scenes, self.batch, self.dist = scenes, batch, dist
+
+    def get(self, step: int) -> tuple:
+        """The batch of this rank at ``step``, rendered on its device."""
+        start = (step * self.dist.world_size + self.dist.rank) * self.batch
+        indices = [(start + i) % len(self.scenes) for i in range(self.batch)]
+        return tuple(self.scenes.batch(indices, self.dist.device))
+
+
 class _SeededItems(torch.utils.data.Dataset):
     """``dataset[indices[i]]``, the torch RNG seeded by ``base + positions[i]`` (then restored)."""
 

@@ -24,6 +24,7 @@ from kpn.engine import (
     JsonlLogger,
     LoopSettings,
     StepLoader,
+    StepScenes,
     progress_bar,
     restore_training,
     resume_state,
@@ -105,24 +106,6 @@ class ImageFolderCrops(Dataset):
         return image[:, top : top + height, left : left + width].contiguous()
 
 
-class SceneImages:
-    """Clean procedural scenes rendered on the device; the position is the step (exact resume).
-
-    ``scenes`` is a dataset with ``batch(indices, device) -> (images, ...)``, such as
-    ``depth.data.LaneScenes`` (passed in: kpn does not import depth).
-    """
-
-    def __init__(self, scenes, config: RestorerTrainConfig, dist: Distributed) -> None:
-        self.scenes = scenes
-        self.batch, self.dist = config.batch, dist
-
-    def get(self, step: int) -> tuple[Tensor]:
-        """The clean batch of this rank at ``step``."""
-        start = (step * self.dist.world_size + self.dist.rank) * self.batch
-        indices = [(start + i) % len(self.scenes) for i in range(self.batch)]
-        return (self.scenes.batch(indices, self.dist.device)[0],)
-
-
 SceneFactory = Callable[[int, tuple[int, int], int], Any]  # (length, size, seed) -> scenes
 
 
@@ -131,13 +114,22 @@ def clean_batches(
 ):
     """The training source named by ``config.data``."""
     if config.data == "scenes":
-        return SceneImages(
-            _scenes(scene_factory)(SCENE_POOL, tuple(config.crop), config.seed), config, dist
-        )
+        scenes = _scenes(scene_factory)(SCENE_POOL, tuple(config.crop), config.seed)
+        return _ImagesOnly(StepScenes(scenes, config.batch, dist))
     if config.data.startswith("folder:"):
         dataset = ImageFolderCrops(config.data.removeprefix("folder:"), tuple(config.crop))
         return StepLoader(dataset, config.batch, config.seed, dist, config.workers)
     raise ValueError(f"data: expected 'scenes' or 'folder:PATH', got {config.data!r}")
+
+
+class _ImagesOnly:
+    """Keep the images of (image, depth, ...) scene batches: restorers need clean images only."""
+
+    def __init__(self, source: StepScenes) -> None:
+        self.source = source
+
+    def get(self, step: int) -> tuple[Tensor]:
+        return self.source.get(step)[:1]
 
 
 def _scenes(scene_factory: SceneFactory | None) -> SceneFactory:

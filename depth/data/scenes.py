@@ -31,6 +31,7 @@ SCENE_LENGTH = 160.0  # m of road populated with objects
 # Box slots per scene; unused slots are empty boxes that nothing hits.
 N_BUILDINGS, N_VEHICLES, N_POLES = 12, 6, 6
 KIND_PAVEMENT, KIND_BUILDING, KIND_VEHICLE, KIND_POLE = 1, 2, 3, 4
+EMPTY_BOX = ((0.0, 0.0, -2.0), (0.0, 0.0, -1.0))  # behind the camera: an unused slot nothing hits
 
 
 def camera_intrinsics(height: int, width: int) -> tuple[float, float, float]:
@@ -73,13 +74,9 @@ def sample_scene(seed: int, index: int) -> dict[str, Tensor]:
         z = float(_u(g, 6.0, 70.0))
         x = side * (half_road + 0.4)
         present = bool(torch.rand(1, generator=g) < 0.6)
-        size = (0.1, float(_u(g, 4.0, 8.0))) if present else (0.0, 0.0)
-        add(
-            (x - size[0], CAMERA_HEIGHT - size[1], z - size[0]),
-            (x + size[0], CAMERA_HEIGHT, z + size[0]),
-            KIND_POLE,
-            _u(g, 0.3, 0.6, 1) * torch.ones(3),
-        )
+        height = float(_u(g, 4.0, 8.0)) if present else 0.0
+        box = ((x - 0.1, CAMERA_HEIGHT - height, z - 0.1), (x + 0.1, CAMERA_HEIGHT, z + 0.1))
+        add(*(box if present else EMPTY_BOX), KIND_POLE, _u(g, 0.3, 0.6, 1) * torch.ones(3))
     return {
         "boxes": torch.stack(boxes),
         "kinds": torch.tensor(kinds),
@@ -109,8 +106,8 @@ def _add_buildings(g, add, side: int, start: float) -> None:
         depth = float(_u(g, 6.0, 15.0))
         x0, x1 = sorted((side * setback, side * (setback + depth)))
         colour = torch.rand(3, generator=g) * 0.45 + 0.3
-        if open_lot:  # an empty slot: nothing is hit
-            add((0.0, 0.0, -2.0), (0.0, 0.0, -1.0), KIND_BUILDING, colour)
+        if open_lot:
+            add(*EMPTY_BOX, KIND_BUILDING, colour)
         else:
             add(
                 (x0, CAMERA_HEIGHT - height, z),
@@ -129,7 +126,7 @@ def _add_vehicle(g, add, lanes: int) -> None:
     width, height, length = float(_u(g, 1.6, 2.0)), float(_u(g, 1.3, 2.2)), float(_u(g, 3.8, 5.5))
     colour = torch.rand(3, generator=g) * 0.7 + 0.1
     if not present:
-        add((0.0, 0.0, -2.0), (0.0, 0.0, -1.0), KIND_VEHICLE, colour)
+        add(*EMPTY_BOX, KIND_VEHICLE, colour)
         return
     add(
         (x - width / 2, CAMERA_HEIGHT - height, z),

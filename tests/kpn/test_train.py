@@ -11,10 +11,6 @@ from kpn.train import RestorerTrainConfig, train
 from rainaug import RCFLaneAug
 
 
-def scenes(length, size, seed):
-    return LaneScenes(length, size, seed)
-
-
 def tiny(tmp_path, **overrides):
     base = dict(
         model="dlkpn_t",
@@ -37,7 +33,7 @@ def tiny(tmp_path, **overrides):
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     out = tmp_path_factory.mktemp("restorer")
-    metrics = train(tiny(out), scene_factory=scenes)
+    metrics = train(tiny(out), scene_factory=LaneScenes)
     return out, metrics
 
 
@@ -77,10 +73,13 @@ def test_resume_reproduces_the_uninterrupted_run(tmp_path):
     import shutil
 
     full, resumed = tmp_path / "full", tmp_path / "resumed"
-    train(tiny(full, steps=4, ckpt_every=2, eval_every=100, keep=5), scene_factory=scenes)
+    train(tiny(full, steps=4, ckpt_every=2, eval_every=100, keep=5), scene_factory=LaneScenes)
     (resumed / "checkpoints").mkdir(parents=True)
     shutil.copy(full / "checkpoints" / "ckpt_00000002.pt", resumed / "checkpoints")
-    train(tiny(resumed, steps=4, ckpt_every=2, eval_every=100, resume="auto"), scene_factory=scenes)
+    train(
+        tiny(resumed, steps=4, ckpt_every=2, eval_every=100, resume="auto"),
+        scene_factory=LaneScenes,
+    )
     a = load_checkpoint(full / "checkpoints" / "ckpt_00000004.pt")["state_dict"]
     b = load_checkpoint(resumed / "checkpoints" / "ckpt_00000004.pt")["state_dict"]
     for name in a:
@@ -111,6 +110,6 @@ def test_bad_data_sources(tmp_path):
     with pytest.raises(ValueError, match="scene factory"):
         train(tiny(tmp_path, steps=1))
     with pytest.raises(ValueError, match="folder:PATH"):
-        train(tiny(tmp_path, steps=1, data="kitti"), scene_factory=scenes)
+        train(tiny(tmp_path, steps=1, data="kitti"), scene_factory=LaneScenes)
     with pytest.raises(ValueError, match="no PNG/JPEG"):
         train(tiny(tmp_path, steps=1, data=f"folder:{tmp_path}"))
