@@ -14,14 +14,14 @@ import json
 
 from depth.models import list_models
 from depth.train import DepthTrainConfig, train
-from kpn.engine import config_from_args, parse_size
+from kpn.engine import add_training_arguments, config_from_args, parse_size
 from rainaug import PRESETS
 
 
 def main() -> None:
     defaults = DepthTrainConfig()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="small CPU run (96x320, 300 steps)")
+    add_training_arguments(parser, defaults)
     parser.add_argument("--model", default=defaults.model, choices=list_models())
     parser.add_argument("--restorer", help="a kpn checkpoint to put in front, frozen")
     parser.add_argument("--data", default=defaults.data, choices=["scenes", "kitti"])
@@ -31,31 +31,8 @@ def main() -> None:
     parser.add_argument("--eval-split")
     parser.add_argument("--rain", default=defaults.rain, choices=sorted(PRESETS))
     parser.add_argument("--size", type=parse_size, help="HxW of scenes / KITTI training crops")
-    for name in (
-        "steps",
-        "batch",
-        "eval_every",
-        "eval_size",
-        "ckpt_every",
-        "keep",
-        "seed",
-        "workers",
-        "log_every",
-    ):
-        parser.add_argument(f"--{name.replace('_', '-')}", type=int)
-    for name in ("lr", "gradient_weight", "max_depth"):
+    for name in ("gradient_weight", "max_depth"):
         parser.add_argument(f"--{name.replace('_', '-')}", type=float)
-    parser.add_argument("--out", default=defaults.out)
-    parser.add_argument("--device", default=defaults.device)
-    parser.add_argument(
-        "--resume", help="checkpoint path, or 'auto' for the newest in OUT/checkpoints"
-    )
-    parser.add_argument(
-        "--skip-nonfinite", action="store_true", default=None, help="skip NaN/inf steps"
-    )
-    parser.add_argument(
-        "--rank-logs", action="store_true", default=None, help="per-rank logs (DDP)"
-    )
     args = vars(parser.parse_args())
     quick = args.pop("quick")
     config = config_from_args(DepthTrainConfig, args, quick)

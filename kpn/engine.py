@@ -525,3 +525,36 @@ def config_from_args(cls: type, args: Mapping[str, Any], quick: bool) -> Any:
     names = set(cls.__dataclass_fields__)
     given = {k: v for k, v in args.items() if k in names and v is not None}
     return cls.quick(**given) if quick else cls(**given)
+
+
+TRAINING_INTS = (
+    "steps",
+    "batch",
+    "eval_every",
+    "eval_size",
+    "ckpt_every",
+    "keep",
+    "seed",
+    "workers",
+)
+
+
+def add_training_arguments(parser, defaults: Any) -> None:
+    """The command-line options both trainers share (None = the config's default)."""
+    parser.add_argument(
+        "--quick", action="store_true", help="a short CPU run (see the config's quick())"
+    )
+    for name in (*TRAINING_INTS, "log_every"):
+        parser.add_argument(f"--{name.replace('_', '-')}", type=int)
+    parser.add_argument("--lr", type=float)
+    parser.add_argument("--out", default=defaults.out)
+    parser.add_argument("--device", default=defaults.device, help="auto, cpu, cuda")
+    parser.add_argument(
+        "--resume", help="a checkpoint, or 'auto' for the newest in OUT/checkpoints"
+    )
+    parser.add_argument(
+        "--skip-nonfinite", action="store_true", default=None, help="skip NaN/inf steps"
+    )
+    parser.add_argument(
+        "--rank-logs", action="store_true", default=None, help="per-rank logs (DDP)"
+    )
