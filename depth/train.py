@@ -37,12 +37,9 @@ from kpn.engine import (
     setup_distributed,
     training_state,
 )
+from kpn.train import HELD_OUT_RAIN_SEED, HELD_OUT_SEED_OFFSET, SCENE_POOL
 from rainaug import PRESETS, RCFLaneAug
 from rainaug.functional import rcflane, sample_params
-
-SCENE_POOL = 1_000_000  # procedural scenes available for training (never repeats in practice)
-HELD_OUT_SEED_OFFSET = 1000  # held-out scenes come from another seed family than training ones
-HELD_OUT_RAIN_SEED = 12345  # fixed rain on the held-out set: numbers compare across runs
 
 
 @dataclass
