@@ -2,8 +2,8 @@
 
     python benchmarks/bench_kpn.py [--device cuda] [--repeats 3] [--skip-models]
 
-1. ``pixel_filter`` "unfold" vs "shift" at 1238x374, C=3, K=3, dilations 1-4 (the KPN's four
-   calls), B=1 and B=4: forward, and forward + backward with gradients for image and kernels
+1. ``pixel_filter_dilations`` "unfold" vs "shift" at 1238x374, C=3, K=3, dilations 1-4 (the
+   KPN's call), B=1 and B=4: forward, and forward + backward with gradients for image and kernels
    (DLKPN's layer 2) or kernels only (layer 1: the image is the input); time, and the memory
    autograd keeps for backward (saved tensors, counted exactly).
 2. ms per 1238x374 image (inference) of kpn_s, dlkpn_s, kpn_efderain, dlkpn_base, and the
@@ -18,7 +18,7 @@ import torch
 from benchmarks_common import best_ms
 
 import kpn
-from kpn import pixel_filter
+from kpn import pixel_filter_dilations
 from kpn.evaluation import ms_per_image
 
 HEIGHT, WIDTH = 374, 1238
@@ -43,12 +43,12 @@ def saved_bytes(run) -> int:
 def filtering(batch: int, repeats: int, device: str, image_grad: bool) -> None:
     x = torch.rand(batch, 3, HEIGHT, WIDTH, device=device, requires_grad=image_grad)
     kernels = torch.randn(batch, 27, HEIGHT, WIDTH, device=device, requires_grad=True)
-    weight = torch.randn(batch, 3, HEIGHT, WIDTH, device=device)
+    weight = torch.randn(batch, 3 * len(DILATIONS), HEIGHT, WIDTH, device=device)
     rows = {}
     for impl in ("unfold", "shift"):
 
-        def forward(impl=impl):
-            return sum(pixel_filter(x, kernels, d, impl) for d in DILATIONS)
+        def forward(impl=impl):  # the KPN's call: the same kernels at the four dilations
+            return pixel_filter_dilations(x, kernels, DILATIONS, impl)
 
         def forward_backward():
             (forward() * weight).sum().backward()

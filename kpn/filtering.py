@@ -62,60 +62,80 @@ def _unfold(x: Tensor, kernels: Tensor, size: int, dilation: int, shared: bool) 
 
 
 class _ShiftFilter(torch.autograd.Function):
-    """Sum of K*K shifted views times kernel slices, with a hand-written backward.
+    """Sums of K*K shifted views times kernel slices, at one or more dilations, hand-differentiated.
 
-    Forward accumulates in place into one output; backward writes each tap's kernel gradient
-    into its slot and accumulates the image gradient into one padded buffer. Only the inputs are
-    saved, so memory stays O(input) instead of O(K*K * input).
+    The image is padded once (for the largest dilation); forward accumulates each dilation's
+    result in place into its slice of one output; backward accumulates the kernel gradient of
+    every tap and dilation in place into one buffer, and the image gradient into one padded
+    buffer. Only the inputs are saved: memory stays O(input), not O(K*K * input).
     """
 
     @staticmethod
-    def forward(ctx, x: Tensor, weights: Tensor, size: int, dilation: int) -> Tensor:
+    def forward(ctx, x: Tensor, weights: Tensor, size: int, dilations: tuple[int, ...]) -> Tensor:
         ctx.save_for_backward(x, weights)
-        ctx.size, ctx.dilation = size, dilation
-        padded = F.pad(x, (dilation * (size // 2),) * 4)
-        out = None
-        for k, view in enumerate(_views(padded, size, dilation, x.shape[-2:])):
-            out = view * weights[:, :, k] if out is None else out.addcmul_(view, weights[:, :, k])
-        return out
+        ctx.size, ctx.dilations = size, dilations
+        padded = F.pad(x, (max(dilations) * (size // 2),) * 4)
+        batch, channels, height, width = x.shape
+        out = x.new_empty(batch, len(dilations), channels, height, width)
+        for n, dilation in enumerate(dilations):
+            for k, view in enumerate(_views(padded, size, dilation, max(dilations))):
+                if k == 0:
+                    torch.mul(view, weights[:, :, k], out=out[:, n])
+                else:
+                    out[:, n].addcmul_(view, weights[:, :, k])
+        return out.view(batch, len(dilations) * channels, height, width)
 
     @staticmethod
     def backward(ctx, grad_out: Tensor):
         x, weights = ctx.saved_tensors
-        size, dilation = ctx.size, ctx.dilation
-        pad = dilation * (size // 2)
+        size, dilations = ctx.size, ctx.dilations
+        batch, channels, height, width = x.shape
+        grad_out = grad_out.reshape(batch, len(dilations), channels, height, width)
+        pad = max(dilations) * (size // 2)
+        shared = weights.shape[1] == 1 and channels > 1
         grad_x = grad_w = None
         if ctx.needs_input_grad[0]:
-            grad_padded = grad_out.new_zeros(F.pad(x, (pad,) * 4).shape)
-            for k, view in enumerate(_views(grad_padded, size, dilation, x.shape[-2:])):
-                view.addcmul_(grad_out, weights[:, :, k])  # weights broadcast over shared channels
-            grad_x = grad_padded[..., pad : pad + x.shape[-2], pad : pad + x.shape[-1]]
+            grad_padded = grad_out.new_zeros(batch, channels, height + 2 * pad, width + 2 * pad)
+            for n, dilation in enumerate(dilations):
+                for k, view in enumerate(_views(grad_padded, size, dilation, max(dilations))):
+                    view.addcmul_(grad_out[:, n], weights[:, :, k])  # shared weights broadcast
+            grad_x = grad_padded[..., pad : pad + height, pad : pad + width]
         if ctx.needs_input_grad[1]:
             grad_w = torch.empty_like(weights)
             padded = F.pad(x, (pad,) * 4)
-            shared = weights.shape[1] == 1 and x.shape[1] > 1
-            for k, view in enumerate(_views(padded, size, dilation, x.shape[-2:])):
-                if shared:
-                    torch.sum(grad_out * view, dim=1, keepdim=True, out=grad_w[:, :, k])
-                else:
-                    torch.mul(grad_out, view, out=grad_w[:, :, k])  # straight into its slot
+            for n, dilation in enumerate(dilations):
+                for k, view in enumerate(_views(padded, size, dilation, max(dilations))):
+                    slot = grad_w[:, :, k]
+                    if shared:  # one kernel for all channels: its gradient sums over them
+                        term = (grad_out[:, n] * view).sum(1, keepdim=True)
+                        if n == 0:
+                            slot.copy_(term)
+                        else:
+                            slot.add_(term)
+                    elif n == 0:
+                        torch.mul(grad_out[:, n], view, out=slot)  # the first dilation writes
+                    else:
+                        slot.addcmul_(grad_out[:, n], view)  # the others accumulate in place
         return grad_x, grad_w, None, None
 
 
-def _views(padded: Tensor, size: int, dilation: int, shape: torch.Size):
-    """The K*K shifted windows of a padded tensor, in row-major tap order."""
-    height, width = shape
+def _views(padded: Tensor, size: int, dilation: int, padded_for: int):
+    """The K*K shifted windows at ``dilation`` of a tensor padded for dilation ``padded_for``."""
+    offset = (padded_for - dilation) * (size // 2)
+    height = padded.shape[-2] - 2 * padded_for * (size // 2)
+    width = padded.shape[-1] - 2 * padded_for * (size // 2)
     for i in range(size):
         for j in range(size):
-            yield padded[
-                ..., i * dilation : i * dilation + height, j * dilation : j * dilation + width
-            ]
+            top, left = offset + i * dilation, offset + j * dilation
+            yield padded[..., top : top + height, left : left + width]
 
 
-def _shift(x: Tensor, kernels: Tensor, size: int, dilation: int, shared: bool) -> Tensor:
+def _shift(
+    x: Tensor, kernels: Tensor, size: int, dilations: tuple[int, ...], shared: bool
+) -> Tensor:
     batch, channels, height, width = x.shape
     weights = kernels.reshape(batch, 1 if shared else channels, size * size, height, width)
-    return _ShiftFilter.apply(x, weights, size, dilation)
+    return _ShiftFilter.apply(x, weights, size, dilations)
 
 
 def pixel_filter(x: Tensor, kernels: Tensor, dilation: int = 1, impl: str = "auto") -> Tensor:
@@ -151,7 +171,7 @@ def pixel_filter(x: Tensor, kernels: Tensor, dilation: int = 1, impl: str = "aut
     kernels = kernels.to(x.dtype)
     if impl == "unfold":
         return _unfold(x, kernels, size, dilation, shared)
-    return _shift(x, kernels, size, dilation, shared)
+    return _shift(x, kernels, size, (dilation,), shared)
 
 
 def pixel_filter_dilations(
@@ -166,4 +186,13 @@ def pixel_filter_dilations(
         >>> pixel_filter_dilations(torch.rand(1, 3, 8, 8), torch.rand(1, 27, 8, 8)).shape
         torch.Size([1, 12, 8, 8])
     """
-    return torch.cat([pixel_filter(x, kernels, d, impl) for d in dilations], dim=1)
+    if impl not in IMPLEMENTATIONS:
+        raise ValueError(f"impl: expected one of {IMPLEMENTATIONS}, got {impl!r}")
+    if not dilations or any(
+        isinstance(d, bool) or not isinstance(d, int) or d < 1 for d in dilations
+    ):
+        raise ValueError(f"dilations: expected ints >= 1, got {dilations!r}")
+    if impl == "unfold":
+        return torch.cat([pixel_filter(x, kernels, d, impl) for d in dilations], dim=1)
+    size, shared = _kernel_size(x, kernels)
+    return _shift(x, kernels.to(x.dtype), size, tuple(dilations), shared)  # one fused pass

@@ -71,6 +71,14 @@ def test_gradcheck(impl, shared):
     assert torch.autograd.gradcheck(lambda a, k: pixel_filter(a, k, 2, impl), (x, kernels))
 
 
+@pytest.mark.parametrize("shared", [False, True])
+def test_fused_dilations_gradcheck(shared):
+    x = torch.rand(1, 3, 6, 7, dtype=torch.float64, requires_grad=True)
+    kernels = torch.randn(1, 9 if shared else 27, 6, 7, dtype=torch.float64, requires_grad=True)
+    fused = lambda a, k: pixel_filter_dilations(a, k, (1, 2, 4), "shift")  # noqa: E731
+    assert torch.autograd.gradcheck(fused, (x, kernels))
+
+
 def test_shift_gradients_equal_unfold_gradients():
     x = torch.rand(2, 3, 9, 10, requires_grad=True)
     kernels = torch.randn(2, 27, 9, 10, requires_grad=True)
@@ -117,3 +125,8 @@ def test_dilation_stack_order():
 def test_bad_input(x, kernels, kwargs, error, match):
     with pytest.raises(error, match=match):
         pixel_filter(x, kernels, **kwargs)
+
+
+def test_bad_dilations():
+    with pytest.raises(ValueError, match="dilations"):
+        pixel_filter_dilations(torch.rand(1, 3, 4, 4), torch.rand(1, 27, 4, 4), (1, 0))
