@@ -58,7 +58,7 @@ def filtering(batch: int, repeats: int, device: str, image_grad: bool) -> None:
         rows[impl] = (fwd, best_ms(forward_backward, repeats, device), saved_bytes(forward) / 2**20)
     grads = "image and kernels (DLKPN layer 2)" if image_grad else "kernels only (KPN layer 1)"
     print(
-        f"pixel_filter B={batch} C=3 K=3 dilations 1-4, {WIDTH}x{HEIGHT}, {device}; "
+        f"pixel_filter_dilations B={batch} C=3 K=3 dilations 1-4, {WIDTH}x{HEIGHT}, {device}; "
         f"gradients: {grads}"
     )
     print(f"{'impl':<8}{'fwd ms':>10}{'fwd+bwd ms':>12}{'saved MB':>10}")
