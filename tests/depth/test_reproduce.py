@@ -32,3 +32,31 @@ def test_reproduce_writes_tables_figures_and_report(tmp_path):
         assert (tmp_path / figure).stat().st_size > 0
     assert json.loads((tmp_path / "results.json").read_text())["table2"][0]["abs_rel"] > 0
     train_all(runs)  # a rerun resumes finished runs: nothing left to train, nothing breaks
+
+
+def test_reproduce_on_a_kitti_layout(tmp_path):
+    from tests.depth.test_kitti import make_tree
+
+    raw, gt, split = make_tree(tmp_path / "kitti", samples=8)
+    config = ReproduceConfig(
+        out=str(tmp_path / "out"),
+        quick=True,
+        device="cpu",
+        kitti_raw=str(raw),
+        kitti_gt=str(gt),
+        split=str(split),
+        eval_split=str(split),
+    )
+    runs = plan(config)
+    assert runs["lapdepth_clean"].data == "kitti" and runs["kpn"].data == f"folder:{raw}"
+    for run in runs.values():
+        run.steps, run.eval_every, run.ckpt_every, run.eval_size, run.workers = 1, 1, 1, 2, 0
+        run.batch = 2
+        if hasattr(run, "crop"):
+            run.crop = (32, 96)
+        else:
+            run.size = (32, 96)
+    train_all(runs)
+    results = evaluate_all(config, runs)
+    assert len(results["table2"]) == 5
+    assert "KITTI" in report(config, runs, results, "kitti smoke").read_text()
