@@ -56,6 +56,7 @@ class ReproduceConfig:
     kitti_gt: str | None = None
     split: str | None = None
     eval_split: str | None = None
+    eval_images: int = 8  # held-out images behind every row of the tables
 
 
 def plan(config: ReproduceConfig) -> dict[str, Any]:
@@ -122,11 +123,9 @@ def _final_model(run, registry) -> nn.Module:
     return load_model(load_checkpoint(path), registry).eval()
 
 
-def test_set(
-    config: ReproduceConfig, runs: dict[str, Any], device, count: int = 8
-) -> dict[str, Tensor]:
+def test_set(config: ReproduceConfig, runs: dict[str, Any], device) -> dict[str, Tensor]:
     """Held-out clean images and depth, with fixed rain: the same for every row of every table."""
-    size = tuple(runs["lapdepth_clean"].size)
+    size, count = tuple(runs["lapdepth_clean"].size), config.eval_images
     if config.kitti_raw and config.eval_split:
         dataset = KITTIDepth(config.kitti_raw, config.kitti_gt, config.eval_split, "eval")
         clean, gt = (

@@ -46,6 +46,7 @@ def test_reproduce_on_a_kitti_layout(tmp_path):
         kitti_gt=str(gt),
         split=str(split),
         eval_split=str(split),
+        eval_images=2,
     )
     runs = plan(config)
     assert runs["lapdepth_clean"].data == "kitti" and runs["kpn"].data == f"folder:{raw}"
