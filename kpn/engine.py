@@ -1,8 +1,9 @@
 """Training machinery shared by the restorer and depth trainers.
 
-Model registries, atomic checkpoints that resume exactly, RNG state capture, torchrun/DDP
-set-up and rank-0 logging. It lives in ``kpn`` because the dependency direction is
-``rainaug <- kpn <- depth``: the depth trainer reuses it, the restorer trainer owns it.
+Model registries, atomic checkpoints that resume exactly, RNG capture, torchrun/DDP set-up,
+rank-0 logging, step-addressed data sources, the training loop itself and the shared command
+line. It lives in ``kpn`` because the dependency direction is ``rainaug <- kpn <- depth``: the
+depth trainer reuses it, the restorer trainer owns it.
 """
 
 from __future__ import annotations
@@ -26,12 +27,26 @@ __all__ = [
     "CheckpointError",
     "Distributed",
     "JsonlLogger",
+    "LoopSettings",
     "Registry",
+    "StepLoader",
+    "StepScenes",
+    "StopRequest",
+    "add_training_arguments",
     "capture_rng",
+    "config_from_args",
+    "latest_checkpoint",
     "load_checkpoint",
+    "load_model",
+    "model_state",
+    "parse_size",
     "restore_rng",
+    "restore_training",
+    "resume_state",
+    "run_loop",
     "save_checkpoint",
     "setup_distributed",
+    "training_state",
 ]
 
 
@@ -527,24 +542,22 @@ def config_from_args(cls: type, args: Mapping[str, Any], quick: bool) -> Any:
     return cls.quick(**given) if quick else cls(**given)
 
 
-TRAINING_INTS = (
-    "steps",
-    "batch",
-    "eval_every",
-    "eval_size",
-    "ckpt_every",
-    "keep",
-    "seed",
-    "workers",
-)
-
-
 def add_training_arguments(parser, defaults: Any) -> None:
     """The command-line options both trainers share (None = the config's default)."""
     parser.add_argument(
         "--quick", action="store_true", help="a short CPU run (see the config's quick())"
     )
-    for name in (*TRAINING_INTS, "log_every"):
+    integers = (
+        "steps",
+        "batch",
+        "eval_every",
+        "eval_size",
+        "ckpt_every",
+        "keep",
+        "seed",
+        "workers",
+    )
+    for name in (*integers, "log_every"):
         parser.add_argument(f"--{name.replace('_', '-')}", type=int)
     parser.add_argument("--lr", type=float)
     parser.add_argument("--out", default=defaults.out)
