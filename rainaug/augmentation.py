@@ -148,7 +148,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
                 f"input: expected a uint8 or float numpy image, got dtype {image.dtype}"
             )
         chw = tensor[None] if image.ndim == 2 else tensor.permute(2, 0, 1)
-        out = super().forward(chw, params, **kwargs)[0]
+        out = super().forward(chw[None], params, **kwargs)[0]  # batched in, whatever keepdim is
         out = out[0] if image.ndim == 2 else out.permute(1, 2, 0)
         if image.dtype == np.uint8:
             return (out * 255).round().to(torch.uint8).numpy()

@@ -80,6 +80,8 @@ def test_numpy_hwc_images(dtype):
     assert not np.array_equal(out, image)
     gray = RCFLaneAug.from_preset("heavy")(image[..., 0])
     assert gray.shape == (30, 40) and gray.dtype == dtype
+    kept = RCFLaneAug.from_preset("heavy", keepdim=True)(image)
+    assert kept.shape == image.shape and kept.dtype == dtype
 
 
 def test_depth_guided_fog_keyword():
