@@ -12,24 +12,18 @@ from __future__ import annotations
 import argparse
 
 import torch
-from benchmarks_common import best_ms
+from benchmarks_common import best_ms, depth_training_step
 
-from depth import create_model, silog_loss
+from depth import create_model
 from depth.data import LaneScenes
 from rainaug import RCFLaneAug
 
 
 def training_step(name: str, images, depths, device: str):
     model = create_model(name).to(device).train()
-    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4)
-
-    def step():
-        loss = silog_loss(model(images), depths)
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-
-    return step
+    return depth_training_step(
+        model, torch.optim.AdamW(model.parameters(), lr=1e-4), images, depths
+    )
 
 
 def main() -> None:

@@ -13,9 +13,9 @@ import argparse
 import statistics
 
 import torch
-from benchmarks_common import best_ms
+from benchmarks_common import best_ms, depth_training_step
 
-from depth import create_model, silog_loss
+from depth import create_model
 from depth.data import LaneScenes
 from rainaug import RCFLaneAug
 
@@ -35,22 +35,13 @@ def main() -> None:
     model = create_model(args.model).to(args.device).train()
     optimizer = torch.optim.AdamW(model.parameters(), lr=1e-4)
 
-    def step(images_fn):
-        def run():
-            images = images_fn()
-            loss = silog_loss(model(images), depth)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
-
-        return run
-
     def on_the_fly():
         with torch.no_grad():
             return rain(clean)
 
     # Warm both up, then interleave single timed steps so drift on a noisy machine hits both alike.
-    plain_step, rained_step = step(lambda: pre_rained), step(on_the_fly)
+    plain_step = depth_training_step(model, optimizer, pre_rained, depth)
+    rained_step = depth_training_step(model, optimizer, on_the_fly, depth)
     plain_step(), rained_step()
     plain, rained = [], []
     for _ in range(args.repeats):

@@ -19,3 +19,18 @@ def best_ms(run, repeats: int, device: str) -> float:
         sync()
         best = min(best, time.perf_counter() - start)
     return 1e3 * best
+
+
+def depth_training_step(model, optimizer, images, depths):
+    """One LapDepth training step (forward, SILog, backward, AdamW); ``images`` may be a callable
+    producing the batch inside the step (to time on-the-fly rain)."""
+    from depth import silog_loss
+
+    def step():
+        batch = images() if callable(images) else images
+        loss = silog_loss(model(batch), depths)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+
+    return step
