@@ -146,7 +146,8 @@ def synth(args: argparse.Namespace) -> int:
                 entries.append(
                     {"path": name, "seed": args.seed, "preset": args.preset, "params": record}
                 )
-            manifest.write("".join(json.dumps(e, sort_keys=True) + "\n" for e in entries))
+            new = [e for e in entries if e["path"] not in done]  # a redone chunk: no repeats
+            manifest.write("".join(json.dumps(e, sort_keys=True) + "\n" for e in new))
             manifest.flush()
             os.fsync(manifest.fileno())
             if bar is not None:

@@ -79,6 +79,9 @@ def test_synth_reports_unreadable_files(tmp_path, capsys):
     assert code == 1
     assert "broken.png" in capsys.readouterr().err
     assert set(tree_bytes(tmp_path / "out")) == set(NAMES) | {"manifest.jsonl"}
+    assert main(["synth", str(tmp_path / "src"), str(tmp_path / "out")]) == 1  # still reported
+    lines = (tmp_path / "out" / "manifest.jsonl").read_text().splitlines()
+    assert sorted(json.loads(line)["path"] for line in lines) == sorted(NAMES)  # no duplicates
 
 
 def test_different_seed_gives_different_rain(tmp_path):
