@@ -23,7 +23,7 @@ from depth.models import MODELS as DEPTH_MODELS
 from depth.viz import depth_figure
 from kpn import MODELS as KPN_MODELS
 from kpn.engine import JsonlLogger, latest_checkpoint, load_checkpoint, load_model
-from kpn.evaluation import KITTI_EVAL_SIZE, ms_per_image, quality
+from kpn.evaluation import KITTI_EVAL_SIZE, TABLE_HEADER, format_table, ms_per_image, quality
 from kpn.viz import write_grid
 from rainaug import PRESETS
 from rainaug.functional import rcflane, sample_params
@@ -274,14 +274,14 @@ DEPTH_HEADER = (
     + "|---:" * 7
     + "|"
 )
-RESTORATION_HEADER = "| method | SSIM | PSNR (dB) | ms / 1238×374 image |\n|---|---:|---:|---:|"
 
 
 def _table1(results: dict[str, Any]) -> list[str]:
-    lines = ["## Table 1/3 — restoration (held-out scenes, fixed rain)", "", RESTORATION_HEADER]
-    for row in results["table1"]:
-        ms = _fmt(row["ms"], 1) if "ms" in row else "–"
-        lines.append(f"| {row['method']} | {_fmt(row['ssim'])} | {_fmt(row['psnr'], 2)} | {ms} |")
+    lines = [
+        "## Table 1/3 — restoration (held-out scenes, fixed rain)",
+        "",
+        format_table(results["table1"]),
+    ]
     threshold = results["adaptive_threshold"]
     lines += [
         "",
@@ -289,7 +289,7 @@ def _table1(results: dict[str, Any]) -> list[str]:
         "",
     ]
     lines += ["The paper's Table 1/3, on its RainKITTI with an RTX 4090 (not comparable):", ""]
-    lines += [RESTORATION_HEADER] + [
+    lines += [TABLE_HEADER] + [
         f"| {m} (paper) | {a:.3f} | {b:.3f} | {t:.2f} |" for m, a, b, t in PAPER_TABLE1
     ]
     return lines

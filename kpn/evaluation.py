@@ -58,9 +58,12 @@ def quality(
     return {"ssim": float(ssim(restored, clean)), "psnr": float(psnr(restored, clean))}
 
 
+TABLE_HEADER = "| method | SSIM | PSNR (dB) | ms / 1238×374 image |\n|---|---:|---:|---:|"
+
+
 def format_table(rows: list[dict[str, object]]) -> str:
-    """A markdown table: method | SSIM | PSNR | ms / image."""
-    lines = ["| method | SSIM | PSNR (dB) | ms / 1238×374 image |", "|---|---:|---:|---:|"]
+    """A markdown table: method | SSIM | PSNR | ms / image (``–`` where a row has no timing)."""
+    lines = [TABLE_HEADER]
     for row in rows:
         ms = row.get("ms")
         timing = f"{ms:.1f}" if isinstance(ms, float) else "–"

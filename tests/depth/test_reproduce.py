@@ -5,17 +5,21 @@ import json
 from depth.reproduce import ReproduceConfig, evaluate_all, plan, report, train_all
 
 
+def shrink(runs, steps, **overrides):
+    """Every run: ``steps`` steps, 32 x 96 images, evaluated and saved once."""
+    for run in runs.values():
+        run.steps, run.eval_every, run.ckpt_every, run.eval_size = steps, steps, steps, 2
+        setattr(run, "crop" if hasattr(run, "crop") else "size", (32, 96))
+        for name, value in overrides.items():
+            setattr(run, name, value)
+
+
 def test_reproduce_writes_tables_figures_and_report(tmp_path):
     config = ReproduceConfig(out=str(tmp_path), quick=True, device="cpu")
     runs = plan(config)
     assert set(runs) == {"kpn", "dlkpn", "lapdepth_clean", "lapdepth_rain"}
     assert runs["lapdepth_clean"].rain == "none" and runs["lapdepth_rain"].rain == "rainkitti"
-    for run in runs.values():
-        run.steps, run.eval_every, run.ckpt_every, run.eval_size = 2, 2, 2, 2
-        if hasattr(run, "crop"):
-            run.crop = (32, 96)
-        else:
-            run.size = (32, 96)
+    shrink(runs, steps=2)
     train_all(runs)
     results = evaluate_all(config, runs)
     assert [r["method"].split(" [")[0] for r in results["table1"]] == [
@@ -50,13 +54,7 @@ def test_reproduce_on_a_kitti_layout(tmp_path):
     )
     runs = plan(config)
     assert runs["lapdepth_clean"].data == "kitti" and runs["kpn"].data == f"folder:{raw}"
-    for run in runs.values():
-        run.steps, run.eval_every, run.ckpt_every, run.eval_size, run.workers = 1, 1, 1, 2, 0
-        run.batch = 2
-        if hasattr(run, "crop"):
-            run.crop = (32, 96)
-        else:
-            run.size = (32, 96)
+    shrink(runs, steps=1, workers=0, batch=2)
     train_all(runs)
     results = evaluate_all(config, runs)
     assert len(results["table2"]) == 5

@@ -56,8 +56,7 @@ def check_ranks(out: Path, steps: int) -> None:
     final = [next(r for r in reversed(records) if "weight_sum" in r) for records in ranks]
     assert final[0]["weight_sum"] == final[1]["weight_sum"]
     assert final[0]["weight_sq"] == final[1]["weight_sq"]
-    assert not (out / "log_rank1.jsonl").read_text() == ""  # rank 1 ran, but only rank 0 saved:
-    assert (out / "checkpoints").is_dir()
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["ckpt_00000003.pt"]
 
 
 def test_depth_trainer_ddp(tmp_path):
