@@ -15,6 +15,7 @@ import torch
 from torch import Tensor, nn
 
 import depth.train as depth_train
+import kpn.pretrained as kpn_pretrained
 import kpn.train as kpn_train
 from depth.data import KITTIDepth, LaneScenes
 from depth.framework import KPNDepth
@@ -22,11 +23,12 @@ from depth.metrics import eigen_metrics
 from depth.models import MODELS as DEPTH_MODELS
 from depth.viz import depth_figure
 from kpn import MODELS as KPN_MODELS
+from kpn import create_model as kpn_create
 from kpn.engine import JsonlLogger, latest_checkpoint, load_checkpoint, load_model
 from kpn.evaluation import KITTI_EVAL_SIZE, TABLE_HEADER, format_table, ms_per_image, quality
 from kpn.viz import write_grid
-from rainaug import PRESETS
-from rainaug.functional import rcflane, sample_params
+from rainaug import sample_preset
+from rainaug.functional import rcflane
 
 CALIBRATION_SEED_OFFSET = 2000  # scenes that set DLKPN's adaptive threshold (not the test scenes)
 DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
@@ -42,6 +44,18 @@ PAPER_TABLE2 = [  # the paper's Table 2: LapDepth (ResNeXt-101) on RainKITTI
     ("KPNDepth(S)", 0.110, 0.715, 4.276, 0.202, 0.838, 0.930, 0.981),
     ("KPNDepth(D)", 0.066, 0.447, 2.897, 0.136, 0.941, 0.977, 0.988),
 ]
+
+
+@dataclass
+class ShippedRestorer:
+    """A restorer taken from the weights shipped in the repository instead of trained here."""
+
+    model: str
+
+    @property
+    def steps(self) -> int:
+        """Training steps of the shipped weights (from their card)."""
+        return int(kpn_pretrained.card(self.model)["step"])
 
 
 @dataclass
@@ -77,8 +91,11 @@ def plan(config: ReproduceConfig) -> dict[str, Any]:
         data = {"data": "kitti", "raw_root": config.kitti_raw, "gt_root": config.kitti_gt}
         data |= {"split": config.split, "eval_split": config.eval_split}
         restorer_data = {"data": f"folder:{config.kitti_raw}"}
-    runs = {}
+    runs: dict[str, Any] = {}
     for name, model in zip(("kpn", "dlkpn"), restorers, strict=True):
+        if config.quick and not config.kitti_raw:  # the shipped weights: trained on LaneScenes
+            runs[name] = ShippedRestorer(model)
+            continue
         runs[name] = kpn_train.RestorerTrainConfig(
             model=model,
             crop=size,
@@ -109,6 +126,9 @@ def plan(config: ReproduceConfig) -> dict[str, Any]:
 def train_all(runs: dict[str, Any]) -> None:
     """Train (or resume, or skip when finished) every run."""
     for name, run in runs.items():
+        if isinstance(run, ShippedRestorer):
+            print(f"== {name}: {run.model}, shipped weights ({run.steps} steps)", flush=True)
+            continue
         print(f"== {name}: {run.model}, {run.steps} steps -> {run.out}", flush=True)
         if name in ("kpn", "dlkpn"):
             kpn_train.train(run, scene_factory=LaneScenes)
@@ -117,6 +137,8 @@ def train_all(runs: dict[str, Any]) -> None:
 
 
 def _final_model(run, registry) -> nn.Module:
+    if isinstance(run, ShippedRestorer):
+        return kpn_create(run.model, pretrained=True)
     path = latest_checkpoint(Path(run.out) / "checkpoints")
     if path is None:
         raise FileNotFoundError(f"{run.out}: no checkpoint; train it first")
@@ -135,7 +157,7 @@ def test_set(config: ReproduceConfig, runs: dict[str, Any], device) -> dict[str,
         scenes = LaneScenes(count, size, config.seed + kpn_train.HELD_OUT_SEED_OFFSET)
         clean, gt = scenes.batch(range(count), device)
     generator = torch.Generator().manual_seed(kpn_train.HELD_OUT_RAIN_SEED)
-    params = sample_params(count, *clean.shape[-2:], PRESETS["rainkitti"], generator=generator)
+    params = sample_preset("rainkitti", count, *clean.shape[-2:], generator=generator)
     return {"clean": clean, "depth": gt, "rainy": rcflane(clean, params)}
 
 
@@ -144,7 +166,7 @@ def calibrate_adaptive(dlkpn: nn.Module, size: tuple[int, int], seed: int, devic
     """Threshold halfway between DLKPN's severity on clean and on rained calibration scenes."""
     clean = LaneScenes(8, size, seed + CALIBRATION_SEED_OFFSET).batch(range(8), device)[0]
     generator = torch.Generator().manual_seed(seed + CALIBRATION_SEED_OFFSET)
-    rainy = rcflane(clean, sample_params(8, *size, PRESETS["rainkitti"], generator=generator))
+    rainy = rcflane(clean, sample_preset("rainkitti", 8, *size, generator=generator))
     mode, dlkpn.mode = dlkpn.mode, "full"
     clean_severity = dlkpn(clean, return_stages=True)["severity"].mean()
     rainy_severity = dlkpn(rainy, return_stages=True)["severity"].mean()
@@ -158,9 +180,7 @@ def _rainy_kitti_sized_image(seed: int, device) -> Tensor:
         [0], device
     )[0]
     generator = torch.Generator().manual_seed(kpn_train.HELD_OUT_RAIN_SEED)
-    return rcflane(
-        clean, sample_params(1, *KITTI_EVAL_SIZE, PRESETS["rainkitti"], generator=generator)
-    )
+    return rcflane(clean, sample_preset("rainkitti", 1, *KITTI_EVAL_SIZE, generator=generator))
 
 
 @torch.no_grad()
@@ -242,9 +262,7 @@ def plot_curves(runs: dict[str, Any], path: Path) -> bool:
         return False
     figure, (left, right) = plt.subplots(1, 2, figsize=(10, 3.5))
     for name in ("kpn", "dlkpn"):
-        records = [
-            r for r in JsonlLogger(Path(runs[name].out) / "log.jsonl").read() if "eval_psnr_of" in r
-        ]
+        records = _restorer_history(runs[name])
         left.plot(
             [r["step"] for r in records],
             [r["eval_psnr_of"] for r in records],
@@ -262,6 +280,15 @@ def plot_curves(runs: dict[str, Any], path: Path) -> bool:
     figure.savefig(path, dpi=100)
     plt.close(figure)
     return True
+
+
+def _restorer_history(run) -> list[dict[str, Any]]:
+    """Held-out evaluations of a restorer run (shipped weights keep theirs in the card)."""
+    if isinstance(run, ShippedRestorer):
+        records = kpn_pretrained.card(run.model).get("history", [])
+    else:
+        records = JsonlLogger(Path(run.out) / "log.jsonl").read()
+    return [r for r in records if "eval_psnr_of" in r]
 
 
 def _fmt(value: float, digits: int = 3) -> str:
@@ -340,7 +367,11 @@ def report(
     data = (
         "KITTI (the given split)" if config.kitti_raw else "procedural LaneScenes, `rainkitti` rain"
     )
-    trained = ", ".join(f"{name} = `{run.model}` ({run.steps} steps)" for name, run in runs.items())
+    trained = ", ".join(
+        f"{name} = `{run.model}` ({run.steps} steps"
+        + (", shipped weights)" if isinstance(run, ShippedRestorer) else ")")
+        for name, run in runs.items()
+    )
     lines = [f"# KPNDepth reproduction{' (quick CPU run)' if config.quick else ''}", ""]
     lines += [f"Made by `{command}` (seed {config.seed}); data: {data}; runs: {trained}.", ""]
     lines += [

@@ -38,8 +38,8 @@ from kpn.engine import (
     training_state,
 )
 from kpn.train import HELD_OUT_RAIN_SEED, HELD_OUT_SEED_OFFSET, SCENE_POOL
-from rainaug import PRESETS, RCFLaneAug
-from rainaug.functional import rcflane, sample_params
+from rainaug import RCFLaneAug, sample_preset
+from rainaug.functional import rcflane
 
 
 @dataclass
@@ -127,9 +127,7 @@ def held_out_set(config: DepthTrainConfig, device: torch.device) -> tuple[Tensor
         )
         clean, depth = scenes.batch(range(config.eval_size), device)
     generator = torch.Generator().manual_seed(HELD_OUT_RAIN_SEED)
-    params = sample_params(
-        clean.shape[0], *clean.shape[-2:], PRESETS[config.rain], generator=generator
-    )
+    params = sample_preset(config.rain, clean.shape[0], *clean.shape[-2:], generator=generator)
     return clean, rcflane(clean, params), depth
 
 

@@ -2,12 +2,15 @@
 
     python examples/eval_restorer.py runs/restorer/checkpoints/ckpt_00000400.pt [CKPT ...] \
         [--images 8] [--size 188x621] [--rain rainkitti] [--device cuda] [--adaptive]
+    python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t   # the shipped weights
 
-Quality is measured on held-out LaneScenes (seed 1000 family) with fixed rain (seed 12345);
-timing on one 1238x374 image on the chosen device.
+Quality is measured on held-out LaneScenes (seed 1000 family) with fixed rain (seed 12345),
+scaled to the image size; "clean -> restored" is the restorer on the same scenes without rain.
+Timing on one 1238x374 image on the chosen device.
 """
 
 import argparse
+import json
 from pathlib import Path
 
 import torch
@@ -16,8 +19,8 @@ from depth.data import LaneScenes
 from kpn.evaluation import format_table, load_restorer, ms_per_image, quality
 from kpn.models import DLKPN
 from kpn.train import HELD_OUT_RAIN_SEED, HELD_OUT_SEED_OFFSET
-from rainaug import PRESETS
-from rainaug.functional import rcflane, sample_params
+from rainaug import preset_names, sample_preset
+from rainaug.functional import rcflane
 
 
 def main() -> None:
@@ -25,19 +28,18 @@ def main() -> None:
     parser.add_argument("checkpoints", nargs="+")
     parser.add_argument("--images", type=int, default=8)
     parser.add_argument("--size", default="188x621", help="HxW of the held-out scenes")
-    parser.add_argument("--rain", default="rainkitti", choices=sorted(PRESETS))
+    parser.add_argument("--rain", default="rainkitti", choices=preset_names())
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--adaptive", action="store_true", help="also DLKPN in adaptive mode")
+    parser.add_argument("--no-timing", action="store_true", help="skip the ms / image column")
+    parser.add_argument("--json", help="also write the rows (with the settings) to this file")
     args = parser.parse_args()
     size = tuple(int(v) for v in args.size.split("x"))
     scenes = LaneScenes(args.images, size, args.seed + HELD_OUT_SEED_OFFSET)
     clean = scenes.batch(range(args.images), args.device)[0]
-    params = sample_params(
-        args.images,
-        *size,
-        PRESETS[args.rain],
-        generator=torch.Generator().manual_seed(HELD_OUT_RAIN_SEED),
+    params = sample_preset(
+        args.rain, args.images, *size, generator=torch.Generator().manual_seed(HELD_OUT_RAIN_SEED)
     )
     rainy = rcflane(clean, params)
     rows = [{"method": "rainy input"} | quality(None, rainy, clean)]
@@ -50,9 +52,15 @@ def main() -> None:
             name = getattr(model, "registry_name", type(model).__name__) + (
                 f" ({mode})" if mode else ""
             )
-            row = {"method": f"{name} [{Path(path).name}]"} | quality(model, rainy, clean)
-            rows.append(row | {"ms": ms_per_image(model, device=args.device)})
+            row = {"method": f"{name} [{path}]"} | quality(model, rainy, clean)
+            row["clean_psnr"] = quality(model, clean, clean)["psnr"]
+            if not args.no_timing:
+                row["ms"] = ms_per_image(model, device=args.device)
+            rows.append(row)
     print(format_table(rows))
+    if args.json:
+        settings = {"images": args.images, "size": size, "rain": args.rain, "seed": args.seed}
+        Path(args.json).write_text(json.dumps({"settings": settings, "rows": rows}, indent=2))
 
 
 if __name__ == "__main__":

@@ -11,8 +11,8 @@ from kornia.io import write_image
 
 from depth.data import LaneScenes
 from depth.viz import colorize, depth_figure
-from rainaug import PRESETS
 from rainaug import functional as RF
+from rainaug import sample_preset
 
 
 def main() -> None:
@@ -28,7 +28,7 @@ def main() -> None:
     depth_figure(out / "lane_scenes.png", [images, depths], ["image", "depth"])
 
     generator = torch.Generator().manual_seed(args.seed)
-    params = RF.sample_params(1, height, width, PRESETS["rainkitti"], generator=generator)
+    params = sample_preset("rainkitti", 1, height, width, generator=generator)
     layers = RF.rcflane(images[:1], params, return_layers=True)
     tiles = [images[0], layers["rain"][0], layers["o1"][0], layers["o2"][0]]
     tiles += [layers["transmission"][0], layers["output"][0]]

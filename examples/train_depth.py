@@ -15,7 +15,7 @@ import json
 from depth.models import list_models
 from depth.train import DepthTrainConfig, train
 from kpn.engine import add_training_arguments, config_from_args, parse_size
-from rainaug import PRESETS
+from rainaug import preset_names
 
 
 def main() -> None:
@@ -29,7 +29,7 @@ def main() -> None:
     parser.add_argument("--gt-root")
     parser.add_argument("--split")
     parser.add_argument("--eval-split")
-    parser.add_argument("--rain", default=defaults.rain, choices=sorted(PRESETS))
+    parser.add_argument("--rain", default=defaults.rain, choices=preset_names())
     parser.add_argument("--size", type=parse_size, help="HxW of scenes / KITTI training crops")
     for name in ("gradient_weight", "max_depth"):
         parser.add_argument(f"--{name.replace('_', '-')}", type=float)

@@ -4,6 +4,7 @@
     python examples/train_restorer.py --model dlkpn_s --data scenes --rain rainkitti \
         --steps 20000 --batch 8 --crop 256x512 --device cuda
     python examples/train_restorer.py --data folder:path/to/clean/images --crop 256x256
+    python examples/train_restorer.py --data 3*scenes+deadleaves --rain mixed
     torchrun --nproc_per_node 4 examples/train_restorer.py --device cuda ...  # DDP, unchanged
     python examples/train_restorer.py --quick --resume auto                  # continue a run
 """
@@ -12,10 +13,10 @@ import argparse
 import json
 
 import kpn
-from depth.data import LaneScenes
+from depth.data import DeadLeaves, LaneScenes
 from kpn.engine import add_training_arguments, config_from_args, parse_size
 from kpn.train import RestorerTrainConfig, train
-from rainaug import PRESETS
+from rainaug import preset_names
 
 
 def main() -> None:
@@ -23,16 +24,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_training_arguments(parser, defaults)
     parser.add_argument("--model", choices=kpn.list_models())
-    parser.add_argument("--data", help="'scenes' (default) or 'folder:PATH'")
-    parser.add_argument("--rain", choices=sorted(PRESETS))
+    parser.add_argument(
+        "--model-kwargs", type=json.loads, help="JSON keyword arguments, e.g. '{\"affine\": false}'"
+    )
+    parser.add_argument(
+        "--data",
+        help="'scenes' (default), 'deadleaves', 'folder:PATH', or several sharing each batch "
+        "by weight, e.g. 3*scenes+deadleaves",
+    )
+    parser.add_argument("--rain", choices=preset_names())
     parser.add_argument("--crop", type=parse_size, help="HxW training crops")
     parser.add_argument(
         "--stage-targets", action="store_true", default=None, help="layer 1 learns o1"
     )
+    parser.add_argument("--clean-fraction", type=float, help="share of images left clean")
     args = vars(parser.parse_args())
     quick = args.pop("quick")
     config = config_from_args(RestorerTrainConfig, args, quick)
-    metrics = train(config, scene_factory=LaneScenes)  # (length, size, seed) -> scenes
+    sources = {"scenes": LaneScenes, "deadleaves": DeadLeaves}  # (length, size, seed) -> images
+    metrics = train(config, scene_factory=sources)
     print(json.dumps({"held_out": metrics}, indent=2))
 
 

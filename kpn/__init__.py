@@ -9,6 +9,7 @@ from torch import nn
 from kpn.engine import Registry
 from kpn.filtering import pixel_filter, pixel_filter_dilations
 from kpn.models import DLKPN, KPN
+from kpn.pretrained import card, load_pretrained
 
 MODELS = Registry("kpn")
 
@@ -34,14 +35,24 @@ for _name, (_cls, _defaults) in _VARIANTS.items():
     _register(_name, _cls, _defaults)
 
 
-def create_model(name: str, **kwargs) -> nn.Module:
+def create_model(name: str, pretrained: bool = False, **kwargs) -> nn.Module:
     """Build a registered restorer by name (see :func:`list_models`).
+
+    ``pretrained=True`` loads the weights shipped in the repository (``kpn/weights``, SHA-256
+    checked; :func:`kpn.pretrained.available` lists them) and returns the model in eval mode;
+    a variant without weights raises ``ValueError``.
 
     Example:
         >>> type(create_model("kpn_s")).__name__
         'KPN'
+        >>> create_model("dlkpn_t", pretrained=True).training
+        False
     """
-    return MODELS.create(name, **kwargs)
+    if not pretrained:
+        return MODELS.create(name, **kwargs)
+    shipped = card(name)  # raises for a variant without weights
+    model = MODELS.create(name, **(shipped.get("model_kwargs", {}) | kwargs))
+    return load_pretrained(model, name).eval()
 
 
 def list_models() -> list[str]:

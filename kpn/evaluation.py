@@ -16,7 +16,9 @@ KITTI_EVAL_SIZE = (374, 1238)  # the paper times restorers on 1238 x 374 images
 
 
 def load_restorer(path: str | Path, device: torch.device | str = "cpu") -> nn.Module:
-    """A restorer from a trainer checkpoint, in eval mode."""
+    """A restorer from a trainer checkpoint (or ``pretrained:NAME``: shipped weights), eval mode."""
+    if str(path).startswith("pretrained:"):
+        return kpn.create_model(str(path).removeprefix("pretrained:"), pretrained=True).to(device)
     return load_model(load_checkpoint(path), kpn.MODELS).to(device).eval()
 
 
@@ -59,13 +61,28 @@ def quality(
 
 
 TABLE_HEADER = "| method | SSIM | PSNR (dB) | ms / 1238×374 image |\n|---|---:|---:|---:|"
+CLEAN_HEADER = (
+    "| method | SSIM | PSNR (dB) | clean → restored PSNR (dB) | ms / 1238×374 image |\n"
+    "|---|---:|---:|---:|---:|"
+)
 
 
 def format_table(rows: list[dict[str, object]]) -> str:
-    """A markdown table: method | SSIM | PSNR | ms / image (``–`` where a row has no timing)."""
-    lines = [TABLE_HEADER]
+    """A markdown table: method | SSIM | PSNR | [clean PSNR] | ms (``–`` where a row has none).
+
+    The clean column appears when any row has ``clean_psnr``: what the restorer does to clean
+    input, which a restorer in front of a depth network must leave alone.
+    """
+    with_clean = any("clean_psnr" in row for row in rows)
+    lines = [CLEAN_HEADER if with_clean else TABLE_HEADER]
     for row in rows:
-        ms = row.get("ms")
-        timing = f"{ms:.1f}" if isinstance(ms, float) else "–"
-        lines.append(f"| {row['method']} | {row['ssim']:.3f} | {row['psnr']:.2f} | {timing} |")
+        cells = [str(row["method"]), f"{row['ssim']:.3f}", f"{row['psnr']:.2f}"]
+        if with_clean:
+            cells.append(_number(row.get("clean_psnr"), 2))
+        cells.append(_number(row.get("ms"), 1))
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _number(value: object, digits: int) -> str:
+    return f"{value:.{digits}f}" if isinstance(value, float) else "–"

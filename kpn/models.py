@@ -10,6 +10,9 @@ from kpn.filtering import DEFAULT_DILATIONS, pixel_filter_dilations
 
 PAD_MULTIPLE = 16  # four 2x poolings in the U-Net
 MODES = ("full", "single", "adaptive")
+# Largest inverse gain of the degradation layer: exp(3) ~ 20 undoes a transmission x daylight
+# product down to 0.05 (RCFLane's densest fog at the centre of a KITTI frame is ~0.07).
+MAX_LOG_GAIN = 3.0
 
 
 class PlainBlock(nn.Sequential):
@@ -36,8 +39,21 @@ class KernelUNet(nn.Module):
     with skips, and the last level is upsampled to full resolution and mixed by a 1x1 conv.
     """
 
-    def __init__(self, cin: int, widths: tuple[int, ...], out_channels: int) -> None:
+    def __init__(
+        self,
+        cin: int,
+        widths: tuple[int, ...],
+        out_channels: int,
+        global_context: bool = False,
+        smooth_channels: int = 0,
+    ) -> None:
         super().__init__()
+        # Smooth maps (e.g. fog transmission) straight from the bottleneck, upsampled: a strong
+        # smoothness prior, and a short gradient path to the features that see the whole image.
+        self.smooth_head = nn.Conv2d(widths[-1], smooth_channels, 1) if smooth_channels else None
+        # Image-wide context at the bottleneck (mean-pooled, 1x1 conv, added back): airlight and
+        # daylight are properties of the whole image that a 3x3 receptive field cannot see.
+        self.context = nn.Conv2d(widths[-1], widths[-1], 1) if global_context else None
         self.encoder = nn.ModuleList(
             PlainBlock(a, b) for a, b in zip((cin, *widths[:-1]), widths, strict=True)
         )
@@ -55,9 +71,13 @@ class KernelUNet(nn.Module):
         for block in self.encoder[1:]:
             features.append(block(F.avg_pool2d(features[-1], 2)))
         y = features[-1]
+        if self.context is not None:
+            y = y + self.context(y.mean(dim=(2, 3), keepdim=True))
+        smooth = None if self.smooth_head is None else _up(self.smooth_head(y), x)
         for block, skip in zip(self.decoder, reversed(features[1:-1]), strict=True):
             y = block(torch.cat([skip, _up(y, skip)], dim=1))
-        return self.head(_up(y, x))
+        out = self.head(_up(y, x))
+        return out if smooth is None else torch.cat([out, smooth], dim=1)
 
 
 def _pad(x: Tensor) -> tuple[Tensor, tuple[int, int]]:
@@ -79,7 +99,16 @@ def _check_image(x: Tensor, channels: int) -> None:
 
 
 class KernelLayer(nn.Module):
-    """Predict per-pixel kernels from ``guide``; apply them to ``source`` at each dilation; fuse."""
+    """Predict per-pixel kernels from ``guide``; apply them to ``source`` at each dilation; fuse.
+
+    With ``affine=True`` the layer also predicts smooth maps (from the U-Net's bottleneck,
+    upsampled) of a gain ``g = exp(z)`` (1 channel) and an offset ``b`` (C channels) and returns
+    ``g * filtered + b``: the inverse of any degradation ``k * O + (1 - k) * L``, which is what
+    RCFLane's fog (``td * O + (1 - td) * A``) and darkening (``gamma * O + (1 - gamma) * D``)
+    compose to (``g = 1 / k``, ``b = -L (1 - k) / k``). A kernel sum alone is multiplicative
+    and cannot remove an additive veil. Gain and offset start at 1 and 0, where both already get
+    full gradients (a veil-colour form, ``L + g (x - L)``, gives the veil no gradient at g = 1).
+    """
 
     def __init__(
         self,
@@ -88,10 +117,16 @@ class KernelLayer(nn.Module):
         kernel_size: int,
         channels: int = 3,
         dilations: tuple[int, ...] = DEFAULT_DILATIONS,
+        affine: bool = False,
+        global_context: bool = False,
     ) -> None:
         super().__init__()
-        self.dilations = dilations
-        self.predictor = KernelUNet(guide_channels, widths, channels * kernel_size**2)
+        self.dilations, self.affine = dilations, affine
+        self.kernel_channels = channels * kernel_size**2
+        extra = 1 + channels if affine else 0  # log gain, offsets
+        self.predictor = KernelUNet(
+            guide_channels, widths, self.kernel_channels, global_context, smooth_channels=extra
+        )
         self.fuse = nn.Conv2d(channels * len(dilations), channels, 3, padding=1)
         self._start_as_identity(kernel_size, channels)
 
@@ -101,12 +136,16 @@ class KernelLayer(nn.Module):
 
         Training then starts from "output = input" (the rainy image's PSNR) and learns the
         correction, instead of first having to learn to reproduce the image from random kernels.
+        The affine part starts at gain 1 (log gain 0) and offset 0.
         """
         head = self.predictor.head
         head.weight.mul_(0.01)
         head.bias.zero_()
         centre = (kernel_size**2) // 2
         head.bias.view(channels, kernel_size**2)[:, centre] = 1.0
+        if self.predictor.smooth_head is not None:
+            nn.init.zeros_(self.predictor.smooth_head.weight)
+            nn.init.zeros_(self.predictor.smooth_head.bias)
         self.fuse.weight.zero_()
         self.fuse.bias.zero_()
         for d in range(len(self.dilations)):
@@ -115,8 +154,15 @@ class KernelLayer(nn.Module):
 
     def forward(self, guide: Tensor, source: Tensor) -> Tensor:
         """Filter ``source`` with the kernels predicted from ``guide`` (same size, padded)."""
-        kernels = self.predictor(guide)
-        return self.fuse(pixel_filter_dilations(source, kernels, self.dilations))
+        maps = self.predictor(guide)
+        kernels = maps[:, : self.kernel_channels]
+        filtered = self.fuse(pixel_filter_dilations(source, kernels, self.dilations))
+        if not self.affine:
+            return filtered
+        log_gain = maps[:, self.kernel_channels : self.kernel_channels + 1]
+        offset = maps[:, self.kernel_channels + 1 :]
+        gain = torch.exp(log_gain.clamp(-MAX_LOG_GAIN, MAX_LOG_GAIN))
+        return torch.addcmul(offset, gain, filtered)  # gain * filtered + offset
 
 
 class KPN(nn.Module):
@@ -130,6 +176,9 @@ class KPN(nn.Module):
         widths: U-Net widths per level (EfDeRain: 64, 128, 256, 512, 512).
         kernel_size: K (odd).
         channels: image channels.
+        affine: also predict a smooth per-pixel gain and offset (see :class:`KernelLayer`);
+            False is EfDeRain exactly.
+        global_context: add image-wide mean-pooled features at the U-Net bottleneck.
 
     Shape:
         - Input: ``(B, C, H, W)`` in [0, 1]; Output: ``(B, C, H, W)``.
@@ -144,12 +193,21 @@ class KPN(nn.Module):
         widths: tuple[int, ...] = (32, 64, 128, 256, 256),
         kernel_size: int = 3,
         channels: int = 3,
+        affine: bool = False,
+        global_context: bool = False,
     ):
         super().__init__()
         if kernel_size % 2 == 0 or kernel_size < 1:
             raise ValueError(f"kernel_size: expected an odd size >= 1, got {kernel_size}")
         self.channels = channels
-        self.layer = KernelLayer(channels, tuple(widths), kernel_size, channels)
+        self.layer = KernelLayer(
+            channels,
+            tuple(widths),
+            kernel_size,
+            channels,
+            affine=affine,
+            global_context=global_context,
+        )
 
     def forward(self, x: Tensor) -> Tensor:
         """Restore ``x``."""
@@ -160,9 +218,13 @@ class KPN(nn.Module):
 
 
 class DLKPN(nn.Module):
-    """Dual-layer KPN: a KPN gives ``Om``, a lighter second layer refines it into ``Of``.
+    """Dual-layer KPN: a degradation layer gives ``Om``, a light streak layer refines it to ``Of``.
 
-    Layer 2 predicts a second, independent kernel set from ``(x, Om)`` and filters ``Om``.
+    Layer 1 is a KPN whose kernels are followed by a smooth per-pixel gain and offset (``affine``,
+    :class:`KernelLayer`) with image-wide context: it undoes fog and darkening, which are affine
+    in the image, and its stage target is RCFLane's ``o1`` (rain without fog or darkening).
+    Layer 2 predicts a second, independent kernel set from ``(x, Om)`` and filters ``Om``: it
+    removes the streaks.
 
     Modes: ``"full"`` (both layers), ``"single"`` (layer 1 only) and ``"adaptive"``: a cheap
     per-sample severity, the mean absolute change layer 1 made (``|Om - x|``), decides which
@@ -174,6 +236,9 @@ class DLKPN(nn.Module):
         kernel_size: K for both layers.
         mode: ``"full"``, ``"single"`` or ``"adaptive"``.
         threshold: adaptive-mode severity below which layer 2 is skipped.
+        channels: image channels.
+        affine: give layer 1 the gain, offset and global context (False: the first
+            version, two plain kernel layers).
 
     Shape:
         - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 3, H, W)``.
@@ -193,9 +258,10 @@ class DLKPN(nn.Module):
         mode: str = "full",
         threshold: float = 0.02,
         channels: int = 3,
+        affine: bool = True,
     ) -> None:
         super().__init__()
-        self.layer1 = KPN(widths, kernel_size, channels)
+        self.layer1 = KPN(widths, kernel_size, channels, affine=affine, global_context=affine)
         self.layer2 = KernelLayer(2 * channels, tuple(light_widths), kernel_size, channels)
         self.channels = channels
         self.threshold = threshold

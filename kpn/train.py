@@ -7,8 +7,8 @@ on a fixed held-out set (fixed scenes, fixed rain seeds), logs, draws figures an
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,8 +37,8 @@ from kpn.losses import dlkpn_loss, restoration_loss
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
 from kpn.viz import write_grid
-from rainaug import PRESETS, RCFLaneAug, RCFLaneParams
-from rainaug.functional import rcflane, sample_params
+from rainaug import RCFLaneAug, RCFLaneParams, sample_preset
+from rainaug.functional import rcflane
 
 HELD_OUT_SEED_OFFSET = 1000  # held-out scenes: another seed family than the training scenes
 HELD_OUT_RAIN_SEED = 12345  # fixed rain on the held-out set, so numbers compare across runs
@@ -53,7 +53,8 @@ class RestorerTrainConfig:
     """Everything a restorer run needs; saved in every checkpoint as a plain dict."""
 
     model: str = "dlkpn_s"
-    data: str = "scenes"  # "scenes" or "folder:PATH"
+    model_kwargs: dict[str, Any] = field(default_factory=dict)  # e.g. {"affine": False}
+    data: str = "scenes"  # "scenes", "deadleaves", "folder:PATH", or "3*scenes+deadleaves"
     rain: str = "rainkitti"
     crop: tuple[int, int] = (128, 256)
     steps: int = 2000
@@ -107,19 +108,58 @@ class ImageFolderCrops(Dataset):
 
 
 SceneFactory = Callable[[int, tuple[int, int], int], Any]  # (length, size, seed) -> scenes
+Sources = SceneFactory | Mapping[str, SceneFactory] | None
 
 
-def clean_batches(
-    config: RestorerTrainConfig, dist: Distributed, scene_factory: SceneFactory | None
-):
-    """The training source named by ``config.data``."""
-    if config.data == "scenes":
-        scenes = _scenes(scene_factory)(SCENE_POOL, tuple(config.crop), config.seed)
-        return _ImagesOnly(StepScenes(scenes, config.batch, dist))
-    if config.data.startswith("folder:"):
-        dataset = ImageFolderCrops(config.data.removeprefix("folder:"), tuple(config.crop))
-        return StepLoader(dataset, config.batch, config.seed, dist, config.workers)
-    raise ValueError(f"data: expected 'scenes' or 'folder:PATH', got {config.data!r}")
+def clean_batches(config: RestorerTrainConfig, dist: Distributed, sources: Sources):
+    """The training source named by ``config.data``: one name, or several joined by ``+``.
+
+    Each name is ``folder:PATH`` or a key of ``sources`` (``{"scenes": LaneScenes,
+    "deadleaves": DeadLeaves}``; a bare factory counts as ``"scenes"``), optionally weighted as
+    ``N*name``. Several sources share every batch in proportion to their weights (e.g.
+    ``3*scenes+deadleaves``: three quarters scenes); the batch must divide evenly.
+    """
+    names, shares = zip(*(_share(part) for part in config.data.split("+")), strict=True)
+    if config.batch % sum(shares):
+        raise ValueError(
+            f"batch: expected a multiple of the {sum(shares)} shares of {config.data!r}, "
+            f"got {config.batch}"
+        )
+    sizes = [share * config.batch // sum(shares) for share in shares]
+    parts = [
+        _source(name, size, k, config, dist, sources)
+        for k, (name, size) in enumerate(zip(names, sizes, strict=True))
+    ]
+    return parts[0] if len(parts) == 1 else _Concatenated(parts)
+
+
+def _share(part: str) -> tuple[str, int]:
+    """``"3*scenes"`` -> ``("scenes", 3)``; ``"scenes"`` -> ``("scenes", 1)``."""
+    count, star, name = part.partition("*")
+    if not star:
+        return part, 1
+    if not count.isdigit() or int(count) < 1:
+        raise ValueError(f"data: expected N*SOURCE with N >= 1, got {part!r}")
+    return name, int(count)
+
+
+def _source(name: str, batch: int, k: int, config, dist: Distributed, sources: Sources):
+    if name.startswith("folder:"):
+        dataset = ImageFolderCrops(name.removeprefix("folder:"), tuple(config.crop))
+        return StepLoader(dataset, batch, config.seed + k, dist, config.workers)
+    factory = _factory(name, sources)
+    scenes = factory(SCENE_POOL, tuple(config.crop), config.seed + k)
+    return _ImagesOnly(StepScenes(scenes, batch, dist))
+
+
+def _factory(name: str, sources: Sources) -> SceneFactory:
+    known = {"scenes": sources} if callable(sources) else dict(sources or {})
+    if name not in known:
+        raise ValueError(
+            f"data: expected 'folder:PATH' or a source in {sorted(known)} (joined by '+'), "
+            f"got {name!r}; pass scene factories such as depth.data.LaneScenes as sources"
+        )
+    return known[name]
 
 
 class _ImagesOnly:
@@ -132,31 +172,34 @@ class _ImagesOnly:
         return self.source.get(step)[:1]
 
 
-def _scenes(scene_factory: SceneFactory | None) -> SceneFactory:
-    if scene_factory is None:
-        raise ValueError("data: 'scenes' needs a scene factory such as depth.data.LaneScenes")
-    return scene_factory
+class _Concatenated:
+    """One batch from several sources, concatenated along the batch."""
+
+    def __init__(self, parts: list) -> None:
+        self.parts = parts
+
+    def get(self, step: int) -> tuple[Tensor]:
+        return (torch.cat([part.get(step)[0] for part in self.parts]),)
 
 
 def held_out_set(
-    config: RestorerTrainConfig, device: torch.device, scene_factory: SceneFactory | None = None
+    config: RestorerTrainConfig, device: torch.device, sources: Sources = None
 ) -> dict[str, Tensor]:
-    """Fixed clean images, their fixed rain and RCFLane's layers."""
-    if config.data == "scenes":
-        scenes = _scenes(scene_factory)(
-            config.eval_size, tuple(config.crop), config.seed + HELD_OUT_SEED_OFFSET
-        )
-        clean = scenes.batch(range(config.eval_size), device)[0]
-    else:
-        dataset = ImageFolderCrops(config.data.removeprefix("folder:"), tuple(config.crop))
+    """Fixed clean images of the first data source, their fixed rain and RCFLane's layers."""
+    first = _share(config.data.split("+")[0])[0]
+    if first.startswith("folder:"):
+        dataset = ImageFolderCrops(first.removeprefix("folder:"), tuple(config.crop))
         generator_state = torch.get_rng_state()
         torch.manual_seed(HELD_OUT_RAIN_SEED)  # fixed crops, without disturbing the training RNG
         clean = torch.stack([dataset[i % len(dataset)] for i in range(config.eval_size)]).to(device)
         torch.set_rng_state(generator_state)
+    else:
+        scenes = _factory(first, sources)(
+            config.eval_size, tuple(config.crop), config.seed + HELD_OUT_SEED_OFFSET
+        )
+        clean = scenes.batch(range(config.eval_size), device)[0]
     generator = torch.Generator().manual_seed(HELD_OUT_RAIN_SEED)
-    params = sample_params(
-        clean.shape[0], *clean.shape[-2:], PRESETS[config.rain], generator=generator
-    )
+    params = sample_preset(config.rain, clean.shape[0], *clean.shape[-2:], generator=generator)
     return rcflane(clean, params, return_layers=True) | {"clean": clean}
 
 
@@ -190,18 +233,17 @@ def evaluate(model: nn.Module, held_out: dict[str, Tensor], batch: int) -> dict[
     return results
 
 
-def train(
-    config: RestorerTrainConfig, scene_factory: SceneFactory | None = None
-) -> dict[str, float]:
+def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[str, float]:
     """Run (or resume) a restorer training run; returns the last held-out metrics.
 
     ``scene_factory(length, size, seed)`` builds the procedural scenes of ``data="scenes"``,
-    e.g. ``depth.data.LaneScenes``.
+    e.g. ``depth.data.LaneScenes``; a mapping of such factories names several sources
+    (``{"scenes": LaneScenes, "deadleaves": DeadLeaves}``) for ``data="scenes+deadleaves"``.
     """
     dist = setup_distributed(config.device)
     out = Path(config.out)
     torch.manual_seed(config.seed + dist.rank)
-    model = kpn.create_model(config.model).to(dist.device)
+    model = kpn.create_model(config.model, **config.model_kwargs).to(dist.device)
     optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, betas=ADAM_BETAS)
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
         optimizer, config.steps, eta_min=config.lr / 100

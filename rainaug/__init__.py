@@ -6,6 +6,24 @@
 
 from rainaug import functional
 from rainaug.augmentation import RCFLaneAug
-from rainaug.params import PRESETS, RCFLaneParams
+from rainaug.params import (
+    MIXTURES,
+    PRESETS,
+    REFERENCE_WIDTH,
+    RainComponent,
+    RCFLaneParams,
+    preset_names,
+    sample_preset,
+)
 
-__all__ = ["PRESETS", "RCFLaneAug", "RCFLaneParams", "functional"]
+__all__ = [
+    "MIXTURES",
+    "PRESETS",
+    "REFERENCE_WIDTH",
+    "RCFLaneAug",
+    "RCFLaneParams",
+    "RainComponent",
+    "functional",
+    "preset_names",
+    "sample_preset",
+]

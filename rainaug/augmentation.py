@@ -11,7 +11,16 @@ from kornia.augmentation.random_generator import RandomGeneratorBase
 from torch import Tensor
 
 from rainaug import functional as RF
-from rainaug.params import PRESETS, RCFLaneParams, check_ranges, sample_params
+from rainaug.params import (
+    MIXTURES,
+    PRESETS,
+    REFERENCE_WIDTH,
+    RainComponent,
+    RCFLaneParams,
+    check_ranges,
+    sample_mixture,
+    sample_params,
+)
 
 __all__ = ["RCFLaneAug", "RCFLaneGenerator"]
 
@@ -19,14 +28,24 @@ RangeArg = float | tuple[float, float] | None
 
 
 class RCFLaneGenerator(RandomGeneratorBase):
-    """Draws :class:`~rainaug.RCFLaneParams` for kornia (global torch RNG, on the CPU)."""
+    """Draws :class:`~rainaug.RCFLaneParams` for kornia (global torch RNG, on the CPU).
 
-    def __init__(self, ranges: dict[str, tuple[float, float]]) -> None:
+    One component draws with :func:`~rainaug.functional.sample_params`, several (a mixture)
+    with :func:`~rainaug.params.sample_mixture`.
+    """
+
+    def __init__(
+        self, components: tuple[RainComponent, ...], reference_width: float | None
+    ) -> None:
         super().__init__()
-        self.ranges = ranges
+        self.components, self.reference_width = components, reference_width
 
     def __repr__(self) -> str:
-        return ", ".join(f"{k}={v}" for k, v in self.ranges.items())
+        if len(self.components) > 1:
+            return f"mixture of {len(self.components)}, reference_width={self.reference_width}"
+        (only,) = self.components
+        ranges = ", ".join(f"{k}={v}" for k, v in only.ranges.items())
+        return f"{ranges}, layers={only.layers}, reference_width={self.reference_width}"
 
     def make_samplers(self, device: torch.device, dtype: torch.dtype) -> None:
         """Nothing to build: :func:`~rainaug.functional.sample_params` draws on the CPU."""
@@ -36,8 +55,23 @@ class RCFLaneGenerator(RandomGeneratorBase):
     ) -> dict[str, Tensor]:
         """Draw one parameter set per sample of ``batch_shape`` = (B, C, H, W)."""
         batch, _, height, width = batch_shape
-        params = sample_params(batch, height, width, self.ranges, same_on_batch=same_on_batch)
-        return params.to_dict()
+        scaling = {"reference_width": self.reference_width}
+        if len(self.components) == 1:
+            (only,) = self.components
+            params = sample_params(
+                batch,
+                height,
+                width,
+                only.ranges,
+                same_on_batch=same_on_batch,
+                layers=only.layers,
+                **scaling,
+            )
+            return params.to_dict()
+        params = sample_mixture(
+            1 if same_on_batch else batch, height, width, self.components, **scaling
+        )
+        return {k: v.expand(batch, *v.shape[1:]) for k, v in params.to_dict().items()}
 
 
 class RCFLaneAug(IntensityAugmentationBase2D):
@@ -50,6 +84,11 @@ class RCFLaneAug(IntensityAugmentationBase2D):
     numpy ``(H, W, C)`` image (uint8 or float), returning the same kind. Pass ``depth=`` to the
     call for depth-guided fog instead of central fog.
 
+    The ranges are meant for a ``reference_width``-pixel-wide image (KITTI's 1242 by default):
+    on a narrower or wider image the streak lengths and blur widths scale with the width and the
+    density with its inverse, so a 320-px image gets the rain of a downscaled rainy frame.
+    ``reference_width=None`` keeps the ranges in the image's own pixels.
+
     Args:
         density: fraction of pixels that are drops, in [0, 1].
         length: streak length in pixels, integers in [1, 99].
@@ -61,6 +100,8 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         fog_lambda: fog thickness >= 0.
         fog_A: atmospheric light in [0, 1].
         fog_center_jitter: fog-centre jitter as a fraction of H and W, in [0, 0.5].
+        layers: streak layers per image, screen-blended (1: the paper's single layer).
+        reference_width: image width the ranges are meant for; None: pixel units.
         p: probability of raining each sample.
         same_on_batch: one draw for the whole batch.
         keepdim: keep a ``(C, H, W)`` input's shape.
@@ -87,6 +128,8 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         fog_lambda: RangeArg = None,
         fog_A: RangeArg = None,
         fog_center_jitter: RangeArg = None,
+        layers: int = 1,
+        reference_width: float | None = REFERENCE_WIDTH,
         p: float = 1.0,
         same_on_batch: bool = False,
         keepdim: bool = False,
@@ -97,20 +140,56 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         # The range arguments are exactly the preset keys; None means "use the preset".
         given = {k: v for k, v in locals().items() if k in PRESETS["none"] and v is not None}
         self.ranges = check_ranges(given)
-        self._param_generator = RCFLaneGenerator(self.ranges)
+        self._param_generator = RCFLaneGenerator(
+            (RainComponent(self.ranges, layers),), reference_width
+        )
         self.flags = {"depth": None}
 
     @classmethod
     def from_preset(cls, name: str, **kwargs: Any) -> RCFLaneAug:
-        """Build from a preset of :data:`~rainaug.PRESETS`; keyword arguments override it.
+        """Build from a preset of :data:`~rainaug.PRESETS` or a mixture of ``MIXTURES``.
+
+        Keyword arguments override a preset's ranges; a mixture takes only ``p``,
+        ``same_on_batch``, ``keepdim`` and ``reference_width``.
 
         Example:
             >>> RCFLaneAug.from_preset("light", p=0.5).p
             0.5
+            >>> RCFLaneAug.from_preset("mixed")(torch.rand(2, 3, 64, 96)).shape
+            torch.Size([2, 3, 64, 96])
         """
+        if name in MIXTURES:
+            return cls.from_mixture(MIXTURES[name], **kwargs)
         if name not in PRESETS:
-            raise ValueError(f"name: expected a preset in {sorted(PRESETS)}, got {name!r}")
+            known = sorted(PRESETS) + sorted(MIXTURES)
+            raise ValueError(f"name: expected a preset in {known}, got {name!r}")
         return cls(**(dict(PRESETS[name]) | kwargs))
+
+    @classmethod
+    def from_mixture(
+        cls,
+        components: tuple[RainComponent, ...],
+        reference_width: float | None = REFERENCE_WIDTH,
+        **kwargs: Any,
+    ) -> RCFLaneAug:
+        """Each image rained by one component of a mixture, chosen by the component weights.
+
+        Example:
+            >>> from rainaug.params import MIXTURES
+            >>> len(RCFLaneAug.from_mixture(MIXTURES["mixed"]).components)
+            4
+        """
+        aug = cls(reference_width=reference_width, **kwargs)
+        for component in components:
+            check_ranges(component.ranges)
+        aug._param_generator = RCFLaneGenerator(tuple(components), reference_width)
+        aug.ranges = None  # a mixture has no single set of ranges: see ``components``
+        return aug
+
+    @property
+    def components(self) -> tuple[RainComponent, ...]:
+        """The rain components drawn from (one, unless built from a mixture)."""
+        return self._param_generator.components
 
     def apply_transform(
         self,

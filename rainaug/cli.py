@@ -25,7 +25,7 @@ from kornia.io import ImageLoadType, load_image, write_image
 from torch import Tensor
 
 from rainaug import functional as RF
-from rainaug.params import PRESETS, RCFLaneParams, sample_params
+from rainaug.params import REFERENCE_WIDTH, RCFLaneParams, preset_names, sample_preset
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 JPEG_QUALITY = 95
@@ -39,11 +39,24 @@ def image_seed(seed: int, relative_path: str) -> int:
     return int.from_bytes(digest[:8], "little") >> 1
 
 
-def draw_for(relative_path: str, seed: int, preset: str, height: int, width: int) -> RCFLaneParams:
+def draw_for(
+    relative_path: str,
+    seed: int,
+    preset: str,
+    height: int,
+    width: int,
+    reference_width: float | None = REFERENCE_WIDTH,
+) -> RCFLaneParams:
     """The RCFLane parameters of one image of a ``synth`` run."""
     generator = torch.Generator().manual_seed(image_seed(seed, relative_path))
-    return sample_params(
-        1, height, width, PRESETS[preset], generator=generator, dtype=torch.float64
+    return sample_preset(
+        preset,
+        1,
+        height,
+        width,
+        generator=generator,
+        reference_width=reference_width,
+        dtype=torch.float64,
     )
 
 
@@ -106,7 +119,7 @@ def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[
     for (_, height, width), items in groups.items():
         names = [name for name, _ in items]
         params = RCFLaneParams.cat(
-            [draw_for(n, args.seed, args.preset, height, width) for n in names]
+            [draw_for(n, args.seed, args.preset, height, width, _reference(args)) for n in names]
         )
         images = torch.stack([image for _, image in items]).to(args.device)
         rainy = RF.rcflane(images, params)
@@ -165,7 +178,9 @@ def preview(args: argparse.Namespace) -> int:
     image = load_image(Path(args.image), ImageLoadType.RGB32)[None].to(args.device)
     height, width = image.shape[-2:]
     generator = torch.Generator().manual_seed(args.seed)
-    params = sample_params(1, height, width, PRESETS[args.preset], generator=generator)
+    params = sample_preset(
+        args.preset, 1, height, width, generator=generator, reference_width=_reference(args)
+    )
     layers = RF.rcflane(image, params, return_layers=True) | {"clean": image}
     tiles = [layers[name][0].expand(3, -1, -1) for name in PREVIEW_LAYERS]
     top, bottom = torch.cat(tiles[:3], dim=-1), torch.cat(tiles[3:], dim=-1)
@@ -190,10 +205,19 @@ def build_parser() -> argparse.ArgumentParser:
         else:
             sub.add_argument("image", help="an image file")
             sub.add_argument("out", help="output PNG/JPEG file")
-        sub.add_argument("--preset", choices=sorted(PRESETS), default="rainkitti")
+        sub.add_argument("--preset", choices=preset_names(), default="rainkitti")
+        sub.add_argument(
+            "--pixel-units",
+            action="store_true",
+            help=f"lengths in pixels of this image (default: scaled from {REFERENCE_WIDTH} px)",
+        )
         sub.add_argument("--seed", type=int, default=0)
         sub.add_argument("--device", default="cpu", help="e.g. cpu, cuda, cuda:1")
     return parser
+
+
+def _reference(args: argparse.Namespace) -> float | None:
+    return None if args.pixel_units else REFERENCE_WIDTH
 
 
 def _positive_int(text: str) -> int:

@@ -42,6 +42,7 @@ __all__ = [
     "rcflane",
     "sample_params",
     "streak_kernel",
+    "streak_layers",
 ]
 
 # OpenCV's getGaussianKernel uses these fixed taps when sigma <= 0 and ksize <= 7
@@ -593,8 +594,7 @@ def rcflane(
     x = img.to(_compute_dtype(img.dtype))
     p = params.to(x.device, x.dtype)
 
-    noise = drop_noise(height, width, p.density, p.noise_seed, dtype=x.dtype)
-    rain = rain_layer(noise, streak_kernel(p.length, p.angle, p.width))
+    rain = streak_layers(p, height, width)
     if depth is None:
         td = fog_transmission(
             height, width, p.fog_lambda, p.fog_center, device=x.device, dtype=x.dtype
@@ -608,6 +608,41 @@ def rcflane(
         layers = {"rain": rain, "o1": o1, "o2": o2, "transmission": td, "output": output}
         return {k: v.to(img.dtype) for k, v in layers.items()}
     return _compose_fused(x, rain, td, p).clamp_(0, 1).to(img.dtype)
+
+
+def streak_layers(params: RCFLaneParams, height: int, width: int) -> Tensor:
+    """The rain layer R of a draw: one streak layer, or several screen-blended.
+
+    Several layers (streak fields of shape ``(B, N)``) are rendered in one batched call of
+    ``B * N`` rain layers and combined as ``R = 1 - prod_i(1 - R_i)``; an empty layer
+    (density 0) is black and changes nothing.
+
+    Args:
+        params: the draw, on the device and float dtype of the output.
+        height: image height H.
+        width: image width W.
+
+    Returns:
+        Rain layer in [0, 1].
+
+    Shape:
+        - Output: ``(B, 1, H, W)``.
+
+    Example:
+        >>> p = sample_params(2, 32, 48, layers=3, generator=torch.Generator().manual_seed(0))
+        >>> streak_layers(p, 32, 48).shape
+        torch.Size([2, 1, 32, 48])
+    """
+    flat = {name: getattr(params, name).reshape(-1) for name in ("density", "noise_seed")}
+    noise = drop_noise(height, width, flat["density"], flat["noise_seed"], dtype=params.beta.dtype)
+    kernel = streak_kernel(
+        params.length.reshape(-1), params.angle.reshape(-1), params.width.reshape(-1)
+    )
+    rain = rain_layer(noise, kernel)
+    if params.layers == 1:
+        return rain
+    rain = rain.view(params.batch_size, params.layers, height, width)
+    return 1 - (1 - rain).prod(dim=1, keepdim=True)
 
 
 def _compose_fused(img: Tensor, rain: Tensor, td: Tensor, p: RCFLaneParams) -> Tensor:

@@ -11,9 +11,29 @@ from typing import Any
 import torch
 from torch import Tensor
 
-__all__ = ["PRESETS", "RCFLaneParams", "check_ranges", "sample_params"]
+__all__ = [
+    "MIXTURES",
+    "PRESETS",
+    "REFERENCE_WIDTH",
+    "RCFLaneParams",
+    "RainComponent",
+    "check_ranges",
+    "preset_names",
+    "sample_mixture",
+    "sample_params",
+    "sample_preset",
+]
 
 Range = tuple[float, float]
+
+# Presets are defined at KITTI's width (1242 px, the paper's RainKITTI frames). With
+# ``reference_width`` set, streak lengths and blur widths scale with the image width and the drop
+# density by its inverse, so a 320-px image gets the streaks a downscaled rainy frame would have
+# and the rain covers the same share of it. Fog needs no scaling: its formula already adapts to
+# the image size through S = sqrt(max(H, W)).
+REFERENCE_WIDTH = 1242
+# Fields drawn once per streak layer; with several layers they are (B, layers) tensors.
+STREAK_FIELDS = ("density", "length", "angle", "width", "noise_seed")
 
 # name: (lowest allowed, highest allowed, kind). Kinds: "float", "int", "odd" (odd int).
 _RANGE_SPECS: dict[str, tuple[float, float, str]] = {
@@ -88,6 +108,56 @@ PRESETS: Mapping[str, Mapping[str, Range]] = MappingProxyType(
 )
 
 
+@dataclass(frozen=True)
+class RainComponent:
+    """One component of a rain mixture: parameter ranges, streak layers and a weight.
+
+    ``layers`` streak layers are drawn independently from the same ranges (lengths, angles and
+    widths differ) and screen-blended, ``R = 1 - prod(1 - R_i)``: heavy rain seen at several
+    distances.
+    """
+
+    ranges: Mapping[str, Range]
+    layers: int = 1
+    weight: float = 1.0
+
+
+def _preset_with(name: str, **changes: Range) -> dict[str, Range]:
+    return dict(PRESETS[name]) | changes
+
+
+# Rain wider than one preset, for restorers that must meet other generators' rain: the paper's
+# setting, heavy multi-layer streaks, streaks without fog, and fog with little rain.
+MIXTURES: Mapping[str, tuple[RainComponent, ...]] = MappingProxyType(
+    {
+        "mixed": (
+            RainComponent(PRESETS["rainkitti"], layers=1, weight=0.3),
+            RainComponent(_preset_with("heavy", width=(1, 5), beta=(0.6, 1.0)), 3, 0.25),
+            RainComponent(
+                _preset_with(
+                    "light",
+                    density=(0.002, 0.01),
+                    length=(10, 50),
+                    angle=(-35.0, 35.0),
+                    width=(1, 5),
+                    beta=(0.5, 1.0),
+                    fog_lambda=(0.0, 0.01),
+                ),
+                2,
+                0.25,
+            ),
+            RainComponent(
+                _preset_with(
+                    "rainkitti", density=(0.0, 0.002), gamma=(0.5, 0.95), fog_lambda=(0.03, 0.08)
+                ),
+                1,
+                0.2,
+            ),
+        )
+    }
+)
+
+
 def _as_range(name: str, value: object) -> Range:
     """A number or a ``(min, max)`` pair, checked against the parameter's bounds and kind."""
     if isinstance(value, int | float) and not isinstance(value, bool):
@@ -152,6 +222,8 @@ class RCFLaneParams:
     """One RCFLane draw for a batch: every field has the batch as its first dimension.
 
     ``noise_seed`` fixes the drop positions, so a draw replays exactly from its params alone.
+    With several streak layers the streak fields (``density, length, angle, width,
+    noise_seed``) are ``(B, layers)``.
     """
 
     density: Tensor
@@ -168,9 +240,10 @@ class RCFLaneParams:
 
     def __post_init__(self) -> None:
         batch = self.density.shape[0] if self.density.ndim else -1
+        layers = tuple(self.density.shape[1:2])  # () for one streak layer, (N,) for several
         for f in fields(self):
             value = getattr(self, f.name)
-            trailing = (2,) if f.name == "fog_center" else ()
+            trailing = (2,) if f.name == "fog_center" else layers if f.name in STREAK_FIELDS else ()
             if not isinstance(value, Tensor) or tuple(value.shape) != (batch, *trailing):
                 got = tuple(value.shape) if isinstance(value, Tensor) else type(value).__name__
                 raise ValueError(
@@ -181,6 +254,11 @@ class RCFLaneParams:
     def batch_size(self) -> int:
         """Number of samples B."""
         return self.density.shape[0]
+
+    @property
+    def layers(self) -> int:
+        """Streak layers per sample (the streak fields are ``(B, layers)`` when above 1)."""
+        return self.density.shape[1] if self.density.ndim == 2 else 1
 
     def to(
         self, device: torch.device | str | None = None, dtype: torch.dtype | None = None
@@ -230,10 +308,6 @@ class RCFLaneParams:
         )
 
 
-def _uniform(n: int, low: float, high: float, generator: torch.Generator | None) -> Tensor:
-    return low + (high - low) * torch.rand(n, generator=generator, dtype=torch.float64)
-
-
 def sample_params(
     batch_size: int,
     height: int,
@@ -242,6 +316,8 @@ def sample_params(
     *,
     generator: torch.Generator | None = None,
     same_on_batch: bool = False,
+    layers: int = 1,
+    reference_width: float | None = None,
     device: torch.device | str | None = None,
     dtype: torch.dtype = torch.float32,
 ) -> RCFLaneParams:
@@ -257,6 +333,11 @@ def sample_params(
         ranges: name -> number or (min, max); see :func:`check_ranges`.
         generator: a CPU ``torch.Generator`` (default: the global RNG, kornia's convention).
         same_on_batch: one draw shared by every sample.
+        layers: streak layers per sample (1: the paper's single layer, fields of shape ``(B,)``;
+            more: streak fields of shape ``(B, layers)``).
+        reference_width: the image width the ranges are meant for (:data:`REFERENCE_WIDTH` for
+            the presets); lengths and blur widths are scaled by ``width / reference_width``
+            and the density by its inverse. None keeps the ranges in pixels of this image.
         device: where the returned tensors live.
         dtype: float dtype of the continuous parameters.
 
@@ -267,28 +348,176 @@ def sample_params(
         >>> p = sample_params(4, 374, 1238, generator=torch.Generator().manual_seed(0))
         >>> p.batch_size, p.length.dtype
         (4, torch.int64)
+        >>> sample_params(2, 96, 320, layers=3, reference_width=1242).length.shape
+        torch.Size([2, 3])
     """
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 0:
         raise ValueError(f"batch_size: expected an int >= 0, got {batch_size!r}")
+    if isinstance(layers, bool) or not isinstance(layers, int) or layers < 1:
+        raise ValueError(f"layers: expected an int >= 1, got {layers!r}")
+    if reference_width is not None and not reference_width > 0:
+        raise ValueError(f"reference_width: expected a width > 0 or None, got {reference_width!r}")
     r = check_ranges(ranges)
     n = 1 if same_on_batch else batch_size
+    streak_shape = (n,) if layers == 1 else (n, layers)
     draw = {
-        name: _uniform(n, *r[name], generator)
-        for name in ("density", "angle", "beta", "gamma", "dark", "fog_lambda", "fog_A")
+        name: _uniform((n,), *r[name], generator)
+        for name in ("beta", "gamma", "dark", "fog_lambda", "fog_A")
     }
-    low, high = (int(v) for v in r["length"])
-    draw["length"] = (
-        (low + (high - low + 1) * torch.rand(n, generator=generator)).long().clamp(max=high)
-    )
-    low, high = (int(v) for v in r["width"])
-    first, count = (low if low % 2 else low + 1), _odd_count(low, high)
-    odd_index = (count * torch.rand(n, generator=generator)).long().clamp(max=count - 1)
-    draw["width"] = first + 2 * odd_index
-    jitter = _uniform(n, *r["fog_center_jitter"], generator)[:, None]
+    draw |= _draw_streaks(r, streak_shape, generator)
+    if reference_width is not None:
+        draw |= _scale_streaks(draw, width / reference_width)
+    jitter = _uniform((n,), *r["fog_center_jitter"], generator)[:, None]
     offset = jitter * (2 * torch.rand(n, 2, generator=generator, dtype=torch.float64) - 1)
     draw["fog_center"] = torch.tensor([height // 2, width // 2]) + offset * torch.tensor(
         [height, width]
     )
-    draw["noise_seed"] = torch.randint(0, 2**31 - 1, (n,), generator=generator)
     draw = {k: v.expand(batch_size, *v.shape[1:]) for k, v in draw.items()}
     return RCFLaneParams(**draw).to(device, dtype)
+
+
+def _uniform(
+    shape: tuple[int, ...], low: float, high: float, generator: torch.Generator | None
+) -> Tensor:
+    return low + (high - low) * torch.rand(shape, generator=generator, dtype=torch.float64)
+
+
+def _draw_streaks(
+    r: Mapping[str, Range], shape: tuple[int, ...], generator: torch.Generator | None
+) -> dict[str, Tensor]:
+    draw = {name: _uniform(shape, *r[name], generator) for name in ("density", "angle")}
+    low, high = (int(v) for v in r["length"])
+    draw["length"] = (
+        (low + (high - low + 1) * torch.rand(shape, generator=generator)).long().clamp(max=high)
+    )
+    low, high = (int(v) for v in r["width"])
+    first, count = (low if low % 2 else low + 1), _odd_count(low, high)
+    odd_index = (count * torch.rand(shape, generator=generator)).long().clamp(max=count - 1)
+    draw["width"] = first + 2 * odd_index
+    draw["noise_seed"] = torch.randint(0, 2**31 - 1, shape, generator=generator)
+    return draw
+
+
+def _scale_streaks(draw: Mapping[str, Tensor], scale: float) -> dict[str, Tensor]:
+    """Streaks drawn at the reference width, seen at ``scale`` times that width."""
+    max_length = int(_RANGE_SPECS["length"][1])
+    length = torch.floor(draw["length"] * scale + 0.5).long().clamp(1, max_length)  # half up
+    width = 2 * torch.floor((draw["width"] * scale - 1) / 2 + 0.5).long().clamp_min(0) + 1  # odd
+    density = (draw["density"] / scale).clamp(max=1.0)
+    return {"length": length, "width": width, "density": density}
+
+
+def sample_mixture(
+    batch_size: int,
+    height: int,
+    width: int,
+    components: tuple[RainComponent, ...],
+    *,
+    generator: torch.Generator | None = None,
+    reference_width: float | None = None,
+    device: torch.device | str | None = None,
+    dtype: torch.dtype = torch.float32,
+) -> RCFLaneParams:
+    """Draw each sample from one component of a rain mixture, chosen by the weights.
+
+    Every component is drawn for the whole batch (parameters are tiny) and each sample keeps its
+    own component's row. Components with fewer streak layers than the mixture's most get
+    empty extra layers (density 0), so every sample has the same ``layers``.
+
+    Args:
+        batch_size: number of samples B.
+        height: image height.
+        width: image width.
+        components: e.g. ``MIXTURES["mixed"]``.
+        generator: a CPU ``torch.Generator`` (default: the global RNG).
+        reference_width: see :func:`sample_params`.
+        device: where the returned tensors live.
+        dtype: float dtype of the continuous parameters.
+
+    Returns:
+        The draw, with streak fields of shape ``(B, layers)`` when any component has several.
+
+    Example:
+        >>> p = sample_mixture(5, 96, 320, MIXTURES["mixed"], reference_width=REFERENCE_WIDTH)
+        >>> p.batch_size, p.layers
+        (5, 3)
+    """
+    if not components or not all(isinstance(c, RainComponent) for c in components):
+        raise TypeError(
+            f"components: expected a non-empty tuple of RainComponent, got {components!r}"
+        )
+    weights = torch.tensor([float(c.weight) for c in components], dtype=torch.float64)
+    if not bool((weights >= 0).all()) or float(weights.sum()) <= 0:
+        raise ValueError(
+            f"components: expected weights >= 0 with a positive sum, got {weights.tolist()}"
+        )
+    layers = max(c.layers for c in components)
+    choice = torch.multinomial(weights, batch_size, replacement=True, generator=generator)
+    draws = [
+        _padded_layers(
+            sample_params(
+                batch_size,
+                height,
+                width,
+                c.ranges,
+                generator=generator,
+                layers=c.layers,
+                reference_width=reference_width,
+                dtype=torch.float64,
+            ),
+            layers,
+        ).to_dict()
+        for c in components
+    ]
+    picked = {
+        name: torch.stack([d[name] for d in draws])[choice, torch.arange(batch_size)]
+        for name in draws[0]
+    }
+    return RCFLaneParams(**picked).to(device, dtype)
+
+
+def _padded_layers(params: RCFLaneParams, layers: int) -> RCFLaneParams:
+    """``params`` with ``layers`` streak layers: missing ones are empty (density 0)."""
+    if layers == 1:
+        return params
+    fields_ = params.to_dict()
+    for name in STREAK_FIELDS:
+        value = fields_[name].reshape(params.batch_size, -1)
+        missing = layers - value.shape[1]
+        fill = torch.zeros_like(value[:, :1]) if name == "density" else value[:, :1]
+        fields_[name] = torch.cat([value, fill.expand(-1, missing)], dim=1)
+    return RCFLaneParams(**fields_)
+
+
+def preset_names() -> list[str]:
+    """Every name :func:`sample_preset` and ``RCFLaneAug.from_preset`` accept."""
+    return sorted(PRESETS) + sorted(MIXTURES)
+
+
+def sample_preset(
+    name: str,
+    batch_size: int,
+    height: int,
+    width: int,
+    *,
+    generator: torch.Generator | None = None,
+    reference_width: float | None = REFERENCE_WIDTH,
+    device: torch.device | str | None = None,
+    dtype: torch.dtype = torch.float32,
+) -> RCFLaneParams:
+    """Draw from a preset of :data:`PRESETS` or a mixture of :data:`MIXTURES`, scaled to the image.
+
+    What ``RCFLaneAug.from_preset(name)`` draws, with an explicit generator: the way to build a
+    fixed (held-out) rainy set.
+
+    Example:
+        >>> g = torch.Generator().manual_seed(0)
+        >>> sample_preset("rainkitti", 2, 96, 320, generator=g).length.tolist()  # 20-40 at 1242
+        [6, 7]
+    """
+    options = {"generator": generator, "reference_width": reference_width, "device": device}
+    if name in MIXTURES:
+        return sample_mixture(batch_size, height, width, MIXTURES[name], dtype=dtype, **options)
+    if name not in PRESETS:
+        raise ValueError(f"name: expected a preset in {preset_names()}, got {name!r}")
+    return sample_params(batch_size, height, width, PRESETS[name], dtype=dtype, **options)

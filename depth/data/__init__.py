@@ -1,6 +1,7 @@
-"""Depth datasets: procedural LaneScenes (the embedded default) and the real KITTI layout."""
+"""Datasets: procedural LaneScenes (the embedded default), dead leaves, the real KITTI layout."""
 
 from depth.data.kitti import KITTIDepth
 from depth.data.scenes import LaneScenes
+from depth.data.textures import DeadLeaves
 
-__all__ = ["KITTIDepth", "LaneScenes"]
+__all__ = ["DeadLeaves", "KITTIDepth", "LaneScenes"]

@@ -15,8 +15,11 @@ from __future__ import annotations
 import math
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 from torch.utils.data import Dataset
+
+from depth.data.textures import brick_mortar, fractal_noise
 
 KITTI_SIZE = (375, 1242)
 KITTI_FOCAL = 721.5377  # px at 1242 wide (KITTI raw calibration, 2011_09_26)
@@ -32,6 +35,9 @@ SCENE_LENGTH = 160.0  # m of road populated with objects
 N_BUILDINGS, N_VEHICLES, N_POLES = 12, 6, 6
 KIND_PAVEMENT, KIND_BUILDING, KIND_VEHICLE, KIND_POLE = 1, 2, 3, 4
 EMPTY_BOX = ((0.0, 0.0, -2.0), (0.0, 0.0, -1.0))  # behind the camera: an unused slot nothing hits
+# Facades: (brick or panel size along and up in m, mortar/joint width in m); plaster has none.
+SKY_STRIDE = 4  # clouds are rendered on a 4x coarser grid
+FACADE_STYLES = (None, ((0.45, 0.2), 0.025), ((1.5, 1.2), 0.04))
 
 
 def camera_intrinsics(height: int, width: int) -> tuple[float, float, float]:
@@ -91,6 +97,19 @@ def sample_scene(seed: int, index: int) -> dict[str, Tensor]:
             torch.tensor([float(_u(g, -1, 1)), -1.0, float(_u(g, -0.5, 1))]), dim=0
         ),
         "yellow_centre": torch.rand(1, generator=g)[0] < 0.3,
+        # Drawn last, so the layouts above are those of earlier versions.
+        **_sample_looks(g, len(boxes)),
+    }
+
+
+def _sample_looks(g: torch.Generator, n_boxes: int) -> dict[str, Tensor]:
+    """Texture seeds, facade styles, cloud cover and camera exposure of one scene."""
+    return {
+        "surface_seed": torch.randint(0, 2**30, (n_boxes + 1,), generator=g),  # last: ground
+        "facade_style": torch.randint(0, len(FACADE_STYLES), (n_boxes,), generator=g),
+        "cloud_cover": _u(g, 0.0, 1.0)[0],
+        "exposure": _u(g, 0.7, 1.3)[0],
+        "tint": 1 + 0.08 * (torch.rand(3, generator=g) - 0.5),  # white balance
     }
 
 
@@ -219,23 +238,60 @@ def render_scenes(scenes: dict[str, Tensor], height: int, width: int, max_depth:
     px, py, pz = t * dx, t * dy, t * dz  # hit points in the road frame (garbage where t = inf)
     px, py, pz = (torch.where(torch.isfinite(t), p, 0.0) for p in (px, py, pz))
 
-    ground = _shade_ground(scenes, px, pz, t)
-    objects = _shade_objects(scenes, slot, axis, (px, py, pz), (dx, dy, dz), t)
+    footprint = torch.where(torch.isfinite(t), t, 1e4) / focal  # metres per pixel at the hit
+    noise = _surface_noise(scenes, slot, axis, (px, py, pz), footprint)
+    ground = _shade_ground(scenes, px, pz, noise)
+    objects = _shade_objects(scenes, slot, axis, (px, py, pz), (dx, dy, dz), noise)
     colour = torch.where((slot > 0).unsqueeze(1), objects, ground)
-    sky = _sky(scenes, rows, cols, dx.shape)
+    sky = _sky(scenes, rows, cols, dx.shape, 1 / focal)
     haze = (1 - torch.exp(-t.clamp_max(1e4) / 250)).unsqueeze(1)
     horizon = scenes["sky_horizon"].view(-1, 3, 1, 1)
     colour = torch.lerp(colour, horizon, haze)
-    image = torch.where(torch.isfinite(t).unsqueeze(1), colour, sky).clamp(0, 1)
+    image = torch.where(torch.isfinite(t).unsqueeze(1), colour, sky)
+    image = (
+        image * (scenes["exposure"].view(-1, 1, 1, 1) * scenes["tint"].view(-1, 3, 1, 1))
+    ).clamp(0, 1)
     depth = torch.where(torch.isfinite(t) & (t < max_depth), t, 0.0).unsqueeze(1)
     return image, depth
 
 
-def _shade_ground(scenes: dict[str, Tensor], px: Tensor, pz: Tensor, t: Tensor) -> Tensor:
-    """Asphalt with lane markings on the road, grass and dirt beyond the pavements."""
+def _surface_coordinates(slot, axis, points) -> tuple[Tensor, Tensor]:
+    """2-D texture coordinates (m) of every hit: (x, z) on the road and box tops, facade axes."""
+    px, py, pz = points
+    along = torch.where(axis == 0, pz, px)  # side faces run along z, front faces along x
+    on_box = slot > 0
+    u = torch.where(on_box & (axis != 1), along, px)
+    v = torch.where(on_box & (axis != 1), CAMERA_HEIGHT - py, pz)
+    return u, v
+
+
+def _surface_noise(scenes, slot, axis, points, footprint) -> dict[str, Tensor]:
+    """One fine and one coarse noise field for every surface, each with its own seed.
+
+    Evaluated once for the whole image (ground and boxes together), which keeps the texturing
+    cheap next to a training step.
+    """
+    u, v = _surface_coordinates(slot, axis, points)
+    ground_slot = scenes["surface_seed"].shape[1] - 1
+    seed = torch.gather(
+        scenes["surface_seed"], 1, torch.where(slot > 0, slot - 1, ground_slot).flatten(1)
+    ).view_as(slot)
+    return {
+        "grain": fractal_noise(u, v, seed, 4.0, 3, footprint),  # aggregate, stone, ~25 cm down
+        "patches": fractal_noise(u, v, seed + 7, 0.3, 1, footprint),  # repairs, stains, reflections
+        "u": u,
+        "v": v,
+        "footprint": footprint,
+    }
+
+
+def _shade_ground(scenes: dict[str, Tensor], px: Tensor, pz: Tensor, noise) -> Tensor:
+    """Grainy, patched asphalt with lane markings on the road; foliage beyond the pavements."""
     half = scenes["half_road"].view(-1, 1, 1)
-    grain = _texture(px, pz, scenes["texture"], t, 2.0)
-    asphalt = scenes["asphalt"].view(-1, 3, 1, 1) * (1 + 0.12 * grain.unsqueeze(1))
+    grain, patches = noise["grain"], noise["patches"]
+    asphalt = scenes["asphalt"].view(-1, 3, 1, 1) * (
+        1 + (0.3 * grain + 0.25 * patches).unsqueeze(1)
+    )
     to_line = (px - LANE_WIDTH * torch.round(px / LANE_WIDTH)).abs()
     on_road = px.abs() <= half + MARK_WIDTH
     edge = (px.abs() - half).abs() < MARK_WIDTH / 2
@@ -244,16 +300,19 @@ def _shade_ground(scenes: dict[str, Tensor], px: Tensor, pz: Tensor, t: Tensor) 
     centre = (px.abs() < MARK_WIDTH).unsqueeze(1) & scenes["yellow_centre"].view(-1, 1, 1, 1)
     paint = torch.where(
         centre, torch.tensor([0.85, 0.7, 0.2], device=px.device).view(1, 3, 1, 1), 0.9
-    )
+    ) * (1 + 0.15 * grain.unsqueeze(1))
     road = torch.where(mark, paint, asphalt)
-    grass = torch.tensor([0.3, 0.36, 0.2], device=px.device).view(1, 3, 1, 1) * (
-        1 + 0.25 * grain.unsqueeze(1)
+    leaves = grain.unsqueeze(1)
+    green = torch.tensor([0.3, 0.36, 0.2], device=px.device).view(1, 3, 1, 1)
+    brown = torch.tensor([0.36, 0.3, 0.2], device=px.device).view(1, 3, 1, 1)
+    foliage = torch.lerp(green, brown, (0.5 + patches.unsqueeze(1)).clamp(0, 1)) * (
+        1 + 0.6 * leaves
     )
-    return torch.where(on_road.unsqueeze(1) | (px.abs() < half + 4).unsqueeze(1), road, grass)
+    return torch.where(on_road.unsqueeze(1) | (px.abs() < half + 4).unsqueeze(1), road, foliage)
 
 
-def _shade_objects(scenes, slot, axis, points, directions, t) -> Tensor:
-    """Box colours with Lambert shading, windows on buildings and vehicles, textured stone."""
+def _shade_objects(scenes, slot, axis, points, directions, noise) -> Tensor:
+    """Box colours with Lambert shading, brick/panel/plaster facades, windows, textured stone."""
     px, py, pz = points
     index = (slot - 1).clamp_min(0)
     base = torch.gather(scenes["colours"], 1, index.flatten(1)[..., None].expand(-1, -1, 3))
@@ -278,23 +337,48 @@ def _shade_objects(scenes, slot, axis, points, directions, t) -> Tensor:
     )
     box_top = torch.gather(scenes["boxes"][..., 1], 1, index.flatten(1)).view_as(slot)
     glass_band = (kind == KIND_VEHICLE) & (axis != 1) & (py - box_top < 0.5)
-    glass = torch.tensor([0.12, 0.15, 0.2], device=px.device).view(1, 3, 1, 1)
-    shaded = torch.where((windows | glass_band).unsqueeze(1), glass, shaded)
-    grain = _texture(px + py, pz - py, scenes["texture"], t, 1.0).unsqueeze(1)
-    return shaded * (1 + 0.08 * grain)
+    joints = _facade_joints(scenes, kind, index, noise["u"], noise["v"], noise["footprint"])
+    shaded = shaded * (1 + 0.18 * noise["grain"].unsqueeze(1)) * (1 + 0.35 * joints.unsqueeze(1))
+    reflection = noise["patches"]
+    glass = torch.tensor([0.12, 0.15, 0.2], device=px.device).view(1, 3, 1, 1) * (
+        1 + 0.8 * reflection.unsqueeze(1).clamp_min(0)
+    )
+    return torch.where((windows | glass_band).unsqueeze(1), glass, shaded)
 
 
-def _sky(scenes: dict[str, Tensor], rows: Tensor, cols: Tensor, shape: torch.Size) -> Tensor:
-    """Vertical gradient from the horizon colour to the zenith colour, with soft clouds."""
+def _facade_joints(scenes, kind, index, along, up, footprint) -> Tensor:
+    """Joints of each building's facade style (1 on a joint), faded with distance."""
+    style = torch.gather(scenes["facade_style"], 1, index.flatten(1)).view_as(kind)
+    joints = torch.zeros_like(along)
+    for code, spec in enumerate(FACADE_STYLES):
+        if spec is None:
+            continue
+        size, width = spec
+        visible = (width / footprint - 0.25).clamp(0, 1)  # a joint much thinner than a pixel fades
+        lines = brick_mortar(along, up, size, width) * visible
+        joints = torch.where((kind == KIND_BUILDING) & (style == code), lines, joints)
+    return joints
+
+
+def _sky(
+    scenes: dict[str, Tensor], rows: Tensor, cols: Tensor, shape: torch.Size, footprint: float
+) -> Tensor:
+    """Vertical gradient from the horizon colour to the zenith, with fractal clouds."""
     up = (-rows / 0.35).clamp(0, 1).expand(shape).unsqueeze(1)
     gradient = torch.lerp(
         scenes["sky_horizon"].view(-1, 3, 1, 1), scenes["sky_top"].view(-1, 3, 1, 1), up**0.7
     )
-    phase = scenes["texture"].view(-1, 8, 1, 1)[:, :1] * 6.283
-    clouds = (
-        torch.sin(cols.unsqueeze(1) * 9 + phase) * torch.sin(rows.unsqueeze(1) * 23 + 2 * phase)
-    ).clamp_min(0)
-    return torch.lerp(gradient, torch.ones_like(gradient) * 0.92, 0.35 * clouds * up)
+    seed = scenes["surface_seed"][:, -1].view(-1, 1, 1) + 17
+    # Clouds are smooth: computed on a grid 4x coarser, then upsampled (a sixteenth of the work).
+    u = cols[..., ::SKY_STRIDE].expand(shape[0], -1, -1)
+    v = rows[:, ::SKY_STRIDE] * 2.5  # clouds are wider than tall
+    u, v = torch.broadcast_tensors(u, v)
+    density = fractal_noise(u, v, seed, 3.0, 3, torch.full_like(u, footprint * SKY_STRIDE))
+    cover = scenes["cloud_cover"].view(-1, 1, 1)
+    clouds = ((density + cover - 0.5) * 2.5).clamp(0, 1).unsqueeze(1)
+    clouds = F.interpolate(clouds, size=shape[-2:], mode="bilinear", align_corners=False)
+    cloud_colour = torch.ones_like(gradient) * (0.95 - 0.25 * cover.view(-1, 1, 1, 1))
+    return torch.lerp(gradient, cloud_colour, clouds * up.clamp_min(0.2))
 
 
 class LaneScenes(Dataset):

@@ -2,12 +2,21 @@
 
 import json
 
-from depth.reproduce import ReproduceConfig, evaluate_all, plan, report, train_all
+from depth.reproduce import (
+    ReproduceConfig,
+    ShippedRestorer,
+    evaluate_all,
+    plan,
+    report,
+    train_all,
+)
 
 
 def shrink(runs, steps, **overrides):
-    """Every run: ``steps`` steps, 32 x 96 images, evaluated and saved once."""
+    """Every trained run: ``steps`` steps, 32 x 96 images, evaluated and saved once."""
     for run in runs.values():
+        if isinstance(run, ShippedRestorer):
+            continue
         run.steps, run.eval_every, run.ckpt_every, run.eval_size = steps, steps, steps, 2
         setattr(run, "crop" if hasattr(run, "crop") else "size", (32, 96))
         for name, value in overrides.items():
@@ -19,6 +28,7 @@ def test_reproduce_writes_tables_figures_and_report(tmp_path):
     runs = plan(config)
     assert set(runs) == {"kpn", "dlkpn", "lapdepth_clean", "lapdepth_rain"}
     assert runs["lapdepth_clean"].rain == "none" and runs["lapdepth_rain"].rain == "rainkitti"
+    assert runs["kpn"] == ShippedRestorer("kpn_t") and runs["dlkpn"] == ShippedRestorer("dlkpn_t")
     shrink(runs, steps=2)
     train_all(runs)
     results = evaluate_all(config, runs)

@@ -1,5 +1,7 @@
 """Every registered restorer forward and backward; KPN/DLKPN behaviour and modes."""
 
+import math
+
 import pytest
 import torch
 
@@ -67,3 +69,39 @@ def test_bad_inputs_and_settings():
         KPN(kernel_size=4)
     with pytest.raises(ValueError, match="mode"):
         DLKPN(mode="double")
+
+
+def test_affine_layer_applies_gain_and_offset_after_the_kernels():
+    """With identity kernels, a constant gain g and offset b give exactly g * x + b."""
+    torch.manual_seed(0)
+    model = KPN(widths=(8, 8, 8, 8, 8), affine=True, global_context=True).eval()
+    smooth = model.layer.predictor.smooth_head
+    with torch.no_grad():
+        model.layer.predictor.head.weight.zero_()  # kernels: the centre tap, exactly
+        smooth.weight.zero_()
+        smooth.bias.copy_(torch.tensor([math.log(2.0), -0.3, -0.5, -0.7]))
+        x = torch.rand(2, 3, 20, 36) * 0.5
+        expected = 2 * x + torch.tensor([-0.3, -0.5, -0.7]).view(1, 3, 1, 1)
+        torch.testing.assert_close(model(x), expected.clamp(0, 1), atol=1e-5, rtol=0)
+
+
+def test_affine_layer_can_undo_fog_exactly():
+    """Fog O_hat = t O + (1 - t) A is inverted by g = 1 / t, b = -A (1 - t) / t."""
+    model = KPN(widths=(8, 8, 8, 8, 8), affine=True).eval()
+    t, airlight = 0.4, 0.8
+    with torch.no_grad():
+        model.layer.predictor.head.weight.zero_()
+        model.layer.predictor.smooth_head.weight.zero_()
+        model.layer.predictor.smooth_head.bias.copy_(
+            torch.tensor([-math.log(t)] + [-airlight * (1 - t) / t] * 3)
+        )
+        clean = torch.rand(1, 3, 16, 32)
+        torch.testing.assert_close(model(t * clean + (1 - t) * airlight), clean, atol=1e-5, rtol=0)
+
+
+def test_plain_kpn_is_efderain_exactly():
+    plain = kpn.create_model("kpn_t")
+    assert plain.layer.predictor.smooth_head is None and plain.layer.predictor.context is None
+    assert not plain.layer.affine
+    dlkpn = kpn.create_model("dlkpn_t")
+    assert dlkpn.layer1.layer.affine and not dlkpn.layer2.affine

@@ -4,11 +4,9 @@ import pytest
 import torch
 from kornia.io import write_image
 
-import kpn
-from depth.data import LaneScenes
-from kpn.engine import JsonlLogger, load_checkpoint
-from kpn.train import RestorerTrainConfig, train
-from rainaug import RCFLaneAug
+from depth.data import DeadLeaves, LaneScenes
+from kpn.engine import Distributed, JsonlLogger, load_checkpoint
+from kpn.train import RestorerTrainConfig, clean_batches, held_out_set, train
 
 
 def tiny(tmp_path, **overrides):
@@ -45,28 +43,6 @@ def test_held_out_psnr_rises_above_the_rainy_input(trained):
     assert [r["step"] for r in records if "loss" in r] == list(range(10, 151, 10))
     assert any("eval_psnr_of" in r for r in records)
     assert (out / "restored_step000150.png").is_file()
-
-
-def test_adaptive_gating_separates_clean_from_heavy_rain(trained):
-    out, _ = trained
-    state = load_checkpoint(out / "checkpoints" / "ckpt_00000150.pt")
-    model = kpn.create_model(state["model"])
-    model.load_state_dict(state["state_dict"])
-    model.eval()
-    clean = LaneScenes(8, (32, 96), seed=77).batch(range(8))[0]
-    torch.manual_seed(0)
-    heavy = RCFLaneAug.from_preset("heavy")(clean)
-    with torch.no_grad():
-        severity_clean = model(clean, return_stages=True)["severity"]
-        severity_heavy = model(heavy, return_stages=True)["severity"]
-    assert severity_heavy.min() > severity_clean.max()
-    model.mode, model.threshold = (
-        "adaptive",
-        float((severity_heavy.min() + severity_clean.max()) / 2),
-    )
-    with torch.no_grad():
-        used = model(torch.cat([clean[:4], heavy[:4]]), return_stages=True)["used_layer2"]
-    assert used.tolist() == [False] * 4 + [True] * 4
 
 
 def test_resume_reproduces_the_uninterrupted_run(tmp_path):
@@ -107,9 +83,26 @@ def test_folder_data_and_stage_targets(tmp_path):
 
 
 def test_bad_data_sources(tmp_path):
-    with pytest.raises(ValueError, match="scene factory"):
+    with pytest.raises(ValueError, match="scene factories"):
         train(tiny(tmp_path, steps=1))
     with pytest.raises(ValueError, match="folder:PATH"):
         train(tiny(tmp_path, steps=1, data="kitti"), scene_factory=LaneScenes)
     with pytest.raises(ValueError, match="no PNG/JPEG"):
         train(tiny(tmp_path, steps=1, data=f"folder:{tmp_path}"))
+
+
+def test_weighted_sources_share_each_batch(tmp_path):
+    config = tiny(tmp_path, data="3*scenes+deadleaves", batch=4, crop=(32, 48))
+    sources = {"scenes": LaneScenes, "deadleaves": DeadLeaves}
+    dist = Distributed(rank=0, world_size=1, local_rank=0, device=torch.device("cpu"))
+    (batch,) = clean_batches(config, dist, sources).get(5)
+    scenes = LaneScenes(10**6, (32, 48), config.seed).batch(range(15, 18))[0]
+    leaves = DeadLeaves(10**6, (32, 48), config.seed + 1).batch([5])[0]
+    torch.testing.assert_close(batch, torch.cat([scenes, leaves]))
+    held_out = held_out_set(config, torch.device("cpu"), sources)  # from the first source
+    expected = LaneScenes(4, (32, 48), config.seed + 1000).batch(range(4))[0]
+    torch.testing.assert_close(held_out["clean"], expected)
+    with pytest.raises(ValueError, match="multiple of the 4 shares"):
+        clean_batches(tiny(tmp_path, data="3*scenes+deadleaves", batch=6), dist, sources)
+    with pytest.raises(ValueError, match="N\\*SOURCE"):
+        clean_batches(tiny(tmp_path, data="0*scenes"), dist, sources)

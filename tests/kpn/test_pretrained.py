@@ -1,0 +1,76 @@
+"""Shipped weights: export, SHA-256-checked load, clear errors, and what the shipped ones do."""
+
+import json
+
+import pytest
+import torch
+
+import kpn
+from depth.data import LaneScenes
+from kpn.engine import CheckpointError, model_state, save_checkpoint
+from kpn.metrics import psnr
+from kpn.pretrained import available, card, export, load_pretrained
+from rainaug import RCFLaneAug
+
+SHIPPED = ("dlkpn_t", "kpn_t")
+
+
+def write_checkpoint(folder, name="kpn_t", **kwargs):
+    torch.manual_seed(0)
+    model = kpn.create_model(name, **kwargs)
+    state = model_state(model) | {"step": 7, "config": {"model": name, "steps": 7}}
+    return model, save_checkpoint(folder, state)
+
+
+def test_export_then_load_roundtrip(tmp_path):
+    model, path = write_checkpoint(tmp_path / "run", "dlkpn_t", affine=False)
+    export(path, "dlkpn_t", {"psnr": 30.0}, folder=tmp_path / "weights")
+    record = card("dlkpn_t", tmp_path / "weights")
+    assert record["step"] == 7 and record["metrics"] == {"psnr": 30.0}
+    assert record["model_kwargs"] == {"affine": False} and len(record["sha256"]) == 64
+    fresh = kpn.create_model("dlkpn_t", affine=False)
+    load_pretrained(fresh, "dlkpn_t", tmp_path / "weights")
+    for (name, a), b in zip(model.state_dict().items(), fresh.state_dict().values(), strict=True):
+        torch.testing.assert_close(b, a.half().float(), msg=name)  # fp16 on disk, float32 back
+
+
+def test_a_changed_file_fails_its_hash(tmp_path):
+    _, path = write_checkpoint(tmp_path / "run")
+    weights = export(path, "kpn_t", {}, folder=tmp_path / "weights")
+    weights.write_bytes(weights.read_bytes()[:-1] + b"\0")
+    with pytest.raises(CheckpointError, match="SHA-256"):
+        load_pretrained(kpn.create_model("kpn_t"), "kpn_t", tmp_path / "weights")
+
+
+def test_variant_without_weights_raises_clearly(tmp_path):
+    with pytest.raises(ValueError, match="no shipped weights for 'kpn_efderain'"):
+        kpn.create_model("kpn_efderain", pretrained=True)
+    _, path = write_checkpoint(tmp_path / "run")
+    with pytest.raises(ValueError, match="kpn_t"):
+        export(path, "dlkpn_t", {}, folder=tmp_path / "weights")
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_weights_load_and_leave_clean_input_alone(name):
+    assert name in available()
+    record = card(name)
+    assert {"step", "config", "metrics", "sha256"} <= set(record)
+    assert json.dumps(record["config"])  # plain data
+    model = kpn.create_model(name, pretrained=True)
+    assert not model.training
+    clean = LaneScenes(2, (96, 320), seed=4242).batch([0, 1])[0]  # scenes no run trained on
+    with torch.no_grad():
+        restored = model(clean)
+    assert float(psnr(restored, clean)) >= 35.0
+
+
+def test_shipped_dlkpn_gates_layer2_on_rain_only():
+    model = kpn.create_model("dlkpn_t", pretrained=True)
+    clean = LaneScenes(6, (96, 320), seed=4243).batch(range(6))[0]
+    torch.manual_seed(0)
+    rainy = RCFLaneAug.from_preset("rainkitti")(clean)
+    model.mode = "adaptive"  # the card's threshold, calibrated when the weights were exported
+    with torch.no_grad():
+        stages = model(torch.cat([clean, rainy]), return_stages=True)
+    assert stages["severity"][6:].min() > stages["severity"][:6].max()
+    assert stages["used_layer2"].tolist() == [False] * 6 + [True] * 6
