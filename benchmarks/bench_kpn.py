@@ -1,13 +1,15 @@
 """Per-pixel filtering and restorer speed, from one run.
 
-    python benchmarks/bench_kpn.py [--device cuda] [--repeats 3] [--skip-models]
+    python benchmarks/bench_kpn.py [--device cuda] [--repeats 3] [--skip-models] [--only-training]
 
-1. ``pixel_filter_dilations`` "unfold" vs "shift" at 1238x374, C=3, K=3, dilations 1-4 (the
+1. ms per training step (batch 4 x 96x320) of the restorer ablation's variants: the basis of
+   its equal-wall-clock comparison.
+2. ``pixel_filter_dilations`` "unfold" vs "shift" at 1238x374, C=3, K=3, dilations 1-4 (the
    KPN's call), B=1 and B=4: forward, and forward + backward with gradients for image and kernels
    (DLKPN's layer 2) or kernels only (layer 1: the image is the input); time, and the memory
    autograd keeps for backward (saved tensors, counted exactly).
-2. ms per 1238x374 image (inference) of kpn_s, dlkpn_s, kpn_efderain, dlkpn_base, and the
-   DLKPN / KPN ratios (target <= 1.3).
+3. ms per 1238x374 image (inference) of kpn_t, dlkpn_t, kpn_s, dlkpn_s, kpn_efderain,
+   dlkpn_base, and the DLKPN / KPN ratios (target <= 1.3).
 """
 
 from __future__ import annotations
@@ -73,17 +75,51 @@ def filtering(batch: int, repeats: int, device: str, image_grad: bool) -> None:
 
 def models(repeats: int, device: str) -> None:
     times = {}
-    for name in ("kpn_s", "dlkpn_s", "kpn_efderain", "dlkpn_base"):
+    for name in ("kpn_t", "dlkpn_t", "kpn_s", "dlkpn_s", "kpn_efderain", "dlkpn_base"):
         model = kpn.create_model(name).to(device).eval()
         times[name] = ms_per_image(model, (HEIGHT, WIDTH), device, repeats)
     print(f"restorers, ms per {WIDTH}x{HEIGHT} image, {device}")
     for name, ms in times.items():
         print(f"{name:<14}{ms:>10.1f}")
-    print(
-        f"dlkpn_s / kpn_s = {times['dlkpn_s'] / times['kpn_s']:.2f}   "
-        f"dlkpn_base / kpn_efderain = {times['dlkpn_base'] / times['kpn_efderain']:.2f}   "
-        "(target <= 1.3)"
-    )
+    pairs = (("dlkpn_t", "kpn_t"), ("dlkpn_s", "kpn_s"), ("dlkpn_base", "kpn_efderain"))
+    ratios = "   ".join(f"{a} / {b} = {times[a] / times[b]:.2f}" for a, b in pairs)
+    print(f"{ratios}   (target <= 1.3)")
+
+
+TRAINING_VARIANTS = {  # the ablation's rows: registry name, keyword arguments
+    "kpn_t (EfDeRain)": ("kpn_t", {}),
+    "kpn_t + gain/offset": ("kpn_t", {"affine": True, "global_context": True}),
+    "dlkpn_t, plain layers": ("dlkpn_t", {"affine": False}),
+    "dlkpn_t": ("dlkpn_t", {}),
+}
+
+
+def training_steps(repeats: int, device: str, size=(96, 320), batch: int = 4) -> None:
+    """ms per restorer training step (forward, loss, backward, Adam) on one rained batch."""
+    from kpn.losses import dlkpn_loss, restoration_loss
+
+    torch.manual_seed(0)
+    clean = torch.rand(batch, 3, *size, device=device)
+    rainy = (clean * 0.7 + 0.2).clamp(0, 1)
+    print(f"restorer training step, batch {batch} x {size[0]}x{size[1]}, {device}")
+    times = {}
+    for label, (name, kwargs) in TRAINING_VARIANTS.items():
+        model = kpn.create_model(name, **kwargs).to(device).train()
+        optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
+
+        def step(model=model, optimizer=optimizer):
+            if isinstance(model, kpn.DLKPN):
+                loss = dlkpn_loss(model(rainy, return_stages=True), clean)
+            else:
+                loss = restoration_loss(model(rainy), clean)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            optimizer.step()
+
+        times[label] = best_ms(step, repeats, device)
+    base = times["kpn_t (EfDeRain)"]
+    for label, ms in times.items():
+        print(f"{label:<24}{ms:>10.1f} ms  ({ms / base:.2f}x kpn_t)")
 
 
 def main() -> None:
@@ -91,8 +127,12 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--skip-models", action="store_true")
+    parser.add_argument("--only-training", action="store_true", help="just the training steps")
     args = parser.parse_args()
     print(f"threads={torch.get_num_threads()}")
+    training_steps(args.repeats, args.device)
+    if args.only_training:
+        return
     for batch in (1, 4):
         for image_grad in (True, False):
             filtering(batch, args.repeats, args.device, image_grad)

@@ -127,7 +127,7 @@ def train_all(runs: dict[str, Any]) -> None:
     """Train (or resume, or skip when finished) every run."""
     for name, run in runs.items():
         if isinstance(run, ShippedRestorer):
-            print(f"== {name}: {run.model}, shipped weights ({run.steps} steps)", flush=True)
+            print(f"== {name}: {run.model}, shipped weights (kpn/weights)", flush=True)
             continue
         print(f"== {name}: {run.model}, {run.steps} steps -> {run.out}", flush=True)
         if name in ("kpn", "dlkpn"):

@@ -1,4 +1,4 @@
-"""The README's figures, from the embedded data: LaneScenes samples and RCFLane's layers.
+"""The README's figures, from the embedded data: LaneScenes, RCFLane's layers, the mixed rain.
 
 python examples/make_figures.py --out docs
 """
@@ -35,8 +35,19 @@ def main() -> None:
     tiles = [t.expand(3, -1, -1) for t in tiles]
     grid = torch.cat([torch.cat(tiles[:3], dim=-1), torch.cat(tiles[3:], dim=-1)], dim=-2)
     write_image(out / "rcflane_layers.png", (grid * 255).round().to(torch.uint8))
+    mixed = RF.rcflane(
+        images, sample_preset("mixed", 4, height, width, generator=generator.manual_seed(7))
+    )
+    write_image(out / "mixed_rain.png", _tile(mixed))
     print(f"wrote {out / 'lane_scenes.png'} (image | depth, {colorize.__name__} log scale)")
+    print(f"wrote {out / 'mixed_rain.png'} (the 'mixed' preset on the four scenes)")
     print(f"wrote {out / 'rcflane_layers.png'} (clean | rain | o1 / o2 | transmission | output)")
+
+
+def _tile(images: torch.Tensor) -> torch.Tensor:
+    """Four images as a 2 x 2 uint8 grid."""
+    rows = [torch.cat(list(images[i : i + 2]), dim=-1) for i in (0, 2)]
+    return (torch.cat(rows, dim=-2) * 255).round().to(torch.uint8)
 
 
 if __name__ == "__main__":
