@@ -10,8 +10,9 @@ from kpn.filtering import DEFAULT_DILATIONS, pixel_filter_dilations
 
 PAD_MULTIPLE = 16  # four 2x poolings in the U-Net
 MODES = ("full", "single", "adaptive")
-# Largest inverse gain of the degradation layer: exp(3) ~ 20 undoes a transmission x daylight
-# product down to 0.05 (RCFLane's densest fog at the centre of a KITTI frame is ~0.07).
+# Largest gain of the degradation layer: exp(3) ~ 20 undoes a transmission x daylight product
+# down to 0.05 (rainkitti's densest, at the centre of a KITTI frame: 0.12 x 0.6 ~ 0.07; the
+# heavy preset's thickest fog goes lower, and what it hides is lost to 8-bit input anyway).
 MAX_LOG_GAIN = 3.0
 
 

@@ -140,6 +140,12 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         # The range arguments are exactly the preset keys; None means "use the preset".
         given = {k: v for k, v in locals().items() if k in PRESETS["none"] and v is not None}
         self.ranges = check_ranges(given)
+        if isinstance(layers, bool) or not isinstance(layers, int) or layers < 1:
+            raise ValueError(f"layers: expected an int >= 1, got {layers!r}")
+        if reference_width is not None and not reference_width > 0:
+            raise ValueError(
+                f"reference_width: expected a width > 0 or None, got {reference_width!r}"
+            )
         self._param_generator = RCFLaneGenerator(
             (RainComponent(self.ranges, layers),), reference_width
         )

@@ -101,6 +101,10 @@ def test_bad_arguments():
         sample_preset("drizzle", 2, 32, 32)
     with pytest.raises(ValueError, match="mixed"):
         RCFLaneAug.from_preset("drizzle")
+    with pytest.raises(ValueError, match="layers"):
+        RCFLaneAug(layers=0)
+    with pytest.raises(ValueError, match="reference_width"):
+        RCFLaneAug(reference_width=0)
     with pytest.raises(TypeError, match="RainComponent"):
         sample_mixture(2, 32, 32, ())
     with pytest.raises(ValueError, match="weights"):
