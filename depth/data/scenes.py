@@ -90,14 +90,16 @@ def sample_scene(seed: int, index: int) -> dict[str, Tensor]:
         "half_road": torch.tensor(half_road),
         "yaw": _u(g, -0.06, 0.06)[0],  # radians: the road turns slightly across the image
         "asphalt": _u(g, 0.18, 0.38)[0] * torch.tensor([1.0, 1.0, 1.04]),
-        "texture": torch.rand(8, generator=g),
+        # No longer read (textures.py replaced the sine textures), still drawn so that every
+        # later draw, and so every scene and the README's figures, stay as they are.
+        "unused_sine_texture": torch.rand(8, generator=g),
         "sky_top": torch.tensor([0.35, 0.55, 0.85]) * _u(g, 0.8, 1.1) + _u(g, 0.0, 0.15),
         "sky_horizon": torch.tensor([0.75, 0.82, 0.9]) * _u(g, 0.85, 1.1),
         "sun": torch.nn.functional.normalize(
             torch.tensor([float(_u(g, -1, 1)), -1.0, float(_u(g, -0.5, 1))]), dim=0
         ),
         "yellow_centre": torch.rand(1, generator=g)[0] < 0.3,
-        # Drawn last, so the layouts above are those of earlier versions.
+        # Drawn last, so the layouts above (boxes, lanes) are those of earlier versions.
         **_sample_looks(g, len(boxes)),
     }
 
@@ -202,19 +204,6 @@ def _ray_boxes(directions: tuple[Tensor, Tensor, Tensor], boxes: Tensor, t_road:
     near_axes, _ = _slab_near(winner.reshape(-1, 6, *slot.shape[1:]), inverse)
     axis = torch.stack(near_axes).argmax(0)
     return t, slot, axis
-
-
-def _texture(a: Tensor, b: Tensor, params: Tensor, t: Tensor, scale: float) -> Tensor:
-    """Smooth value texture of surface coordinates (a, b), faded with distance against aliasing."""
-    value = torch.zeros_like(t)
-    for k in range(4):
-        fa, fb, phase = params[:, k], params[:, (k + 3) % 8], params[:, (k + 5) % 8] * 6.283
-        value = value + torch.sin(
-            a * (0.7 + 3 * fa.view(-1, 1, 1)) * scale * (k + 1)
-            + b * (0.5 + 2 * fb.view(-1, 1, 1)) * scale * (k + 1)
-            + phase.view(-1, 1, 1)
-        ) / (k + 1)
-    return value / (1 + t / 15)
 
 
 def _frac(x: Tensor) -> Tensor:

@@ -14,32 +14,13 @@ import torch.nn.functional as F
 from torch import Tensor
 from torch.utils.data import Dataset
 
-_MASK32 = 0xFFFFFFFF
-# Odd 32-bit multipliers of a lattice hash (from the xxHash / PCG families of constants).
-_PRIME_X, _PRIME_Y, _PRIME_SEED, _MIX = 0x27D4EB2F, 0x165667B1, 0x9E3779B1, 0x85EBCA77
+# Odd 32-bit multipliers (xxHash's primes) of the seed hash that shifts the lattice.
+_PRIME_X, _PRIME_Y = 0x27D4EB2F, 0x165667B1
 LATTICE = 256  # noise lattice points per side (the noise repeats every 256 units)
 _LATTICES: dict[str, Tensor] = {}
 MIN_WAVELENGTH_PX = 2.0  # an octave is gone at 2 px per wavelength and full from 4 px
 DEAD_LEAVES_DISCS = 150
 DISC_CHUNK = 50  # discs tested at once: (B, chunk, H, W) booleans
-
-
-def lattice_hash(ix: Tensor, iy: Tensor, seed: Tensor | int) -> Tensor:
-    """A uniform value in [0, 1) per integer lattice point ``(ix, iy)`` and ``seed``.
-
-    Shape:
-        - ix, iy: any shape (integer); seed: broadcastable to it. Output: the broadcast shape.
-
-    Example:
-        >>> v = lattice_hash(torch.arange(4), torch.zeros(4, dtype=torch.long), 7)
-        >>> bool(((v >= 0) & (v < 1)).all())
-        True
-    """
-    h = (ix * _PRIME_X + iy * _PRIME_Y + torch.as_tensor(seed) * _PRIME_SEED) & _MASK32
-    h = ((h ^ (h >> 15)) * _MIX) & _MASK32
-    h = ((h ^ (h >> 13)) * _PRIME_X) & _MASK32
-    h = h ^ (h >> 16)
-    return h.to(torch.float32) / 2.0**32
 
 
 def _lattice(device: torch.device) -> Tensor:

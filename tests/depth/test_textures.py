@@ -8,7 +8,6 @@ from depth.data.textures import (
     LATTICE,
     brick_mortar,
     fractal_noise,
-    lattice_hash,
     value_noise,
 )
 
@@ -27,12 +26,6 @@ def test_value_noise_interpolates_the_lattice():
         value_noise(u, u, 3), value_noise(u + LATTICE, u, 3), atol=1e-4, rtol=0
     )
     assert not torch.allclose(value_noise(u, u, 3), value_noise(u, u, 4))
-
-
-def test_lattice_hash_is_uniform():
-    values = lattice_hash(torch.arange(20000), torch.zeros(20000, dtype=torch.long), 5)
-    counts = torch.histc(values, bins=10, min=0, max=1)
-    assert (counts > 1700).all() and (counts < 2300).all()
 
 
 def test_fractal_noise_fades_below_a_few_pixels():
