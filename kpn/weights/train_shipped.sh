@@ -8,9 +8,10 @@ run ship_dlkpn_t --model dlkpn_t --stage-targets
 run ship_kpn_t --model kpn_t
 run abl_kpn_t_offset --model kpn_t --model-kwargs '{"affine": true, "global_context": true}'
 run abl_dlkpn_t_plain --model dlkpn_t --model-kwargs '{"affine": false}'
+run abl_dlkpn_t_nostage --model dlkpn_t  # no o1 stage target (run alone afterwards this time)
 while true; do
   left=0
-  for name in abl_kpn_t_offset abl_dlkpn_t_plain; do
+  for name in abl_kpn_t_offset abl_dlkpn_t_plain abl_dlkpn_t_nostage; do
     if [ -f runs/$name/checkpoints/ckpt_00000500.pt ]; then pkill -f "runs/$name " ; else left=1; fi
   done
   [ $left = 0 ] && break
