@@ -66,9 +66,8 @@ def main() -> None:
         cells, row = [], [rainy]
         for model_name, model in models.items():
             restored, kept = model(rainy), model(clean)
-            scores = torch.stack(
-                [psnr(restored, clean), psnr(restored, clean) - base, psnr(kept, clean)]
-            )
+            score = psnr(restored, clean)
+            scores = torch.stack([score, score - base, psnr(kept, clean)])
             totals[model_name].append(scores)
             cells.append(" / ".join(f"{float(v):.2f}" for v in scores))
             row.append(restored)

@@ -132,7 +132,9 @@ MIXTURES: Mapping[str, tuple[RainComponent, ...]] = MappingProxyType(
     {
         "mixed": (
             RainComponent(PRESETS["rainkitti"], layers=1, weight=0.3),
-            RainComponent(_preset_with("heavy", width=(1, 5), beta=(0.6, 1.0)), 3, 0.25),
+            RainComponent(
+                _preset_with("heavy", width=(1, 5), beta=(0.6, 1.0)), layers=3, weight=0.25
+            ),
             RainComponent(
                 _preset_with(
                     "light",
@@ -143,15 +145,15 @@ MIXTURES: Mapping[str, tuple[RainComponent, ...]] = MappingProxyType(
                     beta=(0.5, 1.0),
                     fog_lambda=(0.0, 0.01),
                 ),
-                2,
-                0.25,
+                layers=2,
+                weight=0.25,
             ),
             RainComponent(
                 _preset_with(
                     "rainkitti", density=(0.0, 0.002), gamma=(0.5, 0.95), fog_lambda=(0.03, 0.08)
                 ),
-                1,
-                0.2,
+                layers=1,
+                weight=0.2,
             ),
         )
     }

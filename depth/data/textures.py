@@ -2,9 +2,8 @@
 
 Noise is a fixed random lattice sampled at shifted coordinates (the shift an integer hash of
 the seed), so a texture is a pure function of its coordinates and seed: the same on every
-device, whatever the batch. Fractal sums fade each octave out once
-its wavelength drops below a few pixels (``footprint``: metres per pixel), which keeps distant
-surfaces free of aliasing.
+device, whatever the batch. Fractal sums fade each octave out once its wavelength drops below a
+few pixels (``footprint``: metres per pixel), which keeps distant surfaces free of aliasing.
 """
 
 from __future__ import annotations

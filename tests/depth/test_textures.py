@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+import torch.nn.functional as F
 
 from depth.data import DeadLeaves, LaneScenes
 from depth.data.textures import (
@@ -66,8 +67,10 @@ def test_dead_leaves_have_edges_at_every_scale():
 
 
 def test_lane_scenes_are_textured():
-    images, _ = LaneScenes(4, size=(188, 621)).batch(range(4))
-    road = images[:, :, 150:180, 250:370]  # asphalt in front of the camera
-    assert road.std(dim=(2, 3)).mean() > 0.01  # grain, not a flat colour
-    # Exposure varies across scenes (mean brightness spread).
-    assert images.mean(dim=(1, 2, 3)).std() > 0.02
+    images, _ = LaneScenes(8, size=(188, 621)).batch(range(8))
+    grey = images.mean(1, keepdim=True)
+    detail = (grey - F.avg_pool2d(grey, 3, 1, 1, count_include_pad=False)).abs()
+    # Fine detail on the near road (grain, worn paint): 0.0116 here, 0.0087 for last round's
+    # untextured scenes; exposure spread across scenes: 0.065 here, 0.028 before.
+    assert detail[..., 150:186, :].mean() > 0.0105
+    assert images.mean(dim=(1, 2, 3)).std() > 0.045
