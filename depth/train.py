@@ -27,6 +27,7 @@ from kpn.engine import (
     LoopSettings,
     StepLoader,
     StepScenes,
+    fused_optimizer_options,
     load_checkpoint,
     load_model,
     progress_bar,
@@ -165,7 +166,12 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
     torch.manual_seed(config.seed + dist.rank)  # per-rank rain and augmentation draws
     model = build_model(config, dist.device)
     trainable = [p for p in model.parameters() if p.requires_grad]
-    optimizer = torch.optim.AdamW(trainable, lr=config.lr, weight_decay=config.weight_decay)
+    optimizer = torch.optim.AdamW(
+        trainable,
+        lr=config.lr,
+        weight_decay=config.weight_decay,
+        **fused_optimizer_options(dist.device),
+    )
     scheduler = poly_schedule(optimizer, config.steps)
     step = _maybe_resume(config, model, optimizer, scheduler, dist.device, dist.rank)
     wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model

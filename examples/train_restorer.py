@@ -7,6 +7,7 @@
     python examples/train_restorer.py --data 3*scenes+deadleaves --rain mixed
     torchrun --nproc_per_node 4 examples/train_restorer.py --device cuda ...  # DDP, unchanged
     python examples/train_restorer.py --quick --resume auto                  # continue a run
+    python examples/train_restorer.py --model dlkpn_t --init pretrained:dlkpn_t ...  # fine-tune
 """
 
 import argparse
@@ -36,6 +37,9 @@ def main() -> None:
     parser.add_argument("--crop", type=parse_size, help="HxW training crops")
     parser.add_argument(
         "--stage-targets", action="store_true", default=None, help="layer 1 learns o1"
+    )
+    parser.add_argument(
+        "--init", help="fine-tune from a checkpoint or 'pretrained:NAME' (fresh optimiser)"
     )
     parser.add_argument("--clean-fraction", type=float, help="share of images left clean")
     args = vars(parser.parse_args())

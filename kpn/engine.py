@@ -35,6 +35,7 @@ __all__ = [
     "add_training_arguments",
     "capture_rng",
     "config_from_args",
+    "fused_optimizer_options",
     "latest_checkpoint",
     "load_checkpoint",
     "load_model",
@@ -65,17 +66,27 @@ class Registry:
     def __init__(self, family: str) -> None:
         self.family = family
         self._factories: dict[str, Callable[..., nn.Module]] = {}
+        self._info: dict[str, dict[str, Any]] = {}
 
-    def register(self, name: str) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
-        """Decorator that registers a factory under ``name``."""
+    def register(
+        self, name: str, **info: Any
+    ) -> Callable[[Callable[..., nn.Module]], Callable[..., nn.Module]]:
+        """Decorator that registers a factory under ``name``, with optional ``info`` (a recipe)."""
 
         def decorator(factory: Callable[..., nn.Module]) -> Callable[..., nn.Module]:
             if name in self._factories:
                 raise ValueError(f"name: {self.family} model {name!r} is already registered")
             self._factories[name] = factory
+            self._info[name] = info
             return factory
 
         return decorator
+
+    def info(self, name: str) -> dict[str, Any]:
+        """What ``name`` was registered with besides its factory (e.g. ``{"recipe": ...}``)."""
+        if name not in self._factories:
+            raise ValueError(f"name: unknown {self.family} model {name!r}; known: {self.names()}")
+        return self._info[name]
 
     def names(self) -> list[str]:
         """Registered names, sorted."""
@@ -272,6 +283,15 @@ def progress_bar(total: int, initial: int, enabled: bool, desc: str):
     return tqdm(total=total, initial=initial, desc=desc, unit="step")
 
 
+def fused_optimizer_options(device: torch.device) -> dict[str, bool]:
+    """``fused=True`` where torch has fused Adam/AdamW kernels (CPU, CUDA).
+
+    Besides being faster, the fused step keeps its step counter on the device: the default
+    implementation reads it on the host for the bias correction every step.
+    """
+    return {"fused": True} if torch.device(device).type in ("cpu", "cuda") else {}
+
+
 def resume_state(
     resume: str | None, out: str | Path, device: torch.device
 ) -> dict[str, Any] | None:
@@ -460,41 +480,47 @@ def run_loop(
 ) -> int:
     """The training loop both trainers share; returns the step it stopped at.
 
-    Per step: loss, finiteness check agreed across ranks, backward, optimiser and scheduler step,
-    then rank-0 logging, evaluation and checkpoints on their schedules. Ctrl-C saves and stops
-    after the current step.
+    Per step: loss, backward, optimiser and scheduler step; then rank-0 logging, evaluation and
+    checkpoints on their schedules. Ctrl-C saves and stops after the current step.
+
+    The per-step path never waits for the device: losses are read only at logging, evaluation
+    and checkpoint steps. A non-finite loss is flagged on the device and acted on at the next
+    such step, before anything is saved: the run stops naming the first bad step, and the last
+    checkpoint is still the last good one. ``skip_nonfinite`` must decide before each update,
+    so it reads the loss every step (one host sync per step).
     """
     skipped = 0
     rank_log = JsonlLogger(logger.path.with_name(f"log_rank{dist.rank}.jsonl"), settings.rank_logs)
+    first_bad = torch.full((), -1, dtype=torch.long, device=dist.device)  # first non-finite step
     with StopRequest() as stop:
         while step < settings.steps:
             loss = compute_loss(step)
-            finite = (
-                float(dist.mean(torch.isfinite(loss.detach()).float())) == 1.0
-            )  # all ranks agree
             optimizer.zero_grad(set_to_none=True)
-            if finite:
+            if not settings.skip_nonfinite:
                 loss.backward()
                 optimizer.step()
-            elif settings.skip_nonfinite:
-                skipped += 1
+                bad = ~torch.isfinite(loss.detach()) & (first_bad < 0)
+                first_bad = torch.where(bad, step, first_bad)
+            elif _finite_on_all_ranks(loss, dist):
+                loss.backward()
+                optimizer.step()
             else:
-                raise FloatingPointError(
-                    f"step {step}: loss is {float(loss.detach())} on some rank; stopping before "
-                    "the weights are corrupted (--skip-nonfinite skips such steps instead)"
-                )
-            with (
-                warnings.catch_warnings()
-            ):  # a skipped step steps the schedule without the optimiser
+                skipped += 1
+            with warnings.catch_warnings():  # a skipped step steps the schedule, not the optimiser
                 warnings.filterwarnings("ignore", "Detected call of `lr_scheduler")
                 scheduler.step()
             step += 1
-            _after_step(step, settings, loss, skipped, dist, logger, rank_log, scheduler, progress)
-            if dist.is_main and (step % settings.eval_every == 0 or step == settings.steps):
+            if progress is not None:
+                progress.update(1)
+            due = _due(step, settings, stop.requested)
+            if not due:
+                continue
+            _stop_if_nonfinite(first_bad, dist)
+            if "log" in due:
+                _log(step, loss, skipped, dist, logger, rank_log, scheduler, progress)
+            if dist.is_main and "eval" in due:
                 evaluate(step)
-            if dist.is_main and (
-                step % settings.ckpt_every == 0 or step == settings.steps or stop.requested
-            ):
+            if dist.is_main and "save" in due:
                 save(step)
             if stop.requested:
                 break
@@ -503,6 +529,38 @@ def run_loop(
     if model is not None:
         rank_log.log(step=step, rank=dist.rank, **weight_fingerprint(model))
     return step
+
+
+def _due(step: int, settings: LoopSettings, stopping: bool) -> set[str]:
+    """What this step must do besides training: a subset of {"log", "eval", "save"}."""
+    last = step == settings.steps
+    due = set()
+    if step % settings.log_every == 0 or last:
+        due.add("log")
+    if step % settings.eval_every == 0 or last:
+        due.add("eval")
+    if step % settings.ckpt_every == 0 or last or stopping:
+        due.add("save")
+    return due
+
+
+def _finite_on_all_ranks(loss: Tensor, dist: Distributed) -> bool:
+    """True when every rank's loss is finite (one host sync)."""
+    return float(dist.mean(torch.isfinite(loss.detach()).float())) == 1.0
+
+
+def _stop_if_nonfinite(first_bad: Tensor, dist: Distributed) -> None:
+    """Raise if any rank saw a non-finite loss since the start (one host sync, all ranks)."""
+    if dist.world_size > 1:
+        first_bad = first_bad.clone()
+        torch.distributed.all_reduce(first_bad, op=torch.distributed.ReduceOp.MAX)
+    bad_step = int(first_bad)
+    if bad_step >= 0:
+        raise FloatingPointError(
+            f"step {bad_step}: the loss is not finite on some rank; stopping before the weights "
+            "are saved, so the last checkpoint is the last good one (--skip-nonfinite skips "
+            "such steps instead)"
+        )
 
 
 def weight_fingerprint(model: nn.Module) -> dict[str, float]:
@@ -514,16 +572,14 @@ def weight_fingerprint(model: nn.Module) -> dict[str, float]:
     }
 
 
-def _after_step(step, settings, loss, skipped, dist, logger, rank_log, scheduler, progress) -> None:
+def _log(step, loss, skipped, dist, logger, rank_log, scheduler, progress) -> None:
     own = float(loss.detach())
     mean_loss = float(dist.mean(loss.detach()))
     if progress is not None:
-        progress.update(1)
         progress.set_postfix(loss=f"{mean_loss:.4f}")
-    if step % settings.log_every == 0 or step == settings.steps:
-        lr = scheduler.get_last_lr()[0]
-        logger.log(step=step, loss=mean_loss, lr=lr, skipped=skipped, time=time.time())
-        rank_log.log(step=step, loss=own, rank=dist.rank)
+    lr = scheduler.get_last_lr()[0]
+    logger.log(step=step, loss=mean_loss, lr=lr, skipped=skipped, time=time.time())
+    rank_log.log(step=step, loss=own, rank=dist.rank)
 
 
 def parse_size(text: str) -> tuple[int, int]:

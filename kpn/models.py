@@ -275,29 +275,47 @@ class DLKPN(nn.Module):
 
     @mode.setter
     def mode(self, value: str) -> None:
-        if value not in MODES:
-            raise ValueError(f"mode: expected one of {MODES}, got {value!r}")
-        self._mode = value
+        self._mode = _checked_mode(value)
 
-    def forward(self, x: Tensor, return_stages: bool = False) -> Tensor | dict[str, Tensor]:
-        """Restore ``x``; with ``return_stages`` also ``om``, ``severity`` and ``used_layer2``."""
+    def _refine_severe(self, padded: Tensor, om: Tensor, use: Tensor) -> Tensor:
+        """Layer 2 on the samples flagged in ``use`` only, in one batched call (one host sync)."""
+        index = use.nonzero().flatten()
+        if index.numel() == use.numel():
+            return self.layer2(torch.cat([padded, om], dim=1), om)
+        if index.numel() == 0:
+            return om
+        refined = self.layer2(torch.cat([padded[index], om[index]], dim=1), om[index])
+        return om.index_copy(0, index, refined)
+
+    def forward(
+        self, x: Tensor, *, mode: str | None = None, return_stages: bool = False
+    ) -> Tensor | dict[str, Tensor]:
+        """Restore ``x``; with ``return_stages`` also ``om``, ``severity`` and ``used_layer2``.
+
+        ``mode`` overrides :attr:`mode` for this call. ``"full"`` and ``"single"`` never wait for
+        the device; ``"adaptive"`` reads the per-sample decision once (one host sync), since
+        which samples go through layer 2 decides the work done.
+        """
+        mode = self.mode if mode is None else _checked_mode(mode)
         _check_image(x, self.channels)
         padded, (height, width) = _pad(x)
         om = self.layer1.layer(padded, padded)
         severity = (om - padded).abs().mean(dim=(1, 2, 3)).detach()
-        use = torch.full_like(severity, self.mode != "single", dtype=torch.bool)
-        if self.mode == "adaptive":
+        if mode == "adaptive":
             use = severity >= self.threshold
-        of = om
-        if bool(use.all()):
-            of = self.layer2(torch.cat([padded, om], dim=1), om)
-        elif bool(use.any()):  # layer 2 on the severe samples only, one batched call
-            index = use.nonzero().flatten()
-            refined = self.layer2(torch.cat([padded[index], om[index]], dim=1), om[index])
-            of = om.index_copy(0, index, refined)
+            of = self._refine_severe(padded, om, use)
+        else:
+            use = torch.full_like(severity, mode == "full", dtype=torch.bool)
+            of = self.layer2(torch.cat([padded, om], dim=1), om) if mode == "full" else om
         om, of = om[..., :height, :width], of[..., :height, :width]
         if not self.training:
             om, of = om.clamp(0, 1), of.clamp(0, 1)
         if return_stages:
             return {"om": om, "of": of, "severity": severity, "used_layer2": use}
         return of
+
+
+def _checked_mode(value: str) -> str:
+    if value not in MODES:
+        raise ValueError(f"mode: expected one of {MODES}, got {value!r}")
+    return value

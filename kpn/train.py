@@ -25,6 +25,8 @@ from kpn.engine import (
     LoopSettings,
     StepLoader,
     StepScenes,
+    fused_optimizer_options,
+    load_checkpoint,
     progress_bar,
     restore_training,
     resume_state,
@@ -33,9 +35,9 @@ from kpn.engine import (
     setup_distributed,
     training_state,
 )
-from kpn.losses import dlkpn_loss, restoration_loss
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
+from kpn.pretrained import load_pretrained
 from kpn.viz import write_grid
 from rainaug import RCFLaneAug, RCFLaneParams, sample_preset
 from rainaug.functional import rcflane
@@ -44,8 +46,6 @@ HELD_OUT_SEED_OFFSET = 1000  # held-out scenes: another seed family than the tra
 HELD_OUT_RAIN_SEED = 12345  # fixed rain on the held-out set, so numbers compare across runs
 SCENE_POOL = 1_000_000
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-# Adam settings of EfDeRain (lr 2e-4, betas (0.5, 0.999)).
-ADAM_BETAS = (0.5, 0.999)
 
 
 @dataclass
@@ -59,7 +59,7 @@ class RestorerTrainConfig:
     crop: tuple[int, int] = (128, 256)
     steps: int = 2000
     batch: int = 8
-    lr: float = 2e-4
+    lr: float | None = None  # None: the model's recipe (kpn.recipe(model).lr)
     stage_targets: bool = False  # supervise DLKPN's layer 1 with RCFLane's o1 (rain only)
     # Share of training images left clean: the restorer learns to leave clean input alone, which
     # is what makes DLKPN's adaptive severity (how much layer 1 changes the image) meaningful.
@@ -74,6 +74,9 @@ class RestorerTrainConfig:
     device: str = "auto"
     workers: int = 2
     resume: str | None = None
+    # Start from these weights (a checkpoint path or "pretrained:NAME") with a fresh optimiser
+    # and schedule: a fine-tune. A resumed run's own checkpoint wins over it.
+    init: str | None = None
     skip_nonfinite: bool = False  # skip (and count) NaN/inf steps instead of stopping
     rank_logs: bool = False  # every rank logs its own loss and final weights (DDP diagnostics)
 
@@ -243,10 +246,16 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
     dist = setup_distributed(config.device)
     out = Path(config.out)
     torch.manual_seed(config.seed + dist.rank)
-    model = kpn.create_model(config.model, **config.model_kwargs).to(dist.device)
-    optimizer = torch.optim.Adam(model.parameters(), lr=config.lr, betas=ADAM_BETAS)
+    model = kpn.create_model(config.model, **config.model_kwargs)
+    _initialise(model, config)
+    model.to(dist.device)
+    recipe = kpn.recipe(config.model)
+    lr = recipe.lr if config.lr is None else config.lr
+    optimizer = recipe.build_optimizer(
+        model.parameters(), lr, **fused_optimizer_options(dist.device)
+    )
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
-        optimizer, config.steps, eta_min=config.lr / 100
+        optimizer, config.steps, eta_min=lr / 100
     )
     step = _maybe_resume(config, model, optimizer, scheduler, dist)
     wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model
@@ -261,10 +270,7 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
     def compute_loss(step: int) -> Tensor:
         (clean,) = batches.get(step)
         rainy, layer1_target = _rain(rain, clean, config.stage_targets)
-        stages = forward_stages(wrapped, rainy)
-        if "om" in stages:
-            return dlkpn_loss(stages, clean, layer1_target)
-        return restoration_loss(stages["of"], clean)
+        return recipe.loss(forward_stages(wrapped, rainy), clean, layer1_target)
 
     def evaluate_now(step: int) -> None:
         metrics.clear()
@@ -303,6 +309,24 @@ def _rain(rain: RCFLaneAug, clean: Tensor, stage_targets: bool) -> tuple[Tensor,
         return torch.where(rained, layers["output"], clean), torch.where(
             rained, layers["o1"].clamp(0, 1), clean
         )
+
+
+def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:
+    """Load ``config.init``'s weights into ``model`` (same variant and kwargs required)."""
+    if config.init is None:
+        return
+    if config.init.startswith("pretrained:"):
+        name = config.init.removeprefix("pretrained:")
+        if name != config.model:
+            raise ValueError(f"init: {config.init!r} holds {name!r} weights, not {config.model!r}")
+        load_pretrained(model, name)
+        return
+    state = load_checkpoint(config.init)
+    if state.get("model") != config.model:
+        raise ValueError(
+            f"init: {config.init!r} holds a {state.get('model')!r} model, not {config.model!r}"
+        )
+    model.load_state_dict(state["state_dict"])
 
 
 def _maybe_resume(config, model, optimizer, scheduler, dist) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -27,11 +28,26 @@ def check_image(img: object, name: str = "img", channels: tuple[int, ...] = (1, 
     return img
 
 
+def host_array(value: object) -> np.ndarray:
+    """``value`` as a numpy array on the host, without a device sync for host data.
+
+    A CPU tensor is viewed, not copied (no dispatched op reads it); a tensor on an accelerator
+    costs one device-to-host copy. Sizes and value checks of the rain parameters are computed from
+    this host copy, so the device never has to be waited for.
+    """
+    if isinstance(value, Tensor):
+        value = value.detach()
+        if value.dtype in (torch.float16, torch.bfloat16):
+            value = value.float()
+        return value.cpu().numpy()
+    return np.asarray(value)
+
+
 def check_unit_range(img: Tensor, name: str = "img") -> None:
-    """Raise if any pixel is NaN, infinite or outside [0, 1] (one device sync)."""
+    """Raise if any pixel is NaN, infinite or outside [0, 1] (a host sync: opt-in only)."""
     if img.numel() == 0:
         return
-    lo, hi = (v.item() for v in torch.aminmax(img))
+    lo, hi = torch.stack(torch.aminmax(img)).double().tolist()  # one device-to-host copy
     if lo >= 0 and hi <= 1:  # False for NaN too
         return
     if not bool(torch.isfinite(img).all()):
@@ -55,6 +71,18 @@ def batch_param(value: Scalar, name: str, batch: int, like: Tensor) -> Tensor:
     return torch.full((batch, 1, 1, 1), float(value), device=like.device, dtype=like.dtype)
 
 
+def host_floats(value: Scalar, name: str, batch: int) -> np.ndarray:
+    """A float or a ``(B,)``/``(1,)`` tensor as a ``(B,)`` float64 array on the host."""
+    if isinstance(value, Tensor):
+        if value.ndim > 1 or (value.ndim == 1 and value.shape[0] not in (1, batch)):
+            raise ValueError(
+                f"{name}: expected a float or a ({batch},) tensor, got {tuple(value.shape)}"
+            )
+    elif isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError(f"{name}: expected a float or a tensor, got {type(value).__name__}")
+    return np.broadcast_to(host_array(value).astype(np.float64).reshape(-1), (batch,))
+
+
 def batch_size_of(*values: Scalar) -> int:
     """The batch size implied by per-sample parameters (1 when all are scalars)."""
     sizes = {v.numel() for v in values if isinstance(v, Tensor) and v.ndim == 1}
@@ -68,21 +96,22 @@ def batch_size_of(*values: Scalar) -> int:
 
 def integer_param(
     value: Scalar, name: str, batch: int, low: int, high: int | None = None
-) -> Tensor:
-    """A ``(B,)`` long tensor of integer values in ``[low, high]``; fractional values raise."""
-    tensor = torch.as_tensor(value)
-    if tensor.ndim > 1 or (tensor.ndim == 1 and tensor.numel() not in (1, batch)):
-        raise ValueError(
-            f"{name}: expected an int or a ({batch},) tensor, got {tuple(tensor.shape)}"
-        )
-    if tensor.is_floating_point():
-        if not bool(torch.all(tensor == tensor.round())):
-            raise ValueError(f"{name}: expected integer values, got {tensor.tolist()}")
-    elif tensor.dtype == torch.bool:
+) -> np.ndarray:
+    """A ``(B,)`` int64 host array of integer values in ``[low, high]``; fractional values raise.
+
+    Checked on the host (:func:`host_array`), so a CPU tensor or a number costs no device sync.
+    """
+    host = host_array(value)
+    if host.ndim > 1 or (host.ndim == 1 and host.size not in (1, batch)):
+        raise ValueError(f"{name}: expected an int or a ({batch},) tensor, got {host.shape}")
+    if host.dtype == np.bool_:
         raise TypeError(f"{name}: expected an int, got a bool tensor")
-    tensor = tensor.long().reshape(-1).expand(batch)
-    lo, hi = int(tensor.min()), int(tensor.max())
-    if lo < low or (high is not None and hi > high):
+    if np.issubdtype(host.dtype, np.floating) and not np.all(host == np.round(host)):
+        raise ValueError(f"{name}: expected integer values, got {host.tolist()}")
+    ints = np.broadcast_to(host.astype(np.int64).reshape(-1), (batch,)).copy()
+    if ints.size and (ints.min() < low or (high is not None and ints.max() > high)):
         bound = f"[{low}, {high}]" if high is not None else f">= {low}"
-        raise ValueError(f"{name}: expected values in {bound}, got range [{lo}, {hi}]")
-    return tensor
+        raise ValueError(
+            f"{name}: expected values in {bound}, got range [{ints.min()}, {ints.max()}]"
+        )
+    return ints

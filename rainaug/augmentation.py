@@ -105,6 +105,9 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         p: probability of raining each sample.
         same_on_batch: one draw for the whole batch.
         keepdim: keep a ``(C, H, W)`` input's shape.
+        validate: raise on input that is not finite or outside [0, 1]. Off by default, as in
+            kornia's intensity augmentations (the output is clamped to [0, 1]): reading the
+            pixel values would make the host wait for the device on every call.
 
     Shape:
         - Input: ``(B, C, H, W)`` or ``(C, H, W)``, C = 1 or 3, values in [0, 1].
@@ -133,6 +136,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         p: float = 1.0,
         same_on_batch: bool = False,
         keepdim: bool = False,
+        validate: bool = False,
     ) -> None:
         if isinstance(p, bool) or not isinstance(p, int | float) or not 0 <= p <= 1:
             raise ValueError(f"p: expected a probability in [0, 1], got {p!r}")
@@ -149,7 +153,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         self._param_generator = RCFLaneGenerator(
             (RainComponent(self.ranges, layers),), reference_width
         )
-        self.flags = {"depth": None}
+        self.flags = {"depth": None, "validate": bool(validate)}
 
     @classmethod
     def from_preset(cls, name: str, **kwargs: Any) -> RCFLaneAug:
@@ -205,7 +209,12 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         transform: Tensor | None = None,
     ) -> Tensor:
         """Rain the batch with the drawn ``params``."""
-        return RF.rcflane(input, RCFLaneParams.from_dict(params), depth=flags["depth"])
+        return RF.rcflane(
+            input,
+            RCFLaneParams.from_dict(params),
+            depth=flags["depth"],
+            validate=flags.get("validate", False),
+        )
 
     def forward(self, input: Any, params: dict[str, Tensor] | None = None, **kwargs: Any) -> Any:
         """Rain a tensor, or a numpy ``(H, W, C)``/``(H, W)`` image returned as the same dtype."""

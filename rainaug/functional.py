@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from kornia.filters import get_gaussian_kernel1d
@@ -27,6 +28,7 @@ from rainaug._checks import (
     batch_size_of,
     check_image,
     check_unit_range,
+    host_floats,
     integer_param,
 )
 from rainaug.params import RCFLaneParams, sample_params
@@ -102,6 +104,7 @@ def drop_noise(
     seed: Tensor | int,
     *,
     dtype: torch.dtype = torch.float32,
+    device: torch.device | str | None = None,
 ) -> Tensor:
     """Sparse rain-drop noise: ``round(density * H * W)`` drops at hashed positions, value 1.
 
@@ -114,8 +117,10 @@ def drop_noise(
         height: image height H.
         width: image width W.
         density: fraction of pixels that are drops, in [0, 1], float or ``(B,)``.
-        seed: integer seed, int or ``(B,)`` integer tensor; its device is the output's.
+        seed: integer seed, int or ``(B,)`` integer tensor.
         dtype: output dtype.
+        device: output device (default: ``seed``'s). ``density`` and ``seed`` on the host cost no
+            device sync: the drop counts are sized there.
 
     Returns:
         Binary noise of shape ``(B, 1, H, W)``.
@@ -130,18 +135,18 @@ def drop_noise(
     """
     seeds = torch.as_tensor(seed).long().reshape(-1)
     batch = max(batch_size_of(density, seeds), seeds.numel())
-    seeds = seeds.expand(batch)
-    dens = batch_param(
-        density, "density", batch, torch.empty(0, dtype=torch.float64, device=seeds.device)
-    )
-    if bool(((dens < 0) | (dens > 1)).any()):
-        raise ValueError(f"density: expected values in [0, 1], got {dens.flatten().tolist()}")
-    counts = torch.round(dens.flatten() * height * width).long()
-    index = torch.arange(int(counts.max()) if batch else 0, device=seeds.device)
+    device = seeds.device if device is None else torch.device(device)
+    seeds = seeds.expand(batch).to(device)
+    dens = host_floats(density, "density", batch)  # sizes come from the host: no device sync
+    if not np.all((dens >= 0) & (dens <= 1)):
+        raise ValueError(f"density: expected values in [0, 1], got {dens.tolist()}")
+    counts_host = np.round(dens * height * width).astype(np.int64)
+    counts = torch.from_numpy(counts_host).to(device)
+    index = torch.arange(int(counts_host.max()) if batch else 0, device=device)
     key = _hash32(seeds & _MASK32)
     position = _hash32((key[:, None] + _mul32(index, _GOLDEN32)[None]) & _MASK32) % (height * width)
     is_drop = (index[None] < counts[:, None]).to(dtype)  # the batch's longest index list, masked
-    noise = torch.zeros(batch, height * width, dtype=dtype, device=seeds.device)
+    noise = torch.zeros(batch, height * width, dtype=dtype, device=device)
     noise.scatter_reduce_(1, position, is_drop, reduce="amax")  # order-independent: deterministic
     return noise.view(batch, 1, height, width)
 
@@ -149,7 +154,7 @@ def drop_noise(
 # ----------------------------------------------------------------------------- streak kernel
 
 
-def _gaussian_taps(widths: Tensor, dtype: torch.dtype) -> Tensor:
+def _gaussian_taps(widths: np.ndarray, dtype: torch.dtype, device: torch.device | None) -> Tensor:
     """OpenCV ``getGaussianKernel(w, sigma=0)`` taps per sample, zero-padded to the widest."""
     longest = int(widths.max())
     table = []
@@ -161,7 +166,8 @@ def _gaussian_taps(widths: Tensor, dtype: torch.dtype) -> Tensor:
             taps = taps.flatten()
         pad = (longest - w) // 2
         table.append(F.pad(taps, (pad, pad)))
-    return torch.stack(table).to(device=widths.device, dtype=dtype)[(widths - 1) // 2]
+    rows = torch.from_numpy((widths - 1) // 2).to(device)
+    return torch.stack(table).to(device=device, dtype=dtype)[rows]
 
 
 def _blur_last_axis_in_window(kernel: Tensor, taps: Tensor, start: Tensor, size: Tensor) -> Tensor:
@@ -218,15 +224,15 @@ def streak_kernel(
     like = angle if isinstance(angle, Tensor) and angle.is_floating_point() else None
     device = like.device if like is not None else None
     dtype = _compute_dtype(like.dtype) if like is not None else torch.float32
-    lengths = integer_param(length, "length", batch, 1, _MAX_LENGTH).to(device)
-    widths = integer_param(width, "width", batch, 1).to(device)
-    if bool((widths % 2 == 0).any()):
-        raise ValueError(f"width: expected odd blur sizes, got {widths.tolist()}")
-    canvas = int(lengths.max()) if size is None else size
-    if not isinstance(canvas, int) or canvas < int(lengths.max()):
-        raise ValueError(
-            f"size: expected an int >= the longest length {int(lengths.max())}, got {size}"
-        )
+    lengths_host = integer_param(length, "length", batch, 1, _MAX_LENGTH)  # sized on the host
+    widths_host = integer_param(width, "width", batch, 1)
+    if np.any(widths_host % 2 == 0):
+        raise ValueError(f"width: expected odd blur sizes, got {widths_host.tolist()}")
+    longest = int(lengths_host.max(initial=1))
+    canvas = longest if size is None else size
+    if not isinstance(canvas, int) or canvas < longest:
+        raise ValueError(f"size: expected an int >= the longest length {longest}, got {size}")
+    lengths = torch.from_numpy(lengths_host).to(device)
 
     start = canvas // 2 - lengths // 2
     pixels = torch.arange(canvas, device=device)
@@ -242,7 +248,7 @@ def streak_kernel(
     window = (inside[:, :, None] & inside[:, None, :]).to(dtype)
     kernel = rotated[:, 0] * window  # OpenCV's output is L x L: nothing outside survives
 
-    taps = _gaussian_taps(widths, dtype)
+    taps = _gaussian_taps(widths_host, dtype, device)
     kernel = _blur_last_axis_in_window(kernel, taps, start, lengths)
     kernel = _blur_last_axis_in_window(kernel.transpose(1, 2), taps, start, lengths).transpose(1, 2)
     return kernel * window
@@ -558,17 +564,25 @@ def _depth_transmission(depth: Tensor, lam: Scalar, img: Tensor) -> Tensor:
 def rcflane(
     img: Tensor,
     params: RCFLaneParams,
+    *,
     return_layers: bool = False,
     depth: Tensor | None = None,
+    validate: bool = False,
 ) -> Tensor | dict[str, Tensor]:
     """The whole RCFLane pipeline: rain streaks, darkening, fog, clamp to [0, 1].
 
+    No host sync: parameters drawn on the CPU (as :func:`sample_params` draws them) are checked
+    and sized there, and the image's values are not read. As in kornia's intensity augmentations,
+    the output is clamped to [0, 1]; ``validate=True`` checks the input instead (NaN, inf or
+    values outside [0, 1] raise), at the cost of one sync.
+
     Args:
-        img: clean images in [0, 1] (NaN, inf or values outside raise).
-        params: per-sample parameters (see :func:`sample_params`).
+        img: clean images in [0, 1].
+        params: per-sample parameters (see :func:`sample_params`); keep them on the CPU.
         return_layers: also return the intermediates.
         depth: optional metric depth; when given, fog follows depth (:func:`depth_fog`)
             instead of the image centre.
+        validate: check that ``img`` is finite and in [0, 1] (one host sync).
 
     Returns:
         The rainy images, or with ``return_layers`` a dict with ``rain`` (R), ``o1``, ``o2``,
@@ -585,16 +599,16 @@ def rcflane(
         torch.Size([2, 3, 32, 48])
     """
     check_image(img)
-    check_unit_range(img)
+    if validate:
+        check_unit_range(img)
     if not isinstance(params, RCFLaneParams):
         raise TypeError(f"params: expected RCFLaneParams, got {type(params).__name__}")
     batch, _, height, width = img.shape
     if params.batch_size != batch:
         raise ValueError(f"params: expected batch size {batch}, got {params.batch_size}")
     x = img.to(_compute_dtype(img.dtype))
+    rain = streak_layers(params, height, width, device=x.device, dtype=x.dtype)
     p = params.to(x.device, x.dtype)
-
-    rain = streak_layers(p, height, width)
     if depth is None:
         td = fog_transmission(
             height, width, p.fog_lambda, p.fog_center, device=x.device, dtype=x.dtype
@@ -610,7 +624,14 @@ def rcflane(
     return _compose_fused(x, rain, td, p).clamp_(0, 1).to(img.dtype)
 
 
-def streak_layers(params: RCFLaneParams, height: int, width: int) -> Tensor:
+def streak_layers(
+    params: RCFLaneParams,
+    height: int,
+    width: int,
+    *,
+    device: torch.device | str | None = None,
+    dtype: torch.dtype | None = None,
+) -> Tensor:
     """The rain layer R of a draw: one streak layer, or several screen-blended.
 
     Several layers (streak fields of shape ``(B, N)``) are rendered in one batched call of
@@ -618,9 +639,11 @@ def streak_layers(params: RCFLaneParams, height: int, width: int) -> Tensor:
     (density 0) is black and changes nothing.
 
     Args:
-        params: the draw, on the device and float dtype of the output.
+        params: the draw; on the CPU its sizes are read without a device sync.
         height: image height H.
         width: image width W.
+        device: output device (default: the params').
+        dtype: output float dtype (default: the params').
 
     Returns:
         Rain layer in [0, 1].
@@ -633,11 +656,12 @@ def streak_layers(params: RCFLaneParams, height: int, width: int) -> Tensor:
         >>> streak_layers(p, 32, 48).shape
         torch.Size([2, 1, 32, 48])
     """
-    flat = {name: getattr(params, name).reshape(-1) for name in ("density", "noise_seed")}
-    noise = drop_noise(height, width, flat["density"], flat["noise_seed"], dtype=params.beta.dtype)
-    kernel = streak_kernel(
-        params.length.reshape(-1), params.angle.reshape(-1), params.width.reshape(-1)
-    )
+    device = params.angle.device if device is None else device
+    dtype = params.beta.dtype if dtype is None else dtype
+    density, seed = params.density.reshape(-1), params.noise_seed.reshape(-1)
+    noise = drop_noise(height, width, density, seed, dtype=dtype, device=device)
+    angle = params.angle.reshape(-1).to(device=device, dtype=dtype, non_blocking=True)
+    kernel = streak_kernel(params.length.reshape(-1), angle, params.width.reshape(-1))
     rain = rain_layer(noise, kernel)
     if params.layers == 1:
         return rain

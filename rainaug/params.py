@@ -448,13 +448,16 @@ def sample_mixture(
         raise TypeError(
             f"components: expected a non-empty tuple of RainComponent, got {components!r}"
         )
-    weights = torch.tensor([float(c.weight) for c in components], dtype=torch.float64)
-    if not bool((weights >= 0).all()) or float(weights.sum()) <= 0:
-        raise ValueError(
-            f"components: expected weights >= 0 with a positive sum, got {weights.tolist()}"
-        )
+    weights = [float(c.weight) for c in components]  # checked as numbers: no tensor read
+    if min(weights) < 0 or sum(weights) <= 0 or not all(map(math.isfinite, weights)):
+        raise ValueError(f"components: expected weights >= 0 with a positive sum, got {weights}")
     layers = max(c.layers for c in components)
-    choice = torch.multinomial(weights, batch_size, replacement=True, generator=generator)
+    choice = torch.multinomial(
+        torch.tensor(weights, dtype=torch.float64),
+        batch_size,
+        replacement=True,
+        generator=generator,
+    )
     draws = [
         _padded_layers(
             sample_params(

@@ -25,7 +25,7 @@ def test_registry():
     params = sum(p.numel() for p in kpn.create_model("kpn_efderain").parameters())
     assert 26e6 < params < 29e6  # EfDeRain's widths: about 27M parameters
     with pytest.raises(ValueError, match="dlkpn_s"):
-        kpn.create_model("prenet")
+        kpn.create_model("prenet_gru")
 
 
 def test_starts_as_identity_and_clamps_in_eval(device):

@@ -106,3 +106,30 @@ def test_weighted_sources_share_each_batch(tmp_path):
         clean_batches(tiny(tmp_path, data="3*scenes+deadleaves", batch=6), dist, sources)
     with pytest.raises(ValueError, match="N\\*SOURCE"):
         clean_batches(tiny(tmp_path, data="0*scenes"), dist, sources)
+
+
+def test_init_starts_from_the_given_weights_with_a_fresh_schedule(tmp_path, monkeypatch):
+    import kpn.train as trainer
+
+    first = tmp_path / "first"
+    train(tiny(first, steps=2, ckpt_every=2, eval_every=100), scene_factory=LaneScenes)
+    source = first / "checkpoints" / "ckpt_00000002.pt"
+    seen = {}
+    monkeypatch.setattr(trainer, "run_loop", lambda step, *a, **k: seen.update(step=step))
+    monkeypatch.setattr(trainer, "evaluate", lambda *a, **k: {})
+    captured = []
+    original = trainer._initialise
+    monkeypatch.setattr(
+        trainer,
+        "_initialise",
+        lambda model, config: (original(model, config), captured.append(model)),
+    )
+    train(tiny(tmp_path / "ft", init=str(source)), scene_factory=LaneScenes)
+    assert seen["step"] == 0  # a fine-tune counts its own steps
+    expected = load_checkpoint(source)["state_dict"]
+    for name, value in captured[0].state_dict().items():
+        torch.testing.assert_close(value, expected[name], msg=name)
+    with pytest.raises(ValueError, match="kpn_t"):
+        train(tiny(tmp_path / "bad", model="kpn_t", init=str(source)), scene_factory=LaneScenes)
+    with pytest.raises(ValueError, match="pretrained:kpn_t"):
+        train(tiny(tmp_path / "bad2", init="pretrained:kpn_t"), scene_factory=LaneScenes)

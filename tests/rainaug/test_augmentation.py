@@ -145,7 +145,12 @@ def test_bad_inputs_and_presets():
     with pytest.raises(TypeError, match="floating"):
         RCFLaneAug()(torch.ones(1, 3, 8, 8, dtype=torch.uint8))
     with pytest.raises(ValueError, match="finite"):
-        RCFLaneAug()(torch.full((1, 3, 8, 8), float("nan")))
+        RCFLaneAug(validate=True)(torch.full((1, 3, 8, 8), float("nan")))
+    with pytest.raises(ValueError, match=r"\[0, 1\]"):
+        RCFLaneAug.from_preset("mixed", validate=True)(torch.full((1, 3, 8, 8), 1.5))
+    # without validate (kornia's convention) out-of-range input is not read, only clamped
+    out = RCFLaneAug.from_preset("none")(torch.full((1, 3, 8, 8), 1.5))
+    assert float(out.max()) <= 1.0
     with pytest.raises(ValueError, match="channels"):
         RCFLaneAug()(torch.rand(1, 4, 8, 8))
     with pytest.raises(TypeError, match="uint8 or float"):

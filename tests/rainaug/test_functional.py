@@ -270,9 +270,21 @@ def test_streak_kernel_gradcheck_angle():
             TypeError,
             "floating",
         ),
-        (lambda: RF.rcflane(torch.full((1, 3, 8, 8), float("nan")), None), ValueError, "finite"),
-        (lambda: RF.rcflane(torch.full((1, 3, 8, 8), float("inf")), None), ValueError, "finite"),
-        (lambda: RF.rcflane(torch.full((1, 3, 8, 8), 2.0), None), ValueError, r"\[0, 1\]"),
+        (
+            lambda: RF.rcflane(torch.full((1, 3, 8, 8), float("nan")), None, validate=True),
+            ValueError,
+            "finite",
+        ),
+        (
+            lambda: RF.rcflane(torch.full((1, 3, 8, 8), float("inf")), None, validate=True),
+            ValueError,
+            "finite",
+        ),
+        (
+            lambda: RF.rcflane(torch.full((1, 3, 8, 8), 2.0), None, validate=True),
+            ValueError,
+            r"\[0, 1\]",
+        ),
         (lambda: RF.rcflane(torch.rand(1, 3, 8, 8), {}), TypeError, "RCFLaneParams"),
         (
             lambda: RF.rcflane(torch.rand(2, 3, 8, 8), make_params(1, 8, 8)),
