@@ -1,6 +1,7 @@
 """Per-pixel filtering and restorer speed, from one run.
 
     python benchmarks/bench_kpn.py [--device cuda] [--repeats 3] [--skip-models] [--only-training]
+    python benchmarks/bench_kpn.py --only-models [--models prn_r drsformer_t ...]
 
 1. ms per training step (batch 4 x 96x320) of the restorer ablation's variants: the basis of
    its equal-wall-clock comparison.
@@ -8,8 +9,8 @@
    KPN's call), B=1 and B=4: forward, and forward + backward with gradients for image and kernels
    (DLKPN's layer 2) or kernels only (layer 1: the image is the input); time, and the memory
    autograd keeps for backward (saved tensors, counted exactly).
-3. ms per 1238x374 image (inference) of kpn_t, dlkpn_t, kpn_s, dlkpn_s, kpn_efderain,
-   dlkpn_base, and the DLKPN / KPN ratios (target <= 1.3).
+3. parameters and ms per 1238x374 image (inference) of every registered restorer (the KPNs,
+   the PReNet family, DRSformer), and the DLKPN / KPN ratios (target <= 1.3).
 """
 
 from __future__ import annotations
@@ -73,17 +74,20 @@ def filtering(batch: int, repeats: int, device: str, image_grad: bool) -> None:
     )
 
 
-def models(repeats: int, device: str) -> None:
+def models(repeats: int, device: str, names: list[str]) -> None:
+    """Parameters and ms per 1238x374 image of every registered restorer (or ``names``)."""
+    print(f"restorers, ms per {WIDTH}x{HEIGHT} image (inference), {device}")
+    print(f"{'model':<14}{'params':>12}{'ms':>10}")
     times = {}
-    for name in ("kpn_t", "dlkpn_t", "kpn_s", "dlkpn_s", "kpn_efderain", "dlkpn_base"):
+    for name in names:
         model = kpn.create_model(name).to(device).eval()
+        params = sum(p.numel() for p in model.parameters())
         times[name] = ms_per_image(model, (HEIGHT, WIDTH), device, repeats)
-    print(f"restorers, ms per {WIDTH}x{HEIGHT} image, {device}")
-    for name, ms in times.items():
-        print(f"{name:<14}{ms:>10.1f}")
+        print(f"{name:<14}{params:>12,}{times[name]:>10.1f}", flush=True)
     pairs = (("dlkpn_t", "kpn_t"), ("dlkpn_s", "kpn_s"), ("dlkpn_base", "kpn_efderain"))
-    ratios = "   ".join(f"{a} / {b} = {times[a] / times[b]:.2f}" for a, b in pairs)
-    print(f"{ratios}   (target <= 1.3)")
+    ratios = [f"{a} / {b} = {times[a] / times[b]:.2f}" for a, b in pairs if {a, b} <= set(times)]
+    if ratios:
+        print(f"{'   '.join(ratios)}   (target <= 1.3)")
 
 
 TRAINING_VARIANTS = {  # the ablation's rows: registry name, keyword arguments
@@ -128,8 +132,14 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--skip-models", action="store_true")
     parser.add_argument("--only-training", action="store_true", help="just the training steps")
+    parser.add_argument(
+        "--models", nargs="+", default=kpn.list_models(), help="restorers to time (default: all)"
+    )
+    parser.add_argument("--only-models", action="store_true", help="just the restorer table")
     args = parser.parse_args()
     print(f"threads={torch.get_num_threads()}")
+    if args.only_models:
+        return models(args.repeats, args.device, args.models)
     training_steps(args.repeats, args.device)
     if args.only_training:
         return
@@ -137,7 +147,7 @@ def main() -> None:
         for image_grad in (True, False):
             filtering(batch, args.repeats, args.device, image_grad)
     if not args.skip_models:
-        models(args.repeats, args.device)
+        models(args.repeats, args.device, args.models)
 
 
 if __name__ == "__main__":

@@ -39,6 +39,20 @@ PAPER_TABLE1 = [  # the paper's Table 1/3, on its own RainKITTI (not reproducibl
     ("EfDeRain (KPN)", 0.699, 21.999, 68.54),
     ("DLKPN", 0.941, 30.601, 152.89),
 ]
+# The paper's other Table 1 rows, trained here by the same trainer with their authors' recipes.
+BASELINES = {
+    "quick": ("prn_r", "drsformer_t"),
+    "full": ("prenet", "prn", "prenet_r", "prn_r", "drsformer"),
+}
+BASELINE_LABELS = {
+    "prenet": "PReNet",
+    "prn": "PRN",
+    "prenet_r": "PReNet_r",
+    "prn_r": "PRN_r",
+    "drsformer": "DRSformer",
+    "drsformer_t": "DRSformer",
+}
+QUICK_BASELINE_RUN = {"crop": (48, 128), "steps": 150, "eval_every": 75}  # brief, small crops
 PAPER_TABLE2 = [  # the paper's Table 2: LapDepth (ResNeXt-101) on RainKITTI
     ("LapDepth", 0.172, 1.383, 6.304, 0.298, 0.708, 0.846, 0.921),
     ("KPNDepth(S)", 0.110, 0.715, 4.276, 0.202, 0.838, 0.930, 0.981),
@@ -71,6 +85,7 @@ class ReproduceConfig:
     split: str | None = None
     eval_split: str | None = None
     eval_images: int = 8  # held-out images behind every row of the tables
+    time_restorers: bool = True  # the ms / 1238x374 column (slow for the baselines on a CPU)
 
 
 def plan(config: ReproduceConfig) -> dict[str, Any]:
@@ -107,6 +122,18 @@ def plan(config: ReproduceConfig) -> dict[str, Any]:
             **restorer_data,
             **common,
         )
+    for model in BASELINES["quick" if config.quick else "full"]:
+        schedule = {"crop": size, "steps": steps["restorer"], "eval_every": eval_every["restorer"]}
+        schedule = QUICK_BASELINE_RUN if config.quick else schedule
+        runs[f"baseline_{model}"] = kpn_train.RestorerTrainConfig(
+            model=model,
+            batch=batch,
+            out=str(out / f"baseline_{model}"),
+            ckpt_every=schedule["eval_every"],
+            **schedule,
+            **restorer_data,
+            **common,
+        )
     for name, rain in (("lapdepth_clean", "none"), ("lapdepth_rain", "rainkitti")):
         runs[name] = depth_train.DepthTrainConfig(
             model=depth_model,
@@ -130,7 +157,7 @@ def train_all(runs: dict[str, Any]) -> None:
             print(f"== {name}: {run.model}, shipped weights (kpn/weights)", flush=True)
             continue
         print(f"== {name}: {run.model}, {run.steps} steps -> {run.out}", flush=True)
-        if name in ("kpn", "dlkpn"):
+        if isinstance(run, kpn_train.RestorerTrainConfig):
             kpn_train.train(run, scene_factory=LaneScenes)
         else:
             depth_train.train(run)
@@ -167,10 +194,8 @@ def calibrate_adaptive(dlkpn: nn.Module, size: tuple[int, int], seed: int, devic
     clean = LaneScenes(8, size, seed + CALIBRATION_SEED_OFFSET).batch(range(8), device)[0]
     generator = torch.Generator().manual_seed(seed + CALIBRATION_SEED_OFFSET)
     rainy = rcflane(clean, sample_preset("rainkitti", 8, *size, generator=generator))
-    mode, dlkpn.mode = dlkpn.mode, "full"
-    clean_severity = dlkpn(clean, return_stages=True)["severity"].mean()
-    rainy_severity = dlkpn(rainy, return_stages=True)["severity"].mean()
-    dlkpn.mode = mode
+    clean_severity = dlkpn(clean, mode="full", return_stages=True)["severity"].mean()
+    rainy_severity = dlkpn(rainy, mode="full", return_stages=True)["severity"].mean()
     return float((clean_severity + rainy_severity) / 2)
 
 
@@ -204,6 +229,13 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
 
     timing_image = _rainy_kitti_sized_image(config.seed, device)
     table1 = [{"method": "rainy input"} | quality(None, data["rainy"], data["clean"])]
+    for name in (n for n in runs if n.startswith("baseline_")):
+        model = _final_model(runs[name], KPN_MODELS).to(device)
+        label = f"{BASELINE_LABELS[model.registry_name]} [{model.registry_name}]"
+        row = {"method": label} | quality(model, data["rainy"], data["clean"])
+        table1.append(
+            row | {"ms": ms_per_image(model, device=device, image=timing_image, repeats=1)}
+        )
     for label, model, mode in (
         ("KPN", restorer["kpn"], None),
         ("DLKPN", dlkpn, "full"),
@@ -214,7 +246,9 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
         row = {"method": f"{label} [{model.registry_name}]"} | quality(
             model, data["rainy"], data["clean"]
         )
-        table1.append(row | {"ms": ms_per_image(model, device=device, image=timing_image)})
+        if config.time_restorers:
+            row["ms"] = ms_per_image(model, device=device, image=timing_image)
+        table1.append(row)
     dlkpn.mode = "full"
 
     pipelines = {

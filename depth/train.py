@@ -25,11 +25,13 @@ from kpn.engine import (
     Distributed,
     JsonlLogger,
     LoopSettings,
+    Precision,
     StepLoader,
     StepScenes,
     fused_optimizer_options,
     load_checkpoint,
     load_model,
+    prepare_model,
     progress_bar,
     restore_training,
     resume_state,
@@ -73,6 +75,8 @@ class DepthTrainConfig:
     resume: str | None = None  # a checkpoint path, or "auto" for the newest in out/checkpoints
     max_depth: float = 80.0
     skip_nonfinite: bool = False  # skip (and count) NaN/inf steps instead of stopping
+    amp: str = "off"  # "bf16" or "fp16": autocast the model (fp16 adds a GradScaler)
+    channels_last: bool = False  # channels-last memory layout for the model and its input
     rank_logs: bool = False  # every rank logs its own loss and final weights (DDP diagnostics)
 
     @classmethod
@@ -164,7 +168,8 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
     dist = setup_distributed(config.device)
     out = Path(config.out)
     torch.manual_seed(config.seed + dist.rank)  # per-rank rain and augmentation draws
-    model = build_model(config, dist.device)
+    model = prepare_model(build_model(config, dist.device), config.channels_last)
+    precision = Precision(config.amp, dist.device.type)
     trainable = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.AdamW(
         trainable,
@@ -173,7 +178,9 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
         **fused_optimizer_options(dist.device),
     )
     scheduler = poly_schedule(optimizer, config.steps)
-    step = _maybe_resume(config, model, optimizer, scheduler, dist.device, dist.rank)
+    step = _maybe_resume(
+        config, model, optimizer, scheduler, dist.device, dist.rank, precision.scaler
+    )
     wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model
     batches = (kitti_batches if config.data == "kitti" else scene_batches)(config, dist)
     rain = RCFLaneAug.from_preset(config.rain).to(dist.device)
@@ -187,7 +194,11 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
         clean, depth = batches.get(step)
         with torch.no_grad():
             rainy = rain(clean)
-        pred = wrapped(rainy)
+        if config.channels_last:
+            rainy = rainy.contiguous(memory_format=torch.channels_last)
+        with precision.autocast():
+            pred = wrapped(rainy)
+        pred = pred.float()  # the loss in float32
         loss = silog_loss(pred, depth)
         if config.gradient_weight:
             loss = loss + config.gradient_weight * gradient_loss(pred, depth)
@@ -200,7 +211,7 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
         _save_figure(model, held_out, out / f"depth_step{step:06d}.png", config.max_depth)
 
     def save(step: int) -> None:
-        state = _training_state(config, model, optimizer, scheduler, step)
+        state = _training_state(config, model, optimizer, scheduler, step, precision.scaler)
         save_checkpoint(out / "checkpoints", state, config.keep)
 
     run_loop(
@@ -213,18 +224,19 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
         logger,
         evaluate=evaluate_now,
         save=save,
+        precision=precision,
         progress=progress,
         model=model,
     )
     return metrics
 
 
-def _training_state(config, model, optimizer, scheduler, step) -> dict[str, Any]:
-    state = training_state(model.depth_model, optimizer, scheduler, step, asdict(config))
+def _training_state(config, model, optimizer, scheduler, step, scaler) -> dict[str, Any]:
+    state = training_state(model.depth_model, optimizer, scheduler, step, asdict(config), scaler)
     return state | {"restorer": config.restorer}
 
 
-def _maybe_resume(config, model, optimizer, scheduler, device, rank) -> int:
+def _maybe_resume(config, model, optimizer, scheduler, device, rank, scaler=None) -> int:
     state = resume_state(config.resume, config.out, device)
     if state is None:
         return 0  # nothing to resume ("auto" before the first checkpoint): a fresh start
@@ -232,7 +244,9 @@ def _maybe_resume(config, model, optimizer, scheduler, device, rank) -> int:
         raise ValueError(
             f"resume: the checkpoint holds a {state.get('model')!r} model, not {config.model!r}"
         )
-    return restore_training(state, model.depth_model, optimizer, scheduler, config.seed, rank)
+    return restore_training(
+        state, model.depth_model, optimizer, scheduler, config.seed, rank, scaler
+    )
 
 
 @torch.no_grad()

@@ -24,10 +24,12 @@ import torch.distributed as dist
 from torch import Tensor, nn
 
 __all__ = [
+    "AMP_MODES",
     "CheckpointError",
     "Distributed",
     "JsonlLogger",
     "LoopSettings",
+    "Precision",
     "Registry",
     "StepLoader",
     "StepScenes",
@@ -41,6 +43,7 @@ __all__ = [
     "load_model",
     "model_state",
     "parse_size",
+    "prepare_model",
     "restore_rng",
     "restore_training",
     "resume_state",
@@ -292,6 +295,48 @@ def fused_optimizer_options(device: torch.device) -> dict[str, bool]:
     return {"fused": True} if torch.device(device).type in ("cpu", "cuda") else {}
 
 
+AMP_MODES = {"off": None, "bf16": torch.bfloat16, "fp16": torch.float16}
+
+
+@dataclass
+class Precision:
+    """Mixed precision for a training run: autocast around the forward and the loss.
+
+    ``"bf16"`` and ``"fp16"`` autocast the model; ``"fp16"`` also scales the loss with a
+    ``GradScaler`` (whose skipped-step check reads one flag per step: the price of fp16).
+    RCFLane always computes in float32, autocast or not.
+    """
+
+    amp: str = "off"
+    device_type: str = "cpu"
+
+    def __post_init__(self) -> None:
+        if self.amp not in AMP_MODES:
+            raise ValueError(f"amp: expected one of {sorted(AMP_MODES)}, got {self.amp!r}")
+        fp16 = self.amp == "fp16"
+        self.scaler = torch.amp.GradScaler(self.device_type) if fp16 else None
+
+    def autocast(self):
+        """The autocast context of this run (a no-op for ``"off"``)."""
+        dtype = AMP_MODES[self.amp]
+        return torch.autocast(self.device_type, dtype=dtype, enabled=dtype is not None)
+
+    def backward_and_step(self, loss: Tensor, optimizer: torch.optim.Optimizer) -> None:
+        """``loss.backward(); optimizer.step()``, through the scaler for fp16."""
+        if self.scaler is None:
+            loss.backward()
+            optimizer.step()
+            return
+        self.scaler.scale(loss).backward()
+        self.scaler.step(optimizer)
+        self.scaler.update()
+
+
+def prepare_model(model: nn.Module, channels_last: bool) -> nn.Module:
+    """Move ``model`` to the channels-last memory layout when asked (in place)."""
+    return model.to(memory_format=torch.channels_last) if channels_last else model
+
+
 def resume_state(
     resume: str | None, out: str | Path, device: torch.device
 ) -> dict[str, Any] | None:
@@ -303,7 +348,13 @@ def resume_state(
 
 
 def restore_training(
-    state: Mapping[str, Any], model: nn.Module, optimizer, scheduler, seed: int, rank: int
+    state: Mapping[str, Any],
+    model: nn.Module,
+    optimizer,
+    scheduler,
+    seed: int,
+    rank: int,
+    scaler=None,
 ) -> int:
     """Load weights, optimiser, scheduler and RNG from ``state``; returns the step to continue at.
 
@@ -313,6 +364,8 @@ def restore_training(
     model.load_state_dict(state["state_dict"])
     optimizer.load_state_dict(state["optimizer"])
     scheduler.load_state_dict(state["scheduler"])
+    if scaler is not None and state.get("scaler"):
+        scaler.load_state_dict(state["scaler"])
     restore_rng(state["rng"])
     step = int(state["step"])
     if rank:
@@ -321,12 +374,18 @@ def restore_training(
 
 
 def training_state(
-    model: nn.Module, optimizer, scheduler, step: int, config: Mapping[str, Any]
+    model: nn.Module,
+    optimizer,
+    scheduler,
+    step: int,
+    config: Mapping[str, Any],
+    scaler=None,
 ) -> dict[str, Any]:
-    """Everything needed to resume exactly, as plain data."""
+    """Everything needed to resume exactly, as plain data (fp16's loss scale included)."""
     return model_state(model) | {
         "optimizer": optimizer.state_dict(),
         "scheduler": scheduler.state_dict(),
+        "scaler": scaler.state_dict() if scaler is not None else None,
         "step": step,
         "rng": capture_rng(),
         "config": plain(dict(config)),
@@ -477,6 +536,7 @@ def run_loop(
     save: Callable[[int], None],
     progress=None,
     model: nn.Module | None = None,
+    precision: Precision | None = None,
 ) -> int:
     """The training loop both trainers share; returns the step it stopped at.
 
@@ -489,6 +549,7 @@ def run_loop(
     checkpoint is still the last good one. ``skip_nonfinite`` must decide before each update,
     so it reads the loss every step (one host sync per step).
     """
+    precision = precision or Precision()
     skipped = 0
     rank_log = JsonlLogger(logger.path.with_name(f"log_rank{dist.rank}.jsonl"), settings.rank_logs)
     first_bad = torch.full((), -1, dtype=torch.long, device=dist.device)  # first non-finite step
@@ -497,13 +558,11 @@ def run_loop(
             loss = compute_loss(step)
             optimizer.zero_grad(set_to_none=True)
             if not settings.skip_nonfinite:
-                loss.backward()
-                optimizer.step()
+                precision.backward_and_step(loss, optimizer)
                 bad = ~torch.isfinite(loss.detach()) & (first_bad < 0)
                 first_bad = torch.where(bad, step, first_bad)
             elif _finite_on_all_ranks(loss, dist):
-                loss.backward()
-                optimizer.step()
+                precision.backward_and_step(loss, optimizer)
             else:
                 skipped += 1
             with warnings.catch_warnings():  # a skipped step steps the schedule, not the optimiser
@@ -626,4 +685,8 @@ def add_training_arguments(parser, defaults: Any) -> None:
     )
     parser.add_argument(
         "--rank-logs", action="store_true", default=None, help="per-rank logs (DDP)"
+    )
+    parser.add_argument("--amp", choices=sorted(AMP_MODES), help="autocast the model (off)")
+    parser.add_argument(
+        "--channels-last", action="store_true", default=None, help="channels-last memory layout"
     )

@@ -23,10 +23,12 @@ from kpn.engine import (
     Distributed,
     JsonlLogger,
     LoopSettings,
+    Precision,
     StepLoader,
     StepScenes,
     fused_optimizer_options,
     load_checkpoint,
+    prepare_model,
     progress_bar,
     restore_training,
     resume_state,
@@ -78,6 +80,8 @@ class RestorerTrainConfig:
     # and schedule: a fine-tune. A resumed run's own checkpoint wins over it.
     init: str | None = None
     skip_nonfinite: bool = False  # skip (and count) NaN/inf steps instead of stopping
+    amp: str = "off"  # "bf16" or "fp16": autocast the model (fp16 adds a GradScaler)
+    channels_last: bool = False  # channels-last memory layout for the model and its input
     rank_logs: bool = False  # every rank logs its own loss and final weights (DDP diagnostics)
 
     @classmethod
@@ -248,7 +252,8 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
     torch.manual_seed(config.seed + dist.rank)
     model = kpn.create_model(config.model, **config.model_kwargs)
     _initialise(model, config)
-    model.to(dist.device)
+    prepare_model(model.to(dist.device), config.channels_last)
+    precision = Precision(config.amp, dist.device.type)
     recipe = kpn.recipe(config.model)
     lr = recipe.lr if config.lr is None else config.lr
     optimizer = recipe.build_optimizer(
@@ -257,7 +262,7 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
     scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
         optimizer, config.steps, eta_min=lr / 100
     )
-    step = _maybe_resume(config, model, optimizer, scheduler, dist)
+    step = _maybe_resume(config, model, optimizer, scheduler, dist, precision.scaler)
     wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model
     batches = clean_batches(config, dist, scene_factory)
     rain = RCFLaneAug.from_preset(config.rain, p=1 - config.clean_fraction).to(dist.device)
@@ -270,7 +275,12 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
     def compute_loss(step: int) -> Tensor:
         (clean,) = batches.get(step)
         rainy, layer1_target = _rain(rain, clean, config.stage_targets)
-        return recipe.loss(forward_stages(wrapped, rainy), clean, layer1_target)
+        if config.channels_last:
+            rainy = rainy.contiguous(memory_format=torch.channels_last)
+        with precision.autocast():
+            stages = forward_stages(wrapped, rainy)
+        stages = {k: v.float() for k, v in stages.items()}  # the loss in float32
+        return recipe.loss(stages, clean, layer1_target)
 
     def evaluate_now(step: int) -> None:
         metrics.clear()
@@ -279,7 +289,7 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
         _save_figure(model, held_out, out / f"restored_step{step:06d}.png")
 
     def save(step: int) -> None:
-        state = training_state(model, optimizer, scheduler, step, asdict(config))
+        state = training_state(model, optimizer, scheduler, step, asdict(config), precision.scaler)
         save_checkpoint(out / "checkpoints", state, config.keep)
 
     run_loop(
@@ -294,6 +304,7 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
         save=save,
         progress=progress,
         model=model,
+        precision=precision,
     )
     return metrics
 
@@ -329,7 +340,7 @@ def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:
     model.load_state_dict(state["state_dict"])
 
 
-def _maybe_resume(config, model, optimizer, scheduler, dist) -> int:
+def _maybe_resume(config, model, optimizer, scheduler, dist, scaler=None) -> int:
     state = resume_state(config.resume, config.out, dist.device)
     if state is None:
         return 0
@@ -337,7 +348,7 @@ def _maybe_resume(config, model, optimizer, scheduler, dist) -> int:
         raise ValueError(
             f"resume: the checkpoint holds a {state.get('model')!r} model, not {config.model!r}"
         )
-    return restore_training(state, model, optimizer, scheduler, config.seed, dist.rank)
+    return restore_training(state, model, optimizer, scheduler, config.seed, dist.rank, scaler)
 
 
 @torch.no_grad()

@@ -603,9 +603,14 @@ def rcflane(
         check_unit_range(img)
     if not isinstance(params, RCFLaneParams):
         raise TypeError(f"params: expected RCFLaneParams, got {type(params).__name__}")
-    batch, _, height, width = img.shape
-    if params.batch_size != batch:
-        raise ValueError(f"params: expected batch size {batch}, got {params.batch_size}")
+    if params.batch_size != img.shape[0]:
+        raise ValueError(f"params: expected batch size {img.shape[0]}, got {params.batch_size}")
+    with torch.autocast(img.device.type, enabled=False):  # float32 inside autocast too
+        return _rcflane(img, params, return_layers, depth)
+
+
+def _rcflane(img: Tensor, params: RCFLaneParams, return_layers: bool, depth: Tensor | None):
+    height, width = img.shape[-2:]
     x = img.to(_compute_dtype(img.dtype))
     rain = streak_layers(params, height, width, device=x.device, dtype=x.dtype)
     p = params.to(x.device, x.dtype)

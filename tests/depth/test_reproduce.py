@@ -26,7 +26,15 @@ def shrink(runs, steps, **overrides):
 def test_reproduce_writes_tables_figures_and_report(tmp_path):
     config = ReproduceConfig(out=str(tmp_path), quick=True, device="cpu")
     runs = plan(config)
-    assert set(runs) == {"kpn", "dlkpn", "lapdepth_clean", "lapdepth_rain"}
+    assert set(runs) == {
+        "kpn",
+        "dlkpn",
+        "baseline_prn_r",
+        "baseline_drsformer_t",
+        "lapdepth_clean",
+        "lapdepth_rain",
+    }
+    assert runs["baseline_prn_r"].lr is None  # the trainer takes PReNet's own recipe
     assert runs["lapdepth_clean"].rain == "none" and runs["lapdepth_rain"].rain == "rainkitti"
     assert runs["kpn"] == ShippedRestorer("kpn_t") and runs["dlkpn"] == ShippedRestorer("dlkpn_t")
     shrink(runs, steps=2)
@@ -34,6 +42,8 @@ def test_reproduce_writes_tables_figures_and_report(tmp_path):
     results = evaluate_all(config, runs)
     assert [r["method"].split(" [")[0] for r in results["table1"]] == [
         "rainy input",
+        "PRN_r",
+        "DRSformer",
         "KPN",
         "DLKPN",
         "DLKPN (adaptive)",
@@ -61,6 +71,7 @@ def test_reproduce_on_a_kitti_layout(tmp_path):
         split=str(split),
         eval_split=str(split),
         eval_images=2,
+        time_restorers=False,
     )
     runs = plan(config)
     assert runs["lapdepth_clean"].data == "kitti" and runs["kpn"].data == f"folder:{raw}"

@@ -1,0 +1,60 @@
+"""Run the device path with CUDA's sync debugger set to "error": any host sync raises.
+
+    python benchmarks/gpu_sync_check.py            # needs a CUDA device
+
+RCFLaneAug (rainkitti and the mixed preset, central and depth-guided fog), DLKPN in full and
+single mode, KPNDepth(D) forward and a training forward + backward, each after one warm-up
+call (the first call may allocate and synchronise).
+"""
+
+from __future__ import annotations
+
+import torch
+
+import depth
+import kpn
+from rainaug import RCFLaneAug
+
+
+def checks(device: torch.device) -> dict:
+    images = torch.rand(4, 3, 192, 640, device=device)
+    distance = torch.rand(4, 1, 192, 640, device=device) * 60 + 1
+    dlkpn = kpn.create_model("dlkpn_t").to(device).eval()
+    pipeline = depth.KPNDepth(depth.create_model("lapdepth_r18"), dlkpn).to(device)
+    return {
+        "RCFLaneAug rainkitti": lambda: RCFLaneAug.from_preset("rainkitti", p=0.8).to(device)(
+            images
+        ),
+        "RCFLaneAug mixed, depth fog": lambda: RCFLaneAug.from_preset("mixed").to(device)(
+            images, depth=distance
+        ),
+        "DLKPN full": lambda: dlkpn(images, mode="full"),
+        "DLKPN single": lambda: dlkpn(images, mode="single"),
+        "KPNDepth(D) eval": lambda: pipeline.eval()(images),
+        "KPNDepth(D) train step": lambda: pipeline.train()(images).mean().backward(),
+    }
+
+
+def main() -> int:
+    if not torch.cuda.is_available():
+        print("no CUDA device: nothing to check")
+        return 1
+    device = torch.device("cuda")
+    failures = 0
+    for name, run in checks(device).items():
+        run()  # warm-up
+        torch.cuda.synchronize()
+        torch.cuda.set_sync_debug_mode("error")
+        try:
+            run()
+            print(f"ok    {name}: no host sync")
+        except RuntimeError as error:
+            failures += 1
+            print(f"FAIL  {name}: {error}")
+        finally:
+            torch.cuda.set_sync_debug_mode("default")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

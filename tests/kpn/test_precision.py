@@ -1,0 +1,47 @@
+"""Mixed precision and channels-last in the trainers: finite, and close to float32."""
+
+import pytest
+import torch
+
+from depth.data import LaneScenes
+from kpn.engine import JsonlLogger, Precision, load_checkpoint
+from kpn.train import RestorerTrainConfig, train
+from rainaug import RCFLaneAug
+
+
+def first_losses(tmp_path, name, **options):
+    config = RestorerTrainConfig.quick(
+        model="dlkpn_t", crop=(32, 64), steps=2, batch=2, log_every=1, eval_every=2,
+        ckpt_every=2, eval_size=2, workers=0, out=str(tmp_path / name), **options,
+    )  # fmt: skip
+    train(config, scene_factory=LaneScenes)
+    return [r["loss"] for r in JsonlLogger(tmp_path / name / "log.jsonl").read() if "loss" in r]
+
+
+def test_bf16_fp16_and_channels_last_train_close_to_float32(tmp_path):
+    reference = first_losses(tmp_path, "fp32")
+    for name, options, tolerance in (
+        ("bf16", {"amp": "bf16"}, 0.05),
+        ("fp16", {"amp": "fp16"}, 0.02),
+        ("channels_last", {"channels_last": True}, 1e-4),
+    ):
+        losses = first_losses(tmp_path, name, **options)
+        assert all(torch.isfinite(torch.tensor(losses))), name
+        assert abs(losses[0] - reference[0]) <= tolerance * abs(reference[0]), name
+    state = load_checkpoint(tmp_path / "fp16" / "checkpoints" / "ckpt_00000002.pt")
+    assert state["scaler"]["scale"] > 0  # fp16's loss scale resumes with the run
+
+
+def test_rain_stays_float32_under_autocast():
+    images = torch.rand(2, 3, 32, 48)
+    aug = RCFLaneAug.from_preset("heavy")
+    params = aug.forward_parameters(images.shape)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        rained = aug(images, params=params)
+    assert rained.dtype == torch.float32
+    torch.testing.assert_close(rained, aug(images, params=params))
+
+
+def test_bad_amp_mode_is_named():
+    with pytest.raises(ValueError, match="amp"):
+        Precision("fp8")
