@@ -1,0 +1,148 @@
+"""Whole-image or tiled inference with any restorer, on tensors or numpy images.
+
+Tiles overlap by ``overlap`` pixels; in each overlap the two tiles are cross-faded by a linear
+ramp over its central half, so every output pixel comes from tiles in which it lies at least
+``overlap / 4`` from an inner tile edge. A model whose receptive radius is within that margin
+gives the whole-image output exactly (tested). Receptive radii (one output pixel's nonzero
+input gradient, measured): ``prn*`` 72 px and ``prenet*`` 78 px (6 stages of 12-13 3x3 convs);
+``kpn_*`` 157 px nominal, but 99.9 % of the sensitivity lies within 23 px (shipped kpn_t,
+tile 256: within 3e-3 of the whole image at ``overlap=128``, 9e-3 at 64); ``dlkpn_*`` and
+``drsformer*`` see the whole image (image-wide context in DLKPN's layer 1; channel attention and
+MEFC's pooled routing in DRSformer), so their tiles are close to, never equal to, the
+whole-image output.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor, nn
+
+
+def _axis_starts(size: int, tile: int, overlap: int) -> list[int]:
+    """Tile starts covering ``[0, size)``: stride ``tile - overlap``, the last tile flush."""
+    if size <= tile:
+        return [0]
+    starts = list(range(0, size - tile, tile - overlap))
+    return [*starts, size - tile]
+
+
+def _ramp(length: int, left: int, right: int, overlap: int) -> Tensor:
+    """Weights of a tile along one axis: 0 -> 1 over the middle half of each inner overlap.
+
+    ``left``/``right`` say whether the tile has a neighbour on that side (a border stays 1).
+    """
+    weight = torch.ones(length, dtype=torch.float64)
+    band = max(overlap // 2, 1)
+    rise = (torch.arange(band, dtype=torch.float64) + 0.5) / band
+    margin = (overlap - band) // 2
+    if left:
+        weight[:margin] = 0
+        weight[margin : margin + band] = rise
+    if right:
+        weight[length - margin :] = 0
+        weight[length - margin - band : length - margin] = rise.flip(0)
+    return weight
+
+
+def check_tiling(tile: int | None, overlap: int) -> None:
+    """Raise a ValueError naming ``tile`` or ``overlap`` when they cannot tile an image."""
+    if tile is None:
+        return
+    if isinstance(tile, bool) or not isinstance(tile, int) or tile <= 0:
+        raise ValueError(f"tile: expected a positive int or None, got {tile!r}")
+    if isinstance(overlap, bool) or not isinstance(overlap, int) or overlap < 0:
+        raise ValueError(f"overlap: expected an int >= 0, got {overlap!r}")
+    if tile < 2 * overlap:
+        raise ValueError(f"tile: expected at least twice the overlap ({2 * overlap}), got {tile}")
+
+
+@torch.no_grad()
+def _tiled(model: nn.Module, image: Tensor, tile: int, overlap: int, batch: int) -> Tensor:
+    """One ``(1, C, H, W)`` image through ``model`` tile by tile, cross-faded."""
+    _, channels, height, width = image.shape
+    th, tw = min(tile, height), min(tile, width)
+    rows, cols = _axis_starts(height, th, overlap), _axis_starts(width, tw, overlap)
+    boxes = [(r, c) for r in rows for c in cols]
+    out = torch.zeros(channels, height, width, dtype=torch.float64, device=image.device)
+    total = torch.zeros(height, width, dtype=torch.float64, device=image.device)
+    for i in range(0, len(boxes), batch):
+        chunk = boxes[i : i + batch]
+        tiles = torch.cat([image[..., r : r + th, c : c + tw] for r, c in chunk])
+        for (r, c), restored in zip(chunk, model(tiles), strict=True):
+            wy = _ramp(th, r > 0, r + th < height, overlap)
+            wx = _ramp(tw, c > 0, c + tw < width, overlap)
+            weight = (wy[:, None] * wx[None, :]).to(image.device)
+            out[:, r : r + th, c : c + tw] += restored.double() * weight
+            total[r : r + th, c : c + tw] += weight
+    return (out / total).to(image.dtype)[None]
+
+
+def restore(
+    model: nn.Module,
+    images: Tensor | np.ndarray,
+    *,
+    tile: int | None = None,
+    overlap: int = 32,
+    batch: int = 4,
+) -> Tensor | np.ndarray:
+    """Restore images with ``model`` (eval mode, no gradients), whole or in tiles.
+
+    Args:
+        model: a restorer (image -> image of the same shape).
+        images: a float tensor ``(B, 3, H, W)`` / ``(3, H, W)`` in [0, 1] on the model's
+            device, or one numpy ``(H, W, 3)`` uint8 or float image.
+        tile: tile size in pixels (None: the whole image in one call). Bounds the memory of a
+            large photo; see the module docstring for when tiles equal the whole image.
+        overlap: pixels shared by neighbouring tiles (at most ``tile / 2``).
+        batch: images (whole) or tiles per model call.
+
+    Returns:
+        The restored images, of the input's kind, shape and dtype.
+
+    Shape:
+        - images: ``(B, 3, H, W)``, ``(3, H, W)`` or numpy ``(H, W, 3)``; Output: the same.
+
+    Example:
+        >>> import kpn
+        >>> model = kpn.create_model("kpn_t")
+        >>> restore(model, torch.rand(1, 3, 40, 50), tile=32, overlap=8).shape
+        torch.Size([1, 3, 40, 50])
+    """
+    check_tiling(tile, overlap)
+    if isinstance(images, np.ndarray):
+        return _restore_numpy(model, images, tile, overlap, batch)
+    if not isinstance(images, Tensor) or images.ndim not in (3, 4) or images.shape[-3] != 3:
+        got = tuple(images.shape) if isinstance(images, Tensor) else type(images).__name__
+        raise ValueError(f"images: expected an RGB tensor (B, 3, H, W) or (3, H, W), got {got}")
+    single = images.ndim == 3
+    batched = images[None] if single else images
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.no_grad():
+            if tile is None:
+                parts = [model(batched[i : i + batch]) for i in range(0, len(batched), batch)]
+            else:
+                parts = [_tiled(model, image[None], tile, overlap, batch) for image in batched]
+    finally:
+        model.train(was_training)
+    out = torch.cat(parts)
+    return out[0] if single else out
+
+
+def _restore_numpy(model, image: np.ndarray, tile, overlap, batch) -> np.ndarray:
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"images: expected a numpy (H, W, 3) RGB image, got shape {image.shape}")
+    if image.dtype == np.uint8:
+        tensor = torch.from_numpy(image.astype(np.float32) / 255)
+    elif np.issubdtype(image.dtype, np.floating):
+        tensor = torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32))
+    else:
+        raise TypeError(f"images: expected a uint8 or float numpy image, got {image.dtype}")
+    device = next(model.parameters()).device
+    chw = tensor.permute(2, 0, 1).to(device)
+    out = restore(model, chw, tile=tile, overlap=overlap, batch=batch).permute(1, 2, 0).cpu()
+    if image.dtype == np.uint8:
+        return (out.clamp(0, 1) * 255).round().to(torch.uint8).numpy()
+    return out.numpy().astype(image.dtype, copy=False)

@@ -1,0 +1,64 @@
+"""Tiled inference equals whole-image inference within the receptive-field margin."""
+
+import numpy as np
+import pytest
+import torch
+
+import kpn
+from kpn.baselines import PReNet
+from kpn.inference import restore
+
+
+def local_model() -> PReNet:
+    """A PReNet with one stage and one block: receptive radius 5 (head, gates, 2 convs, tail)."""
+    torch.manual_seed(0)
+    model = PReNet(stages=1, blocks=1, shared_blocks=True)
+    for p in model.parameters():
+        p.data.normal_(0, 0.1)
+    return model
+
+
+def test_tiles_equal_the_whole_image_when_the_margin_covers_the_receptive_field():
+    model, x = local_model(), torch.rand(2, 3, 70, 93)
+    whole = restore(model, x)
+    torch.testing.assert_close(restore(model, x, tile=48, overlap=24), whole, atol=1e-5, rtol=0)
+    # margin overlap / 4 = 4 < radius 5: the tile borders show
+    assert (restore(model, x, tile=48, overlap=16) - whole).abs().max() > 1e-3
+
+
+def test_single_images_and_numpy_round_trip():
+    model = local_model()
+    image = (np.random.default_rng(0).random((37, 41, 3)) * 255).astype(np.uint8)
+    out = restore(model, image, tile=32, overlap=16)
+    assert out.shape == image.shape and out.dtype == np.uint8
+    tensor = torch.from_numpy(image).permute(2, 0, 1).float() / 255
+    expected = (restore(model, tensor, tile=32, overlap=16) * 255).round().byte()
+    np.testing.assert_array_equal(out, expected.permute(1, 2, 0).numpy())
+    assert restore(model, tensor).shape == (3, 37, 41)
+
+
+def test_a_shipped_restorer_tiles_a_large_image_closely():
+    model = kpn.create_model("kpn_t", pretrained=True)
+    x = torch.rand(1, 3, 304, 400)
+    tiled = restore(model, x, tile=256, overlap=128)
+    assert (tiled - restore(model, x)).abs().max() < 5e-3  # radius 157 px nominal (docstring)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"tile": 32, "overlap": 24}, "twice the overlap"),
+        ({"tile": 0}, "tile"),
+        ({"tile": 32, "overlap": -1}, "overlap"),
+    ],
+)
+def test_bad_tiling_is_named(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        restore(local_model(), torch.rand(1, 3, 16, 16), **kwargs)
+
+
+def test_bad_images_are_named():
+    with pytest.raises(ValueError, match="images"):
+        restore(local_model(), torch.rand(1, 4, 16, 16))
+    with pytest.raises(TypeError, match="uint8 or float"):
+        restore(local_model(), np.zeros((8, 8, 3), dtype=np.int32))
