@@ -3,8 +3,8 @@
     python benchmarks/bench_kpn.py [--device cuda] [--repeats 3] [--skip-models] [--only-training]
     python benchmarks/bench_kpn.py --only-models [--models prn_r drsformer_t ...]
 
-1. ms per training step (batch 4 x 96x320) of the restorer ablation's variants: the basis of
-   its equal-wall-clock comparison.
+1. ms per training step (batch 4 x 96x320) of the restorer ablation's variants, in float32,
+   bf16 autocast and channels-last: the basis of the ablation's equal-wall-clock comparison.
 2. ``pixel_filter_dilations`` "unfold" vs "shift" at 1238x374, C=3, K=3, dilations 1-4 (the
    KPN's call), B=1 and B=4: forward, and forward + backward with gradients for image and kernels
    (DLKPN's layer 2) or kernels only (layer 1: the image is the input); time, and the memory
@@ -22,7 +22,9 @@ from benchmarks_common import best_ms
 
 import kpn
 from kpn import pixel_filter_dilations
+from kpn.engine import Precision, fused_optimizer_options, prepare_model
 from kpn.evaluation import ms_per_image
+from kpn.train import forward_stages
 
 HEIGHT, WIDTH = 374, 1238
 DILATIONS = (1, 2, 3, 4)
@@ -99,31 +101,38 @@ TRAINING_VARIANTS = {  # the ablation's rows: registry name, keyword arguments
 
 
 def training_steps(repeats: int, device: str, size=(96, 320), batch: int = 4) -> None:
-    """ms per restorer training step (forward, loss, backward, Adam) on one rained batch."""
-    from kpn.losses import dlkpn_loss, restoration_loss
+    """ms per restorer training step (forward, loss, backward, fused Adam) on one rained batch.
 
+    Columns: float32, bf16 autocast, channels-last (float32), as the trainers' --amp and
+    --channels-last run them.
+    """
     torch.manual_seed(0)
     clean = torch.rand(batch, 3, *size, device=device)
     rainy = (clean * 0.7 + 0.2).clamp(0, 1)
     print(f"restorer training step, batch {batch} x {size[0]}x{size[1]}, {device}")
-    times = {}
+    print(f"{'variant':<24}{'fp32 ms':>10}{'bf16 ms':>10}{'ch-last ms':>12}")
+    base = None
     for label, (name, kwargs) in TRAINING_VARIANTS.items():
-        model = kpn.create_model(name, **kwargs).to(device).train()
-        optimizer = torch.optim.Adam(model.parameters(), lr=1e-4)
+        row = []
+        for amp, channels_last in (("off", False), ("bf16", False), ("off", True)):
+            model = prepare_model(kpn.create_model(name, **kwargs).to(device), channels_last)
+            recipe, precision = kpn.recipe(name), Precision(amp, torch.device(device).type)
+            optimizer = recipe.build_optimizer(
+                model.parameters(), **fused_optimizer_options(device)
+            )
+            x = rainy.contiguous(memory_format=torch.channels_last) if channels_last else rainy
 
-        def step(model=model, optimizer=optimizer):
-            if isinstance(model, kpn.DLKPN):
-                loss = dlkpn_loss(model(rainy, return_stages=True), clean)
-            else:
-                loss = restoration_loss(model(rainy), clean)
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            optimizer.step()
+            def step(model=model, optimizer=optimizer, precision=precision, recipe=recipe, x=x):
+                with precision.autocast():
+                    stages = forward_stages(model.train(), x)
+                loss = recipe.loss({k: v.float() for k, v in stages.items()}, clean, None)
+                optimizer.zero_grad(set_to_none=True)
+                precision.backward_and_step(loss, optimizer)
 
-        times[label] = best_ms(step, repeats, device)
-    base = times["kpn_t (EfDeRain)"]
-    for label, ms in times.items():
-        print(f"{label:<24}{ms:>10.1f} ms  ({ms / base:.2f}x kpn_t)")
+            row.append(best_ms(step, repeats, device))
+        base = base or row[0]
+        cells = "".join(f"{ms:>10.1f}" for ms in row[:2]) + f"{row[2]:>12.1f}"
+        print(f"{label:<24}{cells}  (fp32 {row[0] / base:.2f}x kpn_t)")
 
 
 def main() -> None:

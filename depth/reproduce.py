@@ -69,7 +69,7 @@ class ShippedRestorer:
     @property
     def steps(self) -> int:
         """Training steps of the shipped weights (from their card)."""
-        return int(kpn_pretrained.card(self.model)["step"])
+        return kpn_pretrained.total_steps(self.model)
 
 
 @dataclass

@@ -99,6 +99,7 @@ def export(
     history = [r for r in _jsonl(log) if "eval_psnr_of" in r and r["step"] <= state["step"]]
     record = {
         "model": name,
+        "steps_before": _steps_before(state.get("config", {})),
         "history": history,
         "model_kwargs": state.get("model_kwargs", {}) | (model_kwargs or {}),
         "step": int(state["step"]),
@@ -110,6 +111,29 @@ def export(
     text = json.dumps(record, indent=2, sort_keys=True) + "\n"
     _atomic(folder / f"{name}.json", lambda tmp: Path(tmp).write_text(text))
     return path
+
+
+def _steps_before(config: dict) -> int:
+    """Steps behind a fine-tune's starting weights (``init``), recursively; 0 for a fresh run.
+
+    Unknown (-1) when the starting checkpoint is no longer on disk.
+    """
+    init = config.get("init")
+    if not init:
+        return 0
+    if str(init).startswith("pretrained:"):
+        return total_steps(str(init).removeprefix("pretrained:"))
+    if not Path(init).is_file():
+        return -1
+    parent = load_checkpoint(init)
+    before = _steps_before(parent.get("config", {}))
+    return int(parent["step"]) + before if before >= 0 else -1
+
+
+def total_steps(name: str, folder: Path = WEIGHTS_DIR) -> int:
+    """All training steps behind ``name``'s shipped weights (fine-tunes count their start)."""
+    record = card(name, folder)
+    return int(record["step"]) + int(record.get("steps_before", 0))
 
 
 def _jsonl(path: Path) -> list[dict[str, Any]]:

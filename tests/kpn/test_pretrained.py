@@ -80,3 +80,14 @@ def test_shipped_dlkpn_gates_layer2_on_rain_only():
         stages = model(torch.cat([clean, rainy]), return_stages=True)
     assert stages["severity"][6:].min() > stages["severity"][:6].max()
     assert stages["used_layer2"].tolist() == [False] * 6 + [True] * 6
+
+
+def test_a_fine_tunes_card_counts_the_steps_it_started_from(tmp_path):
+    from kpn.engine import model_state, save_checkpoint
+    from kpn.pretrained import export, total_steps
+
+    model = kpn.create_model("kpn_t")
+    first = save_checkpoint(tmp_path / "a", model_state(model) | {"step": 300, "config": {}})
+    tuned = model_state(model) | {"step": 50, "config": {"init": str(first)}}
+    export(save_checkpoint(tmp_path / "b" / "checkpoints", tuned), "kpn_t", {}, tmp_path / "w")
+    assert total_steps("kpn_t", tmp_path / "w") == 350
