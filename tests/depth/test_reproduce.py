@@ -24,7 +24,8 @@ def shrink(runs, steps, **overrides):
 
 
 def test_reproduce_writes_tables_figures_and_report(tmp_path):
-    config = ReproduceConfig(out=str(tmp_path), quick=True, device="cpu")
+    # timing is left to the real run: the baselines at 1238 x 374 are slow on a CPU
+    config = ReproduceConfig(out=str(tmp_path), quick=True, device="cpu", time_restorers=False)
     runs = plan(config)
     assert set(runs) == {
         "kpn",
@@ -75,6 +76,7 @@ def test_reproduce_on_a_kitti_layout(tmp_path):
     )
     runs = plan(config)
     assert runs["lapdepth_clean"].data == "kitti" and runs["kpn"].data == f"folder:{raw}"
+    runs = {k: v for k, v in runs.items() if not k.startswith("baseline_")}  # covered above
     shrink(runs, steps=1, workers=0, batch=2)
     train_all(runs)
     results = evaluate_all(config, runs)
