@@ -52,7 +52,10 @@ BASELINE_LABELS = {
     "drsformer": "DRSformer",
     "drsformer_t": "DRSformer",
 }
-QUICK_BASELINE_RUN = {"crop": (48, 128), "steps": 150, "eval_every": 75}  # brief, small crops
+QUICK_BASELINE_RUNS = {  # brief runs on small crops: about 2 and 3 minutes on the 2-core CPU
+    "prn_r": {"crop": (48, 128), "steps": 150, "eval_every": 75},
+    "drsformer_t": {"crop": (48, 128), "steps": 60, "eval_every": 60},
+}
 PAPER_TABLE2 = [  # the paper's Table 2: LapDepth (ResNeXt-101) on RainKITTI
     ("LapDepth", 0.172, 1.383, 6.304, 0.298, 0.708, 0.846, 0.921),
     ("KPNDepth(S)", 0.110, 0.715, 4.276, 0.202, 0.838, 0.930, 0.981),
@@ -124,7 +127,7 @@ def plan(config: ReproduceConfig) -> dict[str, Any]:
         )
     for model in BASELINES["quick" if config.quick else "full"]:
         schedule = {"crop": size, "steps": steps["restorer"], "eval_every": eval_every["restorer"]}
-        schedule = QUICK_BASELINE_RUN if config.quick else schedule
+        schedule = QUICK_BASELINE_RUNS[model] if config.quick else schedule
         runs[f"baseline_{model}"] = kpn_train.RestorerTrainConfig(
             model=model,
             batch=batch,
