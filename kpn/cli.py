@@ -22,7 +22,6 @@ from pathlib import Path
 
 import torch
 from kornia.io import ImageLoadType, load_image, write_image
-from tqdm import tqdm
 
 import kpn
 from kpn.engine import CheckpointError
@@ -106,7 +105,7 @@ def derain(args) -> int:
     failed: list[str] = []
     dst.mkdir(parents=True, exist_ok=True)
     with open(dst / "manifest.jsonl", "a") as manifest:
-        for relative in tqdm(files, desc="derain", disable=args.quiet):
+        for relative in _progress(files, enabled=not args.quiet):
             target = dst / relative
             if target.exists():
                 continue  # resumable: done in an earlier run
@@ -121,6 +120,17 @@ def derain(args) -> int:
     if failed:
         print(f"{len(failed)} unreadable file(s):\n  " + "\n  ".join(failed), file=sys.stderr)
     return 1 if failed else 0
+
+
+def _progress(files: list[Path], enabled: bool):
+    """A tqdm bar over ``files`` when tqdm is installed (the [examples] extra) and wanted."""
+    if enabled:
+        try:
+            from tqdm import tqdm
+        except ImportError:
+            return files
+        return tqdm(files, desc="derain", unit="image")
+    return files
 
 
 def parser() -> argparse.ArgumentParser:
