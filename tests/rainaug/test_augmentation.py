@@ -24,9 +24,9 @@ def test_batch_single_and_keepdim(device):
 def test_output_equals_functional_with_drawn_params():
     aug = RCFLaneAug.from_preset("heavy")
     img = torch.rand(2, 3, 32, 48)
-    out = aug(img)
-    expected = RF.rcflane(img, RCFLaneParams.from_dict(aug._params))
-    torch.testing.assert_close(out, expected)
+    params = aug.forward_parameters(img.shape)  # kornia's public draw
+    expected = RF.rcflane(img, RCFLaneParams.from_dict(params))
+    torch.testing.assert_close(aug(img, params=params), expected)
 
 
 def test_seed_and_replay():
@@ -34,7 +34,8 @@ def test_seed_and_replay():
     img = torch.rand(4, 3, 32, 48)
     torch.manual_seed(5)
     first = aug(img)
-    params = aug._params
+    torch.manual_seed(5)
+    params = aug.forward_parameters(img.shape)  # the same draw, without running the op
     torch.manual_seed(5)
     torch.testing.assert_close(aug(img), first, atol=0, rtol=0)
     torch.testing.assert_close(aug(img, params=params), first, atol=0, rtol=0)
@@ -87,9 +88,9 @@ def test_numpy_hwc_images(dtype):
 def test_depth_guided_fog_keyword():
     aug = RCFLaneAug.from_preset("rainkitti")
     img, depth = torch.rand(2, 3, 24, 32), torch.full((2, 1, 24, 32), 30.0)
-    out = aug(img, depth=depth)
-    expected = RF.rcflane(img, RCFLaneParams.from_dict(aug._params), depth=depth)
-    torch.testing.assert_close(out, expected)
+    params = aug.forward_parameters(img.shape)
+    expected = RF.rcflane(img, RCFLaneParams.from_dict(params), depth=depth)
+    torch.testing.assert_close(aug(img, params=params, depth=depth), expected)
 
 
 def test_gradient_reaches_the_image():
