@@ -279,7 +279,7 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
             rainy = rainy.contiguous(memory_format=torch.channels_last)
         with precision.autocast():
             stages = forward_stages(wrapped, rainy)
-        stages = {k: v.float() for k, v in stages.items()}  # the loss in float32
+        stages = {k: v.float() for k, v in stages.items() if k in ("om", "of")}  # loss in fp32
         return recipe.loss(stages, clean, layer1_target)
 
     def evaluate_now(step: int) -> None:
