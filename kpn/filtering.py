@@ -101,18 +101,22 @@ class _ShiftFilter(torch.autograd.Function):
                     view.addcmul_(grad_out[:, n], weights[:, :, k])  # shared weights broadcast
             grad_x = grad_padded[..., pad : pad + height, pad : pad + width]
         if ctx.needs_input_grad[1]:
-            grad_w = torch.empty_like(weights)
+            # Eager: the first dilation writes each slot, saving a memset (16 % of fwd+bwd here).
+            # torch.compile refuses ``out=`` into a strided slice, so traced code zero-fills.
+            writes = not torch.compiler.is_compiling()
+            grad_w = torch.empty_like(weights) if writes else torch.zeros_like(weights)
             padded = F.pad(x, (pad,) * 4)
             for n, dilation in enumerate(dilations):
                 for k, view in enumerate(_views(padded, size, dilation, max(dilations))):
                     slot = grad_w[:, :, k]
+                    first = n == 0 and writes
                     if shared:  # one kernel for all channels: its gradient sums over them
                         term = (grad_out[:, n] * view).sum(1, keepdim=True)
-                        if n == 0:
+                        if first:
                             slot.copy_(term)
                         else:
                             slot.add_(term)
-                    elif n == 0:
+                    elif first:
                         torch.mul(grad_out[:, n], view, out=slot)  # the first dilation writes
                     else:
                         slot.addcmul_(grad_out[:, n], view)  # the others accumulate in place

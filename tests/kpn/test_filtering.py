@@ -130,3 +130,25 @@ def test_bad_input(x, kernels, kwargs, error, match):
 def test_bad_dilations():
     with pytest.raises(ValueError, match="dilations"):
         pixel_filter_dilations(torch.rand(1, 3, 4, 4), torch.rand(1, 27, 4, 4), (1, 0))
+
+
+@pytest.mark.parametrize("shared", [False, True])
+def test_shift_path_compiles_fullgraph_forward_and_backward(shared):
+    # torch.compile traces the hand-written backward too (about 25 s per case on 2 cores);
+    # static shapes, as in a training loop with a fixed crop
+    torch._dynamo.reset()
+    torch.manual_seed(0)
+    x = torch.rand(1, 3, 24, 32, requires_grad=True)
+    kernels = torch.randn(1, 9 if shared else 27, 24, 32, requires_grad=True)
+
+    def run(x, kernels):
+        return pixel_filter_dilations(x, kernels, (1, 2, 3, 4), "shift")
+
+    compiled = torch.compile(run, fullgraph=True, dynamic=False)
+    weight = torch.randn(1, 12, 24, 32)
+    (compiled(x, kernels) * weight).sum().backward()
+    traced = (x.grad.clone(), kernels.grad.clone())
+    x.grad = kernels.grad = None
+    (run(x, kernels) * weight).sum().backward()
+    torch.testing.assert_close(traced[0], x.grad, rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(traced[1], kernels.grad, rtol=1e-4, atol=1e-5)
