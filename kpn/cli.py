@@ -81,15 +81,28 @@ def derain_one(model, source: Path, target: Path, args) -> dict:
     start = time.perf_counter()
     image, conversions = read_rgb(source)
     image = image.to(args.device)
-    restored = restore(model, image[None], tile=args.tile, overlap=args.overlap, batch=args.batch)
+    adaptive = isinstance(model, DLKPN) and model.mode == "adaptive"
+    runner = _Layer2Recorder(model) if adaptive else model
+    restored = restore(runner, image[None], tile=args.tile, overlap=args.overlap, batch=args.batch)
     write_atomic(restored[0], target)
     record = {"file": str(target), "height": image.shape[1], "width": image.shape[2]}
     record |= {"seconds": round(time.perf_counter() - start, 4), "conversions": conversions}
-    if isinstance(model, DLKPN) and model.mode == "adaptive":
-        with torch.no_grad():
-            used = model(image[None], return_stages=True)["used_layer2"]
-        record["layer2"] = bool(used.any())
+    if adaptive:
+        record["layer2"] = runner.used
     return record
+
+
+class _Layer2Recorder(torch.nn.Module):
+    """A DLKPN that remembers whether layer 2 ran on any image or tile it restored."""
+
+    def __init__(self, model: DLKPN) -> None:
+        super().__init__()
+        self.model, self.used = model, False
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        stages = self.model(x, return_stages=True)
+        self.used = self.used or bool(stages["used_layer2"].any())  # adaptive syncs anyway
+        return stages["of"]
 
 
 def derain(args) -> int:

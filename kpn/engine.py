@@ -571,10 +571,11 @@ def run_loop(
             step += 1
             if progress is not None:
                 progress.update(1)
-            due = _due(step, settings, stop.requested)
+            scheduled = _due(step, settings)  # the same on every rank; a Ctrl-C may not be
+            due = scheduled | ({"save"} if stop.requested else set())
             if not due:
                 continue
-            _stop_if_nonfinite(first_bad, dist)
+            _stop_if_nonfinite(first_bad, dist, agree=bool(scheduled))
             if "log" in due:
                 _log(step, loss, skipped, dist, logger, rank_log, scheduler, progress)
             if dist.is_main and "eval" in due:
@@ -590,17 +591,11 @@ def run_loop(
     return step
 
 
-def _due(step: int, settings: LoopSettings, stopping: bool) -> set[str]:
-    """What this step must do besides training: a subset of {"log", "eval", "save"}."""
+def _due(step: int, settings: LoopSettings) -> set[str]:
+    """What the schedule asks of this step besides training: a subset of {log, eval, save}."""
     last = step == settings.steps
-    due = set()
-    if step % settings.log_every == 0 or last:
-        due.add("log")
-    if step % settings.eval_every == 0 or last:
-        due.add("eval")
-    if step % settings.ckpt_every == 0 or last or stopping:
-        due.add("save")
-    return due
+    every = {"log": settings.log_every, "eval": settings.eval_every, "save": settings.ckpt_every}
+    return {name for name, period in every.items() if step % period == 0 or last}
 
 
 def _finite_on_all_ranks(loss: Tensor, dist: Distributed) -> bool:
@@ -608,9 +603,13 @@ def _finite_on_all_ranks(loss: Tensor, dist: Distributed) -> bool:
     return float(dist.mean(torch.isfinite(loss.detach()).float())) == 1.0
 
 
-def _stop_if_nonfinite(first_bad: Tensor, dist: Distributed) -> None:
-    """Raise if any rank saw a non-finite loss since the start (one host sync, all ranks)."""
-    if dist.world_size > 1:
+def _stop_if_nonfinite(first_bad: Tensor, dist: Distributed, agree: bool = True) -> None:
+    """Raise if a non-finite loss was seen since the start (one host sync).
+
+    ``agree``: all ranks are at this check together (a scheduled step), so the flag is reduced
+    across them; a Ctrl-C save checks this rank's own flag, with no collective to hang on.
+    """
+    if agree and dist.world_size > 1:
         first_bad = first_bad.clone()
         torch.distributed.all_reduce(first_bad, op=torch.distributed.ReduceOp.MAX)
     bad_step = int(first_bad)

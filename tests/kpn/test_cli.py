@@ -1,12 +1,15 @@
 """``kpn derain``: folders in, folders out, resumable, bad input named."""
 
 import json
+from pathlib import Path
 
 import torch
-from kornia.io import write_image
+from kornia.io import ImageLoadType, load_image, write_image
 
+from depth.data import LaneScenes
 from kpn.cli import main
 from kpn.engine import model_state, save_checkpoint
+from rainaug import RCFLaneAug
 
 
 def image(channels: int, seed: int) -> torch.Tensor:
@@ -46,15 +49,29 @@ def test_derain_a_folder_resumably(tmp_path, capsys):
 
 
 def test_adaptive_mode_records_whether_layer2_ran(tmp_path):
+    import kpn
+
+    model = kpn.create_model("dlkpn_t", pretrained=True)
+    clean = LaneScenes(1, (96, 160), 1000).batch([0])[0][0]  # a scene: layer 2 skipped
+    torch.manual_seed(0)
+    rainy = RCFLaneAug.from_preset("heavy")(clean[None])[0]  # heavy rain: layer 2 runs
     src = tmp_path / "src"
     src.mkdir()
-    write_image(str(src / "x.png"), image(3, 0))
-    assert run(src, tmp_path / "dst", "--model", "dlkpn_t", "--mode", "adaptive", "--tile", "16",
-               "--overlap", "4") == 0  # fmt: skip
-    (record,) = [
-        json.loads(x) for x in (tmp_path / "dst" / "manifest.jsonl").read_text().splitlines()
+    for name, picture in (("clean.png", clean), ("rainy.png", rainy)):
+        write_image(str(src / name), (picture * 255).round().to(torch.uint8))
+    assert run(src, tmp_path / "dst", "--model", "dlkpn_t", "--mode", "adaptive") == 0
+    records = [
+        json.loads(x) for x in (tmp_path / "dst" / "manifest.jsonl").read_text().split("\n") if x
     ]
-    assert isinstance(record["layer2"], bool)
+    for record in records:  # the same decision as the model's own on the written input
+        source = src / Path(record["file"]).name
+        x = load_image(str(source), ImageLoadType.RGB32)[None]
+        with torch.no_grad():
+            used = model(x, mode="adaptive", return_stages=True)["used_layer2"]
+        assert record["layer2"] is bool(used.any())
+    assert sorted(r["layer2"] for r in records) == [False, True]
+    assert run(src, tmp_path / "tiled", "--model", "dlkpn_t", "--mode", "adaptive", "--tile",
+               "16", "--overlap", "4") == 0  # fmt: skip
 
 
 def test_bad_arguments_are_named(tmp_path, capsys):
