@@ -64,18 +64,20 @@ def _tiled(model: nn.Module, image: Tensor, tile: int, overlap: int, batch: int)
     th, tw = min(tile, height), min(tile, width)
     rows, cols = _axis_starts(height, th, overlap), _axis_starts(width, tw, overlap)
     boxes = [(r, c) for r in rows for c in cols]
-    out = torch.zeros(channels, height, width, dtype=torch.float64, device=image.device)
-    total = torch.zeros(height, width, dtype=torch.float64, device=image.device)
+    # Accumulated in the image's dtype: float64 would double the one full-size buffer (and is
+    # missing on some devices); blend weights sum to at most 4, well within float32.
+    out = torch.zeros(channels, height, width, dtype=image.dtype, device=image.device)
+    total = torch.zeros(height, width, dtype=image.dtype, device=image.device)
     for i in range(0, len(boxes), batch):
         chunk = boxes[i : i + batch]
         tiles = torch.cat([image[..., r : r + th, c : c + tw] for r, c in chunk])
         for (r, c), restored in zip(chunk, model(tiles), strict=True):
             wy = _ramp(th, r > 0, r + th < height, overlap)
             wx = _ramp(tw, c > 0, c + tw < width, overlap)
-            weight = (wy[:, None] * wx[None, :]).to(image.device)
-            out[:, r : r + th, c : c + tw] += restored.double() * weight
+            weight = (wy[:, None] * wx[None, :]).to(image.device, image.dtype)
+            out[:, r : r + th, c : c + tw] += restored * weight
             total[r : r + th, c : c + tw] += weight
-    return (out / total).to(image.dtype)[None]
+    return (out / total)[None]
 
 
 def restore(

@@ -1,5 +1,6 @@
 """rainaug: RCFLane rainy-image synthesis as batched, differentiable torch ops.
 
+>>> import torch
 >>> from rainaug import RCFLaneAug
 >>> rainy = RCFLaneAug.from_preset("rainkitti")(torch.rand(2, 3, 64, 128))
 """

@@ -393,8 +393,8 @@ def darken(img: Tensor, gamma: Scalar, mask: Scalar | Tensor = 0.0) -> Tensor:
         - img: ``(B, C, H, W)``; Output: ``(B, C, H, W)``.
 
     Example:
-        >>> darken(torch.ones(1, 3, 2, 2), 0.6, 0.1)[0, 0, 0, 0].item()
-        0.6399999856948853
+        >>> round(darken(torch.ones(1, 3, 2, 2), 0.6, 0.1)[0, 0, 0, 0].item(), 4)
+        0.64
     """
     check_image(img)
     gamma_ = batch_param(gamma, "gamma", img.shape[0], img)

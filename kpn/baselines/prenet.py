@@ -115,7 +115,7 @@ def from_official(model: PReNet, state_dict: Mapping[str, Tensor]) -> PReNet:
 
     Example:
         >>> official = PReNet(stages=1, recurrent=False)
-        >>> state = {k: torch.zeros(v.shape) for k, v in official_keys_and_shapes(official)}
+        >>> state = {k: torch.zeros(shape) for k, shape in official_keys_and_shapes(official)}
         >>> from_official(official, state).tail.weight.abs().sum().item()
         0.0
     """
