@@ -236,9 +236,9 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
         model = _final_model(runs[name], KPN_MODELS).to(device)
         label = f"{BASELINE_LABELS[model.registry_name]} [{model.registry_name}]"
         row = {"method": label} | quality(model, data["rainy"], data["clean"])
-        table1.append(
-            row | {"ms": ms_per_image(model, device=device, image=timing_image, repeats=1)}
-        )
+        if config.time_restorers:  # one timed call: the baselines are slow on a CPU
+            row["ms"] = ms_per_image(model, device=device, image=timing_image, repeats=1)
+        table1.append(row)
     for label, model, mode in (
         ("KPN", restorer["kpn"], None),
         ("DLKPN", dlkpn, "full"),

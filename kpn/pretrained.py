@@ -131,9 +131,13 @@ def _steps_before(config: dict) -> int:
 
 
 def total_steps(name: str, folder: Path = WEIGHTS_DIR) -> int:
-    """All training steps behind ``name``'s shipped weights (fine-tunes count their start)."""
+    """All training steps behind ``name``'s shipped weights (fine-tunes count their start).
+
+    A fine-tune whose starting checkpoint was gone at export (``steps_before`` -1) counts only
+    its own steps: a lower bound.
+    """
     record = card(name, folder)
-    return int(record["step"]) + int(record.get("steps_before", 0))
+    return int(record["step"]) + max(int(record.get("steps_before", 0)), 0)
 
 
 def _jsonl(path: Path) -> list[dict[str, Any]]:
