@@ -39,7 +39,9 @@ def find_images(src: Path) -> list[Path]:
 
 def read_rgb(path: Path) -> tuple[torch.Tensor, list[str]]:
     """An image as float ``(3, H, W)`` in [0, 1], and the conversions made to get RGB."""
-    image = load_image(str(path), ImageLoadType.UNCHANGED)  # uint8 (C, H, W)
+    image = load_image(str(path), ImageLoadType.UNCHANGED)  # (C, H, W) as stored
+    if image.dtype != torch.uint8:  # e.g. 16-bit PNG: refused rather than misread as 8-bit
+        raise ValueError(f"{path}: expected an 8-bit image, got {image.dtype}")
     channels = image.shape[0]
     if channels == 3:
         return image.float() / 255, []

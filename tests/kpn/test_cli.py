@@ -3,6 +3,8 @@
 import json
 from pathlib import Path
 
+import cv2
+import numpy as np
 import torch
 from kornia.io import ImageLoadType, load_image, write_image
 
@@ -24,6 +26,8 @@ def make_src(root):
     write_image(str(root / "rgba.png"), image(4, 2))
     write_image(str(root / "photo.jpg"), image(3, 3))
     (root / "broken.png").write_bytes(b"not an image")
+    sixteen = (np.random.default_rng(0).random((8, 8, 3)) * 65535).astype(np.uint16)
+    cv2.imwrite(str(root / "sixteen_bit.png"), sixteen)  # refused, not misread as 8-bit
     (root / "notes.txt").write_text("ignored")
     return root
 
@@ -34,8 +38,9 @@ def run(*args) -> int:
 
 def test_derain_a_folder_resumably(tmp_path, capsys):
     src, dst = make_src(tmp_path / "src"), tmp_path / "dst"
-    assert run(src, dst, "--model", "kpn_t") == 1  # one unreadable file
-    assert "broken.png" in capsys.readouterr().err
+    assert run(src, dst, "--model", "kpn_t") == 1  # unreadable files: broken.png, sixteen_bit.png
+    err = capsys.readouterr().err
+    assert "broken.png" in err and "sixteen_bit.png: " in err and "8-bit" in err
     for relative in ("day/a/rgb.png", "day/gray.png", "rgba.png", "photo.jpg"):
         assert (dst / relative).is_file(), relative
     records = [json.loads(line) for line in (dst / "manifest.jsonl").read_text().splitlines()]
