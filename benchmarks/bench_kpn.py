@@ -2,20 +2,28 @@
 
     python benchmarks/bench_kpn.py [--device cuda] [--repeats 3] [--skip-models] [--only-training]
     python benchmarks/bench_kpn.py --only-models [--models prn_r drsformer_t ...]
+    python benchmarks/bench_kpn.py --only-deploy   # needs the [export] extra
 
 1. ms per training step (batch 4 x 96x320) of the restorer ablation's variants, in float32,
    bf16 autocast and channels-last: the basis of the ablation's equal-wall-clock comparison.
-2. ``pixel_filter_dilations`` "unfold" vs "shift" at 1238x374, C=3, K=3, dilations 1-4 (the
-   KPN's call), B=1 and B=4: forward, and forward + backward with gradients for image and kernels
-   (DLKPN's layer 2) or kernels only (layer 1: the image is the input); time, and the memory
-   autograd keeps for backward (saved tensors, counted exactly).
+2. ``pixel_filter_dilations`` "unfold" vs "shift" vs "conv" at 1238x374, C=3, K=3, dilations
+   1-4 (the KPN's call), B=1 and B=4: forward, and forward + backward with gradients for image
+   and kernels (DLKPN's layer 2) or kernels only (layer 1: the image is the input); time, and
+   the memory autograd keeps for backward (saved tensors, counted exactly).
 3. parameters and ms per 1238x374 image (inference) of every registered restorer (the KPNs,
    the PReNet family, DRSformer), and the DLKPN / KPN ratios (target <= 1.3).
+4. deployment: eager torch vs ONNX Runtime (CPU, the same number of threads) per 1238x374
+   image, and a 3000x4000 photo restored whole vs in 512-px tiles (overlap 32): time and the
+   process's peak resident memory (each case in a fresh process, so peaks do not mix).
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
+import resource
+import tempfile
+import time
 
 import torch
 from benchmarks_common import best_ms
@@ -50,7 +58,7 @@ def filtering(batch: int, repeats: int, device: str, image_grad: bool) -> None:
     kernels = torch.randn(batch, 27, HEIGHT, WIDTH, device=device, requires_grad=True)
     weight = torch.randn(batch, 3 * len(DILATIONS), HEIGHT, WIDTH, device=device)
     rows = {}
-    for impl in ("unfold", "shift"):
+    for impl in ("unfold", "shift", "conv"):
 
         def forward(impl=impl):  # the KPN's call: the same kernels at the four dilations
             return pixel_filter_dilations(x, kernels, DILATIONS, impl)
@@ -90,6 +98,48 @@ def models(repeats: int, device: str, names: list[str]) -> None:
     ratios = [f"{a} / {b} = {times[a] / times[b]:.2f}" for a, b in pairs if {a, b} <= set(times)]
     if ratios:
         print(f"{'   '.join(ratios)}   (target <= 1.3)")
+
+
+def onnx_rows(repeats: int, names: list[str]) -> None:
+    """Eager torch vs ONNX Runtime, ms per 1238x374 image, the same CPU threads."""
+    from kpn.export import export_onnx, ms_per_image_onnx
+
+    threads = torch.get_num_threads()
+    print(f"eager torch vs ONNX Runtime (CPU, {threads} threads), ms per {WIDTH}x{HEIGHT} image")
+    print(f"{'model':<10}{'torch':>10}{'onnxrt':>10}{'speed-up':>10}{'max err':>10}")
+    image = torch.rand(1, 3, HEIGHT, WIDTH)
+    for name in names:
+        model = kpn.create_model(name).eval()
+        with tempfile.TemporaryDirectory() as tmp:
+            report = export_onnx(model, f"{tmp}/{name}.onnx", size=(HEIGHT, WIDTH))
+            onnx_ms = ms_per_image_onnx(f"{tmp}/{name}.onnx", image, threads, repeats)
+        torch_ms = ms_per_image(model, (HEIGHT, WIDTH), "cpu", repeats, image)
+        ratio, error = torch_ms / onnx_ms, report["max_abs_error"]
+        print(f"{name:<10}{torch_ms:>10.1f}{onnx_ms:>10.1f}{ratio:>9.2f}x{error:>10.1e}")
+
+
+def _restore_photo(name: str, tile: int | None, size: tuple[int, int]) -> tuple[float, float]:
+    """Seconds and peak resident GiB of restoring one ``size`` photo (run in a fresh process)."""
+    from kpn.inference import restore
+
+    model = kpn.create_model(name).eval()
+    photo = torch.rand(1, 3, *size)
+    start = time.perf_counter()
+    restore(model, photo, tile=tile, overlap=32, batch=1)
+    peak_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # Linux: KiB
+    return time.perf_counter() - start, peak_kib / 2**20
+
+
+def tiled_rows(name: str = "dlkpn_t", size: tuple[int, int] = (3000, 4000)) -> None:
+    """Whole-image vs tiled restoration of a large photo: time and peak memory."""
+    print(f"{name} on a {size[1]}x{size[0]} photo, each case in a fresh process")
+    print(f"{'how':<22}{'s':>8}{'peak GiB':>10}")
+    context = multiprocessing.get_context("spawn")
+    for tile in (None, 512):
+        with context.Pool(1) as pool:
+            seconds, gib = pool.apply(_restore_photo, (name, tile, size))
+        how = "whole image" if tile is None else f"tiles {tile}, overlap 32"
+        print(f"{how:<22}{seconds:>8.1f}{gib:>10.2f}", flush=True)
 
 
 TRAINING_VARIANTS = {  # the ablation's rows: registry name, keyword arguments
@@ -145,8 +195,12 @@ def main() -> None:
         "--models", nargs="+", default=kpn.list_models(), help="restorers to time (default: all)"
     )
     parser.add_argument("--only-models", action="store_true", help="just the restorer table")
+    parser.add_argument("--only-deploy", action="store_true", help="ONNX Runtime and tiling")
     args = parser.parse_args()
     print(f"threads={torch.get_num_threads()}")
+    if args.only_deploy:
+        onnx_rows(args.repeats, ["kpn_t", "dlkpn_t", "dlkpn_s"])
+        return tiled_rows()
     if args.only_models:
         return models(args.repeats, args.device, args.models)
     training_steps(args.repeats, args.device)

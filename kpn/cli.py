@@ -1,4 +1,4 @@
-r"""``kpn derain SRC DST``: restore every PNG/JPEG under a folder with a restorer.
+r"""``kpn derain SRC DST`` restores every PNG/JPEG under a folder; ``kpn export`` writes ONNX.
 
     kpn derain rainy/ derained/ --model dlkpn_t            # the shipped weights
     kpn derain rainy/ derained/ --checkpoint runs/dlkpn/checkpoints/ckpt_00020000.pt \
@@ -9,6 +9,11 @@ resumable (existing outputs are skipped), each file is written to a temporary na
 and ``DST/manifest.jsonl`` gets one line per restored file: size, seconds, conversions (gray or
 RGBA input is converted to RGB) and, in adaptive mode, whether DLKPN's layer 2 ran. Unreadable
 files are reported, skipped and listed at the end, with exit code 1.
+
+    kpn export dlkpn_t.onnx --model dlkpn_t --height 384 --width 1248   # fixed size
+    kpn export dlkpn_t.onnx --model dlkpn_t --dynamic                   # any batch and size
+
+Depth models and whole KPNDepth pipelines export with ``python -m depth.export``.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from kornia.io import ImageLoadType, load_image, write_image
 import kpn
 from kpn.engine import CheckpointError
 from kpn.evaluation import load_restorer
+from kpn.export import ExportError, export_onnx
 from kpn.inference import check_tiling, restore
 from kpn.models import DLKPN
 
@@ -137,6 +143,20 @@ def derain(args) -> int:
     return 1 if failed else 0
 
 
+def export(args) -> int:
+    """The ``export`` command: write the ONNX graph, check it, print the report."""
+    args.device = "cpu"
+    model = build_model(args)
+    try:
+        report = export_onnx(model, args.out, size=(args.height, args.width), dynamic=args.dynamic)
+    except ImportError as error:  # onnx and onnxscript come with the [export] extra
+        raise ValueError(f"export needs the [export] extra ({error})") from error
+    print(json.dumps(report))
+    if not report["checked"]:
+        print("not checked: onnxruntime is not installed (pip install kpndepth[export])")
+    return 0
+
+
 def _progress(files: list[Path], enabled: bool):
     """A tqdm bar over ``files`` when tqdm is installed (the [examples] extra) and wanted."""
     if enabled:
@@ -163,6 +183,20 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     run.add_argument("--mode", choices=("full", "single", "adaptive"), help="DLKPN's mode")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    out = commands.add_parser(
+        "export",
+        help="write a restorer as an ONNX graph, checked with onnxruntime",
+        description="Export a restorer to ONNX (needs the [export] extra). DLKPN exports in "
+        "modes 'full' and 'single'; 'adaptive' decides from the data whether layer 2 runs, which "
+        "an ONNX graph cannot express: export both and choose at run time.",
+    )
+    out.add_argument("out", help="the .onnx file")
+    out.add_argument("--model", choices=kpn.list_models(), help="variant (default dlkpn_t)")
+    out.add_argument("--checkpoint", help="a trainer checkpoint instead of shipped weights")
+    out.add_argument("--mode", choices=("full", "single"), help="DLKPN's mode (default full)")
+    out.add_argument("--height", type=int, default=384, help="input height (example if dynamic)")
+    out.add_argument("--width", type=int, default=1248, help="input width (example if dynamic)")
+    out.add_argument("--dynamic", action="store_true", help="free batch, height and width")
     return top
 
 
@@ -170,8 +204,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``kpn`` console script."""
     args = parser().parse_args(argv)
     try:
-        return derain(args)
-    except (ValueError, CheckpointError) as error:
+        return derain(args) if args.command == "derain" else export(args)
+    except (ValueError, CheckpointError, ExportError) as error:
         print(f"kpn {args.command}: {error}", file=sys.stderr)
         return 2
 

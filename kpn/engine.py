@@ -170,6 +170,11 @@ def load_model(state: Mapping[str, Any], registry: Registry) -> nn.Module:
             raise CheckpointError(
                 f"checkpoint: missing {key!r}; is this a {registry.family} checkpoint?"
             )
+    if state["model"] not in registry.names():
+        raise CheckpointError(
+            f"checkpoint: holds a {state['model']!r} model, not a {registry.family} model "
+            f"({', '.join(registry.names())})"
+        )
     model = registry.create(state["model"], **state.get("model_kwargs", {}))
     try:
         model.load_state_dict(state["state_dict"])

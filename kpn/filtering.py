@@ -3,6 +3,12 @@
 ``out[b, c, p] = sum_k kernels[b, c*K*K + k, p] * x_pad[b, c, p + dilation * offset_k]``, taps in
 row-major order (``F.unfold``'s), zero padding ``dilation * (K // 2)``. Kernels of shape
 ``(B, C*K*K, H, W)`` are one per channel; ``(B, K*K, H, W)`` are shared by all channels.
+
+Three formulations: ``"unfold"`` (the reference), ``"shift"`` (hand-differentiated sums of shifted
+views: the fastest in eager torch and light in backward) and ``"conv"`` (each dilation's K*K
+windows gathered by one grouped convolution with one-hot weights, then multiplied and summed:
+a handful of standard ops, which is what ONNX Runtime runs fast; the shift formulation exports
+as 36 slices per call and runs at a third of eager speed there).
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-IMPLEMENTATIONS = ("auto", "unfold", "shift")
+IMPLEMENTATIONS = ("auto", "unfold", "shift", "conv")
 DEFAULT_DILATIONS = (1, 2, 3, 4)  # the paper's r = 0..3, read as rates r + 1 (EfDeRain)
 
 
@@ -51,6 +57,33 @@ def _kernel_size(x: Tensor, kernels: Tensor) -> tuple[int, bool]:
 
 def _is_square(n: int) -> bool:
     return n > 0 and math.isqrt(n) ** 2 == n
+
+
+def _conv(
+    x: Tensor, kernels: Tensor, size: int, dilations: tuple[int, ...], shared: bool
+) -> Tensor:
+    """Windows by a one-hot grouped conv per dilation (im2col as a conv), times the kernels."""
+    batch, channels, height, width = x.shape
+    taps = size * size
+    one_hot = torch.eye(taps, dtype=x.dtype, device=x.device).view(taps, 1, size, size)
+    one_hot = one_hot.repeat(channels, 1, 1, 1)  # (C*K*K, 1, K, K): tap k of channel c
+    weights = kernels.reshape(batch, 1 if shared else channels, taps, height, width)
+    out = []
+    for dilation in dilations:
+        windows = F.conv2d(
+            x, one_hot, padding=dilation * (size // 2), dilation=dilation, groups=channels
+        )
+        out.append((windows.view(batch, channels, taps, height, width) * weights).sum(2))
+    return torch.cat(out, dim=1)
+
+
+def _resolve(impl: str) -> str:
+    """``"auto"``: ``"conv"`` while exporting to ONNX, ``"shift"`` otherwise (both measured)."""
+    if impl not in IMPLEMENTATIONS:
+        raise ValueError(f"impl: expected one of {IMPLEMENTATIONS}, got {impl!r}")
+    if impl != "auto":
+        return impl
+    return "conv" if torch.onnx.is_in_onnx_export() else "shift"
 
 
 def _unfold(x: Tensor, kernels: Tensor, size: int, dilation: int, shared: bool) -> Tensor:
@@ -151,8 +184,9 @@ def pixel_filter(x: Tensor, kernels: Tensor, dilation: int = 1, impl: str = "aut
             or one shared by all channels; K odd, taps row-major like ``F.unfold``.
         dilation: spacing of the taps (>= 1).
         impl: ``"unfold"`` (the reference: materialises the K*K-fold patch stack), ``"shift"``
-            (accumulates shifted views: far faster on CPU and light in backward) or ``"auto"``
-            (``"shift"``, the faster one measured).
+            (accumulates shifted views: far faster on CPU and light in backward), ``"conv"``
+            (one-hot grouped convs: the fast one in ONNX Runtime) or ``"auto"`` (``"conv"``
+            while exporting to ONNX, ``"shift"`` otherwise: the fastest measured in each).
 
     Returns:
         The filtered images.
@@ -167,14 +201,15 @@ def pixel_filter(x: Tensor, kernels: Tensor, dilation: int = 1, impl: str = "aut
         >>> torch.allclose(pixel_filter(x, identity), x)
         True
     """
-    if impl not in IMPLEMENTATIONS:
-        raise ValueError(f"impl: expected one of {IMPLEMENTATIONS}, got {impl!r}")
+    impl = _resolve(impl)
     if isinstance(dilation, bool) or not isinstance(dilation, int) or dilation < 1:
         raise ValueError(f"dilation: expected an int >= 1, got {dilation!r}")
     size, shared = _kernel_size(x, kernels)
     kernels = kernels.to(x.dtype)
     if impl == "unfold":
         return _unfold(x, kernels, size, dilation, shared)
+    if impl == "conv":
+        return _conv(x, kernels, size, (dilation,), shared)
     return _shift(x, kernels, size, (dilation,), shared)
 
 
@@ -190,8 +225,7 @@ def pixel_filter_dilations(
         >>> pixel_filter_dilations(torch.rand(1, 3, 8, 8), torch.rand(1, 27, 8, 8)).shape
         torch.Size([1, 12, 8, 8])
     """
-    if impl not in IMPLEMENTATIONS:
-        raise ValueError(f"impl: expected one of {IMPLEMENTATIONS}, got {impl!r}")
+    impl = _resolve(impl)
     if not dilations or any(
         isinstance(d, bool) or not isinstance(d, int) or d < 1 for d in dilations
     ):
@@ -199,4 +233,6 @@ def pixel_filter_dilations(
     if impl == "unfold":
         return torch.cat([pixel_filter(x, kernels, d, impl) for d in dilations], dim=1)
     size, shared = _kernel_size(x, kernels)
+    if impl == "conv":
+        return _conv(x, kernels.to(x.dtype), size, tuple(dilations), shared)
     return _shift(x, kernels.to(x.dtype), size, tuple(dilations), shared)  # one fused pass

@@ -81,13 +81,18 @@ class KernelUNet(nn.Module):
         return out if smooth is None else torch.cat([out, smooth], dim=1)
 
 
+def pad_to_multiple(x: Tensor, multiple: int) -> Tensor:
+    """Replicate-pad ``x`` at the bottom and right to a multiple of ``multiple`` in H and W."""
+    pad_h, pad_w = (-x.shape[-2]) % multiple, (-x.shape[-1]) % multiple
+    # An exported graph with dynamic sizes must keep the pad: skipping it would be decided once,
+    # on the example input's size, and baked in.
+    if pad_h or pad_w or torch.onnx.is_in_onnx_export():
+        x = F.pad(x, (0, pad_w, 0, pad_h), mode="replicate")
+    return x
+
+
 def _pad(x: Tensor) -> tuple[Tensor, tuple[int, int]]:
-    height, width = x.shape[-2:]
-    pad_h, pad_w = (-height) % PAD_MULTIPLE, (-width) % PAD_MULTIPLE
-    return (F.pad(x, (0, pad_w, 0, pad_h), mode="replicate") if pad_h or pad_w else x), (
-        height,
-        width,
-    )
+    return pad_to_multiple(x, PAD_MULTIPLE), (x.shape[-2], x.shape[-1])
 
 
 def _check_image(x: Tensor, channels: int) -> None:

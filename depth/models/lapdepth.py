@@ -17,6 +17,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from depth.models.encoders import ResNetEncoder, norm_factory
+from kpn.models import pad_to_multiple
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -184,7 +185,7 @@ class LapDepth(nn.Module):
         if x.ndim != 4 or x.shape[1] != 3:
             raise ValueError(f"x: expected an RGB batch (B, 3, H, W), got {tuple(x.shape)}")
         height, width = x.shape[-2:]
-        x = _pad_to_multiple((x - self.mean) / self.std, PYRAMID_STRIDE)
+        x = pad_to_multiple((x - self.mean) / self.std, PYRAMID_STRIDE)
         lap1, lap2, lap3, lap4 = laplacian_pyramid(x)
         f0, f1, f2, f3 = self.encoder(x)
         dense = self.aspp(f3)
@@ -195,8 +196,3 @@ class LapDepth(nn.Module):
         _, res1 = self.level1(feature, None, res2, lap1)
         depth = res1 + _up2(res2 + _up2(res3 + _up2(res4 + _up2(coarse))))
         return (torch.sigmoid(depth) * self.max_depth)[..., :height, :width]
-
-
-def _pad_to_multiple(x: Tensor, multiple: int) -> Tensor:
-    pad_h, pad_w = (-x.shape[-2]) % multiple, (-x.shape[-1]) % multiple
-    return F.pad(x, (0, pad_w, 0, pad_h), mode="replicate") if pad_h or pad_w else x

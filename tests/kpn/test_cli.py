@@ -91,5 +91,5 @@ def test_bad_arguments_are_named(tmp_path, capsys):
         tmp_path / "ck", model_state(torch.nn.Conv2d(3, 1, 1)) | {"step": 1}
     )
     assert run(src, tmp_path / "d3", "--checkpoint", depth_ckpt) == 2
-    assert "unknown kpn model" in capsys.readouterr().err
+    assert "not a kpn model" in capsys.readouterr().err
     assert run(tmp_path / "missing", tmp_path / "d4") == 2

@@ -31,7 +31,7 @@ def loop_reference(x, kernels, dilation):
     return out
 
 
-@pytest.mark.parametrize("impl", ["unfold", "shift"])
+@pytest.mark.parametrize("impl", ["unfold", "shift", "conv"])
 @pytest.mark.parametrize("dilation", [1, 2, 3, 4])
 @pytest.mark.parametrize(("size", "shared"), [(3, False), (3, True), (5, False)])
 def test_matches_the_loop(impl, dilation, size, shared):
@@ -63,7 +63,7 @@ def test_unfold_equals_shift(device, shared):
         torch.testing.assert_close(a, b, atol=1e-6, rtol=1e-6)
 
 
-@pytest.mark.parametrize("impl", ["unfold", "shift"])
+@pytest.mark.parametrize("impl", ["unfold", "shift", "conv"])
 @pytest.mark.parametrize("shared", [False, True])
 def test_gradcheck(impl, shared):
     x = torch.rand(1, 3, 5, 6, dtype=torch.float64, requires_grad=True)
@@ -79,23 +79,24 @@ def test_fused_dilations_gradcheck(shared):
     assert torch.autograd.gradcheck(fused, (x, kernels))
 
 
-def test_shift_gradients_equal_unfold_gradients():
+def test_shift_and_conv_gradients_equal_unfold_gradients():
     x = torch.rand(2, 3, 9, 10, requires_grad=True)
     kernels = torch.randn(2, 27, 9, 10, requires_grad=True)
     grads = []
-    for impl in ("unfold", "shift"):
+    for impl in ("unfold", "shift", "conv"):
         out = pixel_filter_dilations(x, kernels, impl=impl)
         grads.append(
             torch.autograd.grad(
                 (out * torch.linspace(0, 1, out.numel()).view_as(out)).sum(), (x, kernels)
             )
         )
-    for a, b in zip(*grads, strict=True):
-        torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
+    for other in grads[1:]:
+        for a, b in zip(grads[0], other, strict=True):
+            torch.testing.assert_close(a, b, atol=1e-5, rtol=1e-5)
 
 
 @pytest.mark.parametrize("dtype", [torch.float16, torch.bfloat16])
-@pytest.mark.parametrize("impl", ["unfold", "shift"])
+@pytest.mark.parametrize("impl", ["unfold", "shift", "conv"])
 def test_half_precision(dtype, impl):
     x, kernels = torch.rand(1, 3, 8, 9), torch.rand(1, 27, 8, 9) / 9
     out = pixel_filter(x.to(dtype), kernels.to(dtype), 2, impl)
@@ -152,3 +153,12 @@ def test_shift_path_compiles_fullgraph_forward_and_backward(shared):
     (run(x, kernels) * weight).sum().backward()
     torch.testing.assert_close(traced[0], x.grad, rtol=1e-4, atol=1e-5)
     torch.testing.assert_close(traced[1], kernels.grad, rtol=1e-4, atol=1e-5)
+
+
+def test_auto_picks_conv_only_while_exporting_to_onnx(monkeypatch):
+    from kpn import filtering
+
+    assert filtering._resolve("auto") == "shift"
+    monkeypatch.setattr(torch.onnx, "is_in_onnx_export", lambda: True)
+    assert filtering._resolve("auto") == "conv"
+    assert filtering._resolve("shift") == "shift"  # an explicit choice is kept
