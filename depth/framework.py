@@ -68,11 +68,15 @@ class KPNDepth(nn.Module):
             )
         return restored
 
-    def forward(self, x: Tensor) -> Tensor:
-        """Run the module (see the class docstring for shapes)."""
+    def forward(
+        self, x: Tensor, *, return_restored: bool = False
+    ) -> Tensor | tuple[Tensor, Tensor]:
+        """Depth of ``x``; with ``return_restored`` also the restored image (one pass)."""
         if x.ndim != 4 or x.shape[1] != 3:
             raise ValueError(f"x: expected an RGB batch (B, 3, H, W), got {tuple(x.shape)}")
-        return self.depth_model(self.restore(x))
+        restored = self.restore(x)
+        depth = self.depth_model(restored)
+        return (depth, restored) if return_restored else depth
 
     @classmethod
     def from_checkpoints(
@@ -83,10 +87,15 @@ class KPNDepth(nn.Module):
     ) -> KPNDepth:
         """Build from a depth checkpoint and optionally a restorer (kpn) checkpoint.
 
-        Both are the files the trainers write (``model``, ``model_kwargs``, ``state_dict``).
+        Both are the files the trainers write (``model``, ``model_kwargs``, ``state_dict``). A
+        depth checkpoint of a run that fine-tuned its restorer carries that restorer, which is
+        used when ``restorer_checkpoint`` is None.
         """
-        depth_model = load_model(load_checkpoint(depth_checkpoint), MODELS)
+        state = load_checkpoint(depth_checkpoint)
+        depth_model = load_model(state, MODELS)
         restorer = None
         if restorer_checkpoint is not None:
             restorer = load_model(load_checkpoint(restorer_checkpoint), kpn.MODELS)
+        elif state.get("restorer_state") is not None:
+            restorer = load_model(state["restorer_state"], kpn.MODELS)
         return cls(depth_model, restorer, freeze_restorer)

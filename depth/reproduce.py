@@ -1,11 +1,15 @@
-"""The paper end to end: train KPN, DLKPN and LapDepth (clean and rained), then its three tables.
+"""The paper end to end: train the restorers and the depth runs, then evaluate its three tables.
 
-``examples/reproduce_paper.py`` is the command line. Every run trains with ``resume="auto"``, so
-an interrupted reproduction picks up where it stopped, and a finished one only re-evaluates.
+Depth runs: LapDepth trained clean, with RCFLaneAug rain, with depth-guided fog rain, behind the
+frozen KPN and DLKPN (the paper's KPNDepth(S)/(D) protocol), and KPNDepth(D) fine-tuned end to
+end from the last. ``examples/reproduce_paper.py`` is the command line; :mod:`depth.report`
+writes the tables. Every run trains with ``resume="auto"``, so an interrupted reproduction picks
+up where it stopped, and a finished one only re-evaluates.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,21 +28,13 @@ from depth.models import MODELS as DEPTH_MODELS
 from depth.viz import depth_figure
 from kpn import MODELS as KPN_MODELS
 from kpn import create_model as kpn_create
-from kpn.engine import JsonlLogger, latest_checkpoint, load_checkpoint, load_model
-from kpn.evaluation import KITTI_EVAL_SIZE, TABLE_HEADER, format_table, ms_per_image, quality
+from kpn.engine import latest_checkpoint, load_checkpoint, load_model
+from kpn.evaluation import KITTI_EVAL_SIZE, ms_per_image, quality
 from kpn.viz import write_grid
 from rainaug import sample_preset
 from rainaug.functional import rcflane
 
 CALIBRATION_SEED_OFFSET = 2000  # scenes that set DLKPN's adaptive threshold (not the test scenes)
-DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
-PAPER_TABLE1 = [  # the paper's Table 1/3, on its own RainKITTI (not reproducible here)
-    ("DRSformer", 0.708, 22.381, 754.72),
-    ("PReNet", 0.685, 16.491, 95.35),
-    ("PRN", 0.684, 16.440, 33.05),
-    ("EfDeRain (KPN)", 0.699, 21.999, 68.54),
-    ("DLKPN", 0.941, 30.601, 152.89),
-]
 # The paper's other Table 1 rows, trained here by the same trainer with their authors' recipes.
 BASELINES = {
     "quick": ("prn_r", "drsformer_t"),
@@ -56,11 +52,6 @@ QUICK_BASELINE_RUNS = {  # brief runs on small crops: about 2 and 3 minutes on t
     "prn_r": {"crop": (48, 128), "steps": 150, "eval_every": 75},
     "drsformer_t": {"crop": (48, 128), "steps": 60, "eval_every": 60},
 }
-PAPER_TABLE2 = [  # the paper's Table 2: LapDepth (ResNeXt-101) on RainKITTI
-    ("LapDepth", 0.172, 1.383, 6.304, 0.298, 0.708, 0.846, 0.921),
-    ("KPNDepth(S)", 0.110, 0.715, 4.276, 0.202, 0.838, 0.930, 0.981),
-    ("KPNDepth(D)", 0.066, 0.447, 2.897, 0.136, 0.941, 0.977, 0.988),
-]
 
 
 @dataclass
@@ -92,13 +83,13 @@ class ReproduceConfig:
 
 
 def plan(config: ReproduceConfig) -> dict[str, Any]:
-    """The four training runs: restorers (KPN, DLKPN) and LapDepth trained clean and rained."""
+    """The training runs: restorers (KPN, DLKPN, the baselines) and the depth runs."""
     out = Path(config.out) / "runs"  # checkpoints and logs; the report lives in config.out
     common = {"seed": config.seed, "device": config.device, "resume": "auto"}
     if config.quick:  # CPU: tiny networks, 96 x 320 scenes, a few minutes each
-        size, steps = (96, 320), {"restorer": 250, "depth": 300}
+        size, steps = (96, 320), {"restorer": 250, "depth": 150}
         restorers, depth_model, batch = ("kpn_t", "dlkpn_t"), "lapdepth_r18", 4
-        eval_every = {"restorer": 125, "depth": 100}
+        eval_every = {"restorer": 125, "depth": 75}
     else:  # GPU: the paper's networks at KITTI-like size
         size, steps = (352, 704), {"restorer": 20000, "depth": 40000}
         restorers, depth_model, batch = ("kpn_efderain", "dlkpn_base"), "lapdepth_rx101", 8
@@ -137,24 +128,54 @@ def plan(config: ReproduceConfig) -> dict[str, Any]:
             **restorer_data,
             **common,
         )
-    for name, rain in (("lapdepth_clean", "none"), ("lapdepth_rain", "rainkitti")):
+    depth = {"model": depth_model, "size": size, "batch": batch, **data, **common}
+    return runs | depth_runs(config, out, depth, steps["depth"], eval_every["depth"])
+
+
+# The depth runs: training rain and what stands in front. "run:NAME" is resolved to run NAME's
+# last checkpoint (or its shipped weights) when this run starts training.
+DEPTH_RUNS = {
+    "lapdepth_clean": {"rain": "none"},
+    "lapdepth_rain": {"rain": "rainkitti"},
+    "lapdepth_depth_fog": {"rain": "rainkitti", "depth_fog": True},
+    "kpndepth_s": {"rain": "rainkitti", "restorer": "run:kpn"},  # the paper's protocol
+    "kpndepth_d": {"rain": "rainkitti", "restorer": "run:dlkpn"},
+    "kpndepth_d_joint": {  # end to end, from kpndepth_d, at a fine-tune's learning rates
+        "rain": "rainkitti",
+        "restorer": "run:dlkpn",
+        "init": "run:kpndepth_d",
+        "finetune_restorer": True,
+        "lr": 5e-5,
+        "restorer_lr": 1e-5,
+        "restoration_weight": 1.0,
+    },
+}
+JOINT_STEP_SHARE = 1 / 3  # the end-to-end fine-tune's steps, as a share of a depth run's
+
+
+def depth_runs(
+    config: ReproduceConfig, out: Path, common: dict[str, Any], steps: int, eval_every: int
+) -> dict[str, depth_train.DepthTrainConfig]:
+    """Every depth run of :data:`DEPTH_RUNS` (no depth-guided fog on KITTI: its depth is sparse)."""
+    runs = {}
+    for name, variant in DEPTH_RUNS.items():
+        if config.kitti_raw and variant.get("depth_fog"):
+            continue  # LiDAR holes would all be fogged as infinitely far (rainaug.depth_fog)
+        length = max(1, round(steps * JOINT_STEP_SHARE)) if "init" in variant else steps
+        every = min(eval_every, length)
         runs[name] = depth_train.DepthTrainConfig(
-            model=depth_model,
-            size=size,
-            steps=steps["depth"],
-            batch=batch,
-            rain=rain,
-            out=str(out / name),
-            eval_every=eval_every["depth"],
-            ckpt_every=eval_every["depth"],
-            **data,
             **common,
+            **variant,
+            steps=length,
+            eval_every=every,
+            ckpt_every=every,
+            out=str(out / name),
         )
     return runs
 
 
 def train_all(runs: dict[str, Any]) -> None:
-    """Train (or resume, or skip when finished) every run."""
+    """Train (or resume, or skip when finished) every run, in order."""
     for name, run in runs.items():
         if isinstance(run, ShippedRestorer):
             print(f"== {name}: {run.model}, shipped weights (kpn/weights)", flush=True)
@@ -163,16 +184,33 @@ def train_all(runs: dict[str, Any]) -> None:
         if isinstance(run, kpn_train.RestorerTrainConfig):
             kpn_train.train(run, scene_factory=LaneScenes)
         else:
-            depth_train.train(run)
+            depth_train.train(resolved(run, runs))
+
+
+def resolved(run: depth_train.DepthTrainConfig, runs: dict[str, Any]):
+    """``run`` with its ``"run:NAME"`` references replaced by those runs' weights."""
+    changes = {}
+    for field in ("restorer", "init"):
+        value = getattr(run, field)
+        if isinstance(value, str) and value.startswith("run:"):
+            changes[field] = weights_of(runs[value.removeprefix("run:")])
+    return dataclasses.replace(run, **changes)
+
+
+def weights_of(run) -> str:
+    """A run's last checkpoint, or ``pretrained:NAME`` for shipped weights."""
+    if isinstance(run, ShippedRestorer):
+        return f"pretrained:{run.model}"
+    path = latest_checkpoint(Path(run.out) / "checkpoints")
+    if path is None:
+        raise FileNotFoundError(f"{run.out}: no checkpoint; train it first")
+    return str(path)
 
 
 def _final_model(run, registry) -> nn.Module:
     if isinstance(run, ShippedRestorer):
         return kpn_create(run.model, pretrained=True)
-    path = latest_checkpoint(Path(run.out) / "checkpoints")
-    if path is None:
-        raise FileNotFoundError(f"{run.out}: no checkpoint; train it first")
-    return load_model(load_checkpoint(path), registry).eval()
+    return load_model(load_checkpoint(weights_of(run)), registry).eval()
 
 
 def test_set(config: ReproduceConfig, runs: dict[str, Any], device) -> dict[str, Tensor]:
@@ -188,7 +226,10 @@ def test_set(config: ReproduceConfig, runs: dict[str, Any], device) -> dict[str,
         clean, gt = scenes.batch(range(count), device)
     generator = torch.Generator().manual_seed(kpn_train.HELD_OUT_RAIN_SEED)
     params = sample_preset("rainkitti", count, *clean.shape[-2:], generator=generator)
-    return {"clean": clean, "depth": gt, "rainy": rcflane(clean, params)}
+    data = {"clean": clean, "depth": gt, "rainy": rcflane(clean, params)}
+    if not config.kitti_raw:  # the same rain with fog from the real distance (dense depth only)
+        data["rainy_depth_fog"] = rcflane(clean, params, depth=gt)
+    return data
 
 
 @torch.no_grad()
@@ -211,62 +252,24 @@ def _rainy_kitti_sized_image(seed: int, device) -> Tensor:
     return rcflane(clean, sample_preset("rainkitti", 1, *KITTI_EVAL_SIZE, generator=generator))
 
 
+def _device(config: ReproduceConfig) -> torch.device:
+    if config.device != "auto":
+        return torch.device(config.device)
+    return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+
+
 @torch.no_grad()
 def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any]:
-    """Tables 1/3 and 2, and the figures, from the trained runs."""
-    device = torch.device(
-        "cuda"
-        if config.device == "auto" and torch.cuda.is_available()
-        else ("cpu" if config.device == "auto" else config.device)
-    )
+    """Tables 1/3 and 2 and the figures, from the trained runs; also written to results.json."""
+    device = _device(config)
     data = test_set(config, runs, device)
     restorer = {name: _final_model(runs[name], KPN_MODELS).to(device) for name in ("kpn", "dlkpn")}
-    depth = {
-        name: _final_model(runs[name], DEPTH_MODELS).to(device)
-        for name in ("lapdepth_clean", "lapdepth_rain")
-    }
     dlkpn = restorer["dlkpn"]
     dlkpn.threshold = calibrate_adaptive(
         dlkpn, tuple(runs["lapdepth_clean"].size), config.seed, device
     )
-
-    timing_image = _rainy_kitti_sized_image(config.seed, device)
-    table1 = [{"method": "rainy input"} | quality(None, data["rainy"], data["clean"])]
-    for name in (n for n in runs if n.startswith("baseline_")):
-        model = _final_model(runs[name], KPN_MODELS).to(device)
-        label = f"{BASELINE_LABELS[model.registry_name]} [{model.registry_name}]"
-        row = {"method": label} | quality(model, data["rainy"], data["clean"])
-        if config.time_restorers:  # one timed call: the baselines are slow on a CPU
-            row["ms"] = ms_per_image(model, device=device, image=timing_image, repeats=1)
-        table1.append(row)
-    for label, model, mode in (
-        ("KPN", restorer["kpn"], None),
-        ("DLKPN", dlkpn, "full"),
-        ("DLKPN (adaptive)", dlkpn, "adaptive"),
-    ):
-        if mode:
-            model.mode = mode
-        row = {"method": f"{label} [{model.registry_name}]"} | quality(
-            model, data["rainy"], data["clean"]
-        )
-        if config.time_restorers:
-            row["ms"] = ms_per_image(model, device=device, image=timing_image)
-        table1.append(row)
-    dlkpn.mode = "full"
-
-    pipelines = {
-        "LapDepth (trained clean) on rainy input": (depth["lapdepth_clean"], None, "rainy"),
-        "LapDepth trained with RCFLaneAug rain": (depth["lapdepth_rain"], None, "rainy"),
-        "KPNDepth(S): KPN + clean LapDepth": (depth["lapdepth_clean"], restorer["kpn"], "rainy"),
-        "KPNDepth(D): DLKPN + clean LapDepth": (depth["lapdepth_clean"], dlkpn, "rainy"),
-        "LapDepth on clean input (upper bound)": (depth["lapdepth_clean"], None, "clean"),
-    }
-    table2, predictions = [], []
-    for label, (depth_model, restorer_model, source) in pipelines.items():
-        pred = KPNDepth(depth_model, restorer_model).eval()(data[source])
-        predictions.append(pred)
-        table2.append({"method": label} | eigen_metrics(pred, data["depth"]))
-
+    table1 = restoration_table(config, runs, data, restorer, device)
+    table2, predictions = depth_tables(runs, data, restorer, device)
     out = Path(config.out)
     restored = [restorer["kpn"](data["rainy"]), dlkpn(data["rainy"])]
     write_grid(
@@ -275,157 +278,77 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
     depth_figure(
         out / "depth_maps.png",
         [data["rainy"][:4], *(p[:4] for p in predictions), data["depth"][:4]],
-        ["rainy", *pipelines, "ground truth"],
+        ["rainy", *(row["method"] for row in table2), "ground truth"],
     )
-    curves = plot_curves(runs, out / "training_curves.png")
-    results = {
-        "table1": table1,
-        "table2": table2,
-        "adaptive_threshold": dlkpn.threshold,
-        "curves": curves,
-    }
+    results = {"table1": table1, "table2": table2, "adaptive_threshold": dlkpn.threshold}
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
 
 
-def plot_curves(runs: dict[str, Any], path: Path) -> bool:
-    """Held-out PSNR of the restorers and training SILog of LapDepth vs step (needs matplotlib)."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return False
-    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 3.5))
-    for name in ("kpn", "dlkpn"):
-        records = _restorer_history(runs[name])
-        left.plot(
-            [r["step"] for r in records],
-            [r["eval_psnr_of"] for r in records],
-            "o-",
-            label=runs[name].model,
-        )
-    left.set(xlabel="step", ylabel="held-out PSNR (dB)", title="restorers")
-    for name in ("lapdepth_clean", "lapdepth_rain"):
-        records = [r for r in JsonlLogger(Path(runs[name].out) / "log.jsonl").read() if "loss" in r]
-        right.plot([r["step"] for r in records], [r["loss"] for r in records], label=name)
-    right.set(xlabel="step", ylabel="training SILog", title="LapDepth")
-    for axes in (left, right):
-        axes.legend()
-    figure.tight_layout()
-    figure.savefig(path, dpi=100)
-    plt.close(figure)
-    return True
+def restoration_table(config, runs, data, restorer, device) -> list[dict[str, Any]]:
+    """Table 1/3: PSNR/SSIM (and ms per 1238x374 image) of every restorer on the test rain."""
+    timing_image = _rainy_kitti_sized_image(config.seed, device)
+    table = [{"method": "rainy input"} | quality(None, data["rainy"], data["clean"])]
+    rows = [(runs[n], None) for n in runs if n.startswith("baseline_")]
+    rows += [(restorer["kpn"], None), (restorer["dlkpn"], "full"), (restorer["dlkpn"], "adaptive")]
+    for model, mode in rows:
+        if not isinstance(model, nn.Module):
+            model = _final_model(model, KPN_MODELS).to(device)
+        name = model.registry_name
+        label = BASELINE_LABELS.get(name) or ("KPN" if mode is None else "DLKPN")
+        label += " (adaptive)" if mode == "adaptive" else ""
+        run = model if mode is None else _Mode(model, mode)
+        row = {"method": f"{label} [{name}]"} | quality(run, data["rainy"], data["clean"])
+        if config.time_restorers:  # baselines: one timed call (slow on a CPU)
+            repeats = 1 if name in BASELINE_LABELS else 3
+            row["ms"] = ms_per_image(run, device=device, image=timing_image, repeats=repeats)
+        table.append(row)
+    return table
 
 
-def _restorer_history(run) -> list[dict[str, Any]]:
-    """Held-out evaluations of a restorer run (shipped weights keep theirs in the card)."""
-    if isinstance(run, ShippedRestorer):
-        records = kpn_pretrained.card(run.model).get("history", [])
-    else:
-        records = JsonlLogger(Path(run.out) / "log.jsonl").read()
-    return [r for r in records if "eval_psnr_of" in r]
+class _Mode(nn.Module):
+    """A DLKPN called in a given mode, without changing its default."""
+
+    def __init__(self, model: nn.Module, mode: str) -> None:
+        super().__init__()
+        self.model, self.mode = model, mode
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.model(x, mode=self.mode)
 
 
-def _fmt(value: float, digits: int = 3) -> str:
-    return f"{value:.{digits}f}"
+def depth_tables(runs, data, restorer, device) -> tuple[list[dict[str, Any]], list[Tensor]]:
+    """Table 2: Eigen metrics of every depth pipeline on the test rain, and the predictions.
 
-
-DEPTH_HEADER = (
-    "| method | Abs Rel | Sq Rel | RMSE | RMSE log | δ<1.25 | δ<1.25² | δ<1.25³ |\n"
-    + "|---"
-    + "|---:" * 7
-    + "|"
-)
-
-
-def _table1(results: dict[str, Any]) -> list[str]:
-    lines = [
-        "## Table 1/3 — restoration (held-out scenes, fixed rain)",
-        "",
-        format_table(results["table1"]),
+    Also on the same rain with depth-guided fog (``fog_*`` columns), where the depth is dense.
+    """
+    depth = {
+        n: _final_model(r, DEPTH_MODELS).to(device) for n, r in runs.items() if n in DEPTH_RUNS
+    }
+    rows = [
+        ("lapdepth_clean", "LapDepth (trained clean) on rainy input", None, "rainy"),
+        ("lapdepth_rain", "LapDepth trained with RCFLaneAug rain", None, "rainy"),
+        ("lapdepth_depth_fog", "LapDepth trained with depth-guided fog rain", None, "rainy"),
+        ("lapdepth_clean", "KPNDepth(S): KPN + clean LapDepth", restorer["kpn"], "rainy"),
+        ("lapdepth_clean", "KPNDepth(D): DLKPN + clean LapDepth", restorer["dlkpn"], "rainy"),
+        ("kpndepth_s", "KPNDepth(S): LapDepth trained behind KPN", restorer["kpn"], "rainy"),
+        ("kpndepth_d", "KPNDepth(D): LapDepth trained behind DLKPN", restorer["dlkpn"], "rainy"),
+        ("kpndepth_d_joint", "KPNDepth(D), jointly fine-tuned", "own", "rainy"),
+        ("lapdepth_clean", "LapDepth on clean input (upper bound)", None, "clean"),
     ]
-    threshold = results["adaptive_threshold"]
-    lines += [
-        "",
-        f"DLKPN's adaptive threshold, calibrated on separate scenes: {threshold:.4f}.",
-        "",
-    ]
-    lines += ["The paper's Table 1/3, on its RainKITTI with an RTX 4090 (not comparable):", ""]
-    lines += [TABLE_HEADER] + [
-        f"| {m} (paper) | {a:.3f} | {b:.3f} | {t:.2f} |" for m, a, b, t in PAPER_TABLE1
-    ]
-    return lines
-
-
-def _table2(results: dict[str, Any]) -> list[str]:
-    lines = ["## Table 2 — depth in the rain (the same held-out scenes)", "", DEPTH_HEADER]
-    for row in results["table2"]:
-        lines.append(
-            f"| {row['method']} | " + " | ".join(_fmt(row[k]) for k in DEPTH_METRICS) + " |"
-        )
-    lines += ["", "The paper's Table 2 (LapDepth ResNeXt-101 on its RainKITTI):", "", DEPTH_HEADER]
-    lines += [
-        f"| {r[0]} (paper) | " + " | ".join(_fmt(v) for v in r[1:]) + " |" for r in PAPER_TABLE2
-    ]
-    return lines
-
-
-def _findings(results: dict[str, Any]) -> list[str]:
-    """What the tables say, computed from them (so the text can never disagree with the numbers)."""
-    psnr = {row["method"].split(" [")[0]: row["psnr"] for row in results["table1"]}
-    depth = {row["method"].split(":")[0]: row for row in results["table2"]}
-    rainy = depth["LapDepth (trained clean) on rainy input"]["abs_rel"]
-    best = min(results["table2"], key=lambda row: row["abs_rel"])["method"]
-    dl_vs_kpn = psnr["DLKPN"] - psnr["KPN"]
-    lines = ["## What the numbers say", ""]
-    lines.append(
-        f"- Restoration gains {psnr['KPN'] - psnr['rainy input']:+.2f} dB (KPN) and "
-        f"{psnr['DLKPN'] - psnr['rainy input']:+.2f} dB (DLKPN) over the rainy input; DLKPN "
-        + (
-            f"beats KPN by {dl_vs_kpn:.2f} dB."
-            if dl_vs_kpn > 0
-            else f"does not beat KPN here ({dl_vs_kpn:+.2f} dB)."
-        )
-    )
-    for name in ("KPNDepth(S)", "KPNDepth(D)"):
-        change = depth[name]["abs_rel"] - rainy
-        verdict = "improves on" if change < 0 else "does not improve on"
-        lines.append(f"- {name} {verdict} LapDepth on rainy input (Abs Rel {change:+.3f}).")
-    lines.append(f"- Lowest Abs Rel: {best}.")
-    return lines
-
-
-def report(
-    config: ReproduceConfig, runs: dict[str, Any], results: dict[str, Any], command: str
-) -> Path:
-    """Write ``out/README.md``: our tables and figures, the command, the paper's numbers beside."""
-    data = (
-        "KITTI (the given split)" if config.kitti_raw else "procedural LaneScenes, `rainkitti` rain"
-    )
-    trained = ", ".join(
-        f"{name} = `{run.model}` ({run.steps} steps"
-        + (", shipped weights)" if isinstance(run, ShippedRestorer) else ")")
-        for name, run in runs.items()
-    )
-    lines = [f"# KPNDepth reproduction{' (quick CPU run)' if config.quick else ''}", ""]
-    lines += [f"Made by `{command}` (seed {config.seed}); data: {data}; runs: {trained}.", ""]
-    lines += [
-        *_table1(results),
-        "",
-        *_table2(results),
-        "",
-        *_findings(results),
-        "",
-        "## Figures",
-        "",
-    ]
-    lines += ["Rainy | KPN | DLKPN | clean:", "", "![restoration](restoration.png)", ""]
-    columns = " | ".join(r["method"] for r in results["table2"])
-    lines += [f"Rainy image | {columns} | ground truth:", "", "![depth maps](depth_maps.png)", ""]
-    if results["curves"]:
-        lines += ["Training curves:", "", "![curves](training_curves.png)", ""]
-    path = Path(config.out) / "README.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    table, predictions = [], []
+    for key, label, restorer_model, source in rows:
+        if key not in depth:
+            continue
+        if restorer_model == "own":  # the fine-tuned restorer saved with the depth run
+            pipeline = KPNDepth.from_checkpoints(weights_of(runs[key])).to(device).eval()
+        else:
+            pipeline = KPNDepth(depth[key], restorer_model).eval()
+        pred = pipeline(data[source])
+        predictions.append(pred)
+        row = {"method": label, "run": key} | eigen_metrics(pred, data["depth"])
+        if source == "rainy" and "rainy_depth_fog" in data:
+            fogged = eigen_metrics(pipeline(data["rainy_depth_fog"]), data["depth"])
+            row |= {f"fog_{k}": fogged[k] for k in ("abs_rel", "rmse", "a1")}
+        table.append(row)
+    return table, predictions

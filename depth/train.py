@@ -1,7 +1,9 @@
 """Depth training with rain synthesised on the device, inside the loop.
 
 Clean batches (LaneScenes rendered on the device, or KITTI from a DataLoader) are rained there by
-:class:`~rainaug.RCFLaneAug`, passed through the (frozen) restorer, then the depth model. One
+:class:`~rainaug.RCFLaneAug` (central fog, or fog from the scene's depth with ``depth_fog``),
+passed through the restorer (frozen, as in the paper, or fine-tuned with the depth model:
+``finetune_restorer``), then the depth model. One
 function, :func:`train`, runs single-process or under torchrun (DDP) unchanged; rank 0 logs,
 evaluates and saves. ``examples/train_depth.py`` is its command line.
 """
@@ -30,7 +32,7 @@ from kpn.engine import (
     StepScenes,
     fused_optimizer_options,
     load_checkpoint,
-    load_model,
+    model_state,
     prepare_model,
     progress_bar,
     restore_training,
@@ -40,6 +42,7 @@ from kpn.engine import (
     setup_distributed,
     training_state,
 )
+from kpn.evaluation import load_restorer
 from kpn.train import HELD_OUT_RAIN_SEED, HELD_OUT_SEED_OFFSET, SCENE_POOL
 from rainaug import RCFLaneAug, sample_preset
 from rainaug.functional import rcflane
@@ -50,7 +53,15 @@ class DepthTrainConfig:
     """Everything a run needs; saved in every checkpoint as a plain dict."""
 
     model: str = "lapdepth_r18"
-    restorer: str | None = None  # a kpn checkpoint put in front (frozen)
+    restorer: str | None = None  # a kpn checkpoint or "pretrained:NAME" put in front (frozen)
+    # End to end: train the restorer too, on silog + restoration_weight * L1(restored, clean),
+    # at its own learning rate (small: it starts trained, and depth gradients alone would let
+    # it drift from restoring towards whatever helps the depth model).
+    finetune_restorer: bool = False
+    restorer_lr: float = 1e-5
+    restoration_weight: float = 1.0
+    depth_fog: bool = False  # training rain's fog from the scene depth: td = exp(-fog_lambda * d)
+    init: str | None = None  # start the depth model from this depth checkpoint (a fine-tune)
     data: str = "scenes"  # "scenes" or "kitti"
     raw_root: str | None = None
     gt_root: str | None = None
@@ -153,14 +164,27 @@ def evaluate(
 
 
 def build_model(config: DepthTrainConfig, device: torch.device) -> KPNDepth:
-    """The depth model from the registry, behind the restorer checkpoint if one is given."""
+    """The depth model (fresh, or ``init``'s weights) behind the restorer if one is given."""
     depth_model = MODELS.create(config.model, max_depth=config.max_depth)
-    restorer = None
-    if config.restorer:
-        import kpn
+    if config.init:
+        state = load_checkpoint(config.init)
+        if state.get("model") != config.model:
+            raise ValueError(
+                f"init: {config.init!r} holds a {state.get('model')!r} model, not {config.model!r}"
+            )
+        depth_model.load_state_dict(state["state_dict"])
+    if config.finetune_restorer and not config.restorer:
+        raise ValueError("finetune_restorer: needs a restorer (--restorer)")
+    restorer = load_restorer(config.restorer) if config.restorer else None
+    return KPNDepth(depth_model, restorer, freeze_restorer=not config.finetune_restorer).to(device)
 
-        restorer = load_model(load_checkpoint(config.restorer), kpn.MODELS)
-    return KPNDepth(depth_model, restorer).to(device)
+
+def param_groups(config: DepthTrainConfig, model: KPNDepth) -> list[dict[str, Any]]:
+    """The depth model at ``lr``; a fine-tuned restorer at ``restorer_lr``."""
+    groups = [{"params": list(model.depth_model.parameters()), "lr": config.lr}]
+    if config.finetune_restorer:
+        groups.append({"params": list(model.restorer.parameters()), "lr": config.restorer_lr})
+    return groups
 
 
 def train(config: DepthTrainConfig) -> dict[str, Any]:
@@ -170,9 +194,8 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
     torch.manual_seed(config.seed + dist.rank)  # per-rank rain and augmentation draws
     model = prepare_model(build_model(config, dist.device), config.channels_last)
     precision = Precision(config.amp, dist.device.type)
-    trainable = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.AdamW(
-        trainable,
+        param_groups(config, model),
         lr=config.lr,
         weight_decay=config.weight_decay,
         **fused_optimizer_options(dist.device),
@@ -193,15 +216,18 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
     def compute_loss(step: int) -> Tensor:
         clean, depth = batches.get(step)
         with torch.no_grad():
-            rainy = rain(clean)
+            rainy = rain(clean, depth=depth) if config.depth_fog else rain(clean)
         if config.channels_last:
             rainy = rainy.contiguous(memory_format=torch.channels_last)
         with precision.autocast():
-            pred = wrapped(rainy)
+            pred, restored = wrapped(rainy, return_restored=True)
         pred = pred.float()  # the loss in float32
         loss = silog_loss(pred, depth)
         if config.gradient_weight:
             loss = loss + config.gradient_weight * gradient_loss(pred, depth)
+        if config.finetune_restorer:
+            restoration = (restored.float() - clean).abs().mean()
+            loss = loss + config.restoration_weight * restoration
         return loss
 
     def evaluate_now(step: int) -> None:
@@ -233,7 +259,10 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
 
 def _training_state(config, model, optimizer, scheduler, step, scaler) -> dict[str, Any]:
     state = training_state(model.depth_model, optimizer, scheduler, step, asdict(config), scaler)
-    return state | {"restorer": config.restorer}
+    state["restorer"] = config.restorer
+    if config.finetune_restorer:  # the restorer trained too: its weights belong to this run
+        state["restorer_state"] = model_state(model.restorer)
+    return state
 
 
 def _maybe_resume(config, model, optimizer, scheduler, device, rank, scaler=None) -> int:
@@ -244,6 +273,8 @@ def _maybe_resume(config, model, optimizer, scheduler, device, rank, scaler=None
         raise ValueError(
             f"resume: the checkpoint holds a {state.get('model')!r} model, not {config.model!r}"
         )
+    if config.finetune_restorer:
+        model.restorer.load_state_dict(state["restorer_state"]["state_dict"])
     return restore_training(
         state, model.depth_model, optimizer, scheduler, config.seed, rank, scaler
     )

@@ -1,20 +1,23 @@
 """Reproduce the paper's three tables on the embedded LaneScenes (no download), or on KITTI.
 
-    python examples/reproduce_paper.py --quick                    # CPU, about 10 minutes
+    python examples/reproduce_paper.py --quick                    # CPU, about 15 minutes
     python examples/reproduce_paper.py --device cuda              # full size: paper networks, GPU
     python examples/reproduce_paper.py --device cuda --kitti-raw RAW --kitti-gt GT \
         --split train.txt --eval-split eval.txt
 
-Trains KPN and DLKPN on rain synthesised on the fly, LapDepth on clean and on rained scenes,
-then writes OUT/README.md (tables, figures, the paper's numbers beside ours), OUT/results.json
-and the figures. Rerunning resumes unfinished runs and re-evaluates.
+Trains KPN, DLKPN and the baselines on rain synthesised on the fly (quick mode: the shipped
+KPN/DLKPN weights), LapDepth clean, with rain, with depth-guided fog rain, behind the frozen
+KPN and DLKPN, and KPNDepth(D) fine-tuned end to end; then writes OUT/README.md (tables,
+figures, the paper's numbers beside ours), OUT/results.json and the figures. Rerunning resumes
+unfinished runs and re-evaluates.
 """
 
 import argparse
 import shlex
 import sys
 
-from depth.reproduce import ReproduceConfig, evaluate_all, plan, report, train_all
+from depth.report import report
+from depth.reproduce import ReproduceConfig, evaluate_all, plan, train_all
 
 
 def main() -> None:

@@ -3,6 +3,10 @@
     python examples/train_depth.py --quick                                   # CPU, about 2 minutes
     python examples/train_depth.py --model lapdepth_r50 --device cuda --steps 20000 --batch 8
     python examples/train_depth.py --restorer runs/dlkpn/checkpoints/ckpt_00010000.pt   # KPNDepth
+    python examples/train_depth.py --quick --restorer pretrained:dlkpn_t      # shipped weights
+    python examples/train_depth.py --quick --restorer pretrained:dlkpn_t --finetune-restorer \
+        --init runs/depth/checkpoints/ckpt_00000300.pt                         # end to end
+    python examples/train_depth.py --quick --depth-fog      # fog from the scene's real distance
     python examples/train_depth.py --data kitti --raw-root RAW --gt-root GT --split train.txt \
         --eval-split eval.txt
     torchrun --nproc_per_node 4 examples/train_depth.py --device cuda ...    # DDP, unchanged
@@ -23,7 +27,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_training_arguments(parser, defaults)
     parser.add_argument("--model", default=defaults.model, choices=list_models())
-    parser.add_argument("--restorer", help="a kpn checkpoint to put in front, frozen")
+    parser.add_argument("--restorer", help="a kpn checkpoint or 'pretrained:NAME' in front")
+    parser.add_argument(
+        "--finetune-restorer", action="store_true", help="train the restorer too (end to end)"
+    )
+    parser.add_argument("--restorer-lr", type=float, help="its learning rate (default 1e-5)")
+    parser.add_argument(
+        "--restoration-weight", type=float, help="weight of L1(restored, clean) (default 1)"
+    )
+    parser.add_argument("--depth-fog", action="store_true", help="fog from the scene depth")
+    parser.add_argument("--init", help="start the depth model from a depth checkpoint")
     parser.add_argument("--data", default=defaults.data, choices=["scenes", "kitti"])
     parser.add_argument("--raw-root")
     parser.add_argument("--gt-root")

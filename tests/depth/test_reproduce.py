@@ -2,12 +2,12 @@
 
 import json
 
+from depth.report import report
 from depth.reproduce import (
     ReproduceConfig,
     ShippedRestorer,
     evaluate_all,
     plan,
-    report,
     train_all,
 )
 
@@ -34,10 +34,17 @@ def test_reproduce_writes_tables_figures_and_report(tmp_path):
         "baseline_drsformer_t",
         "lapdepth_clean",
         "lapdepth_rain",
+        "lapdepth_depth_fog",
+        "kpndepth_s",
+        "kpndepth_d",
+        "kpndepth_d_joint",
     }
     assert runs["baseline_prn_r"].lr is None  # the trainer takes PReNet's own recipe
     assert runs["lapdepth_clean"].rain == "none" and runs["lapdepth_rain"].rain == "rainkitti"
     assert runs["kpn"] == ShippedRestorer("kpn_t") and runs["dlkpn"] == ShippedRestorer("dlkpn_t")
+    joint = runs["kpndepth_d_joint"]
+    assert joint.finetune_restorer and joint.init == "run:kpndepth_d"
+    assert runs["kpndepth_s"].restorer == "run:kpn" and runs["lapdepth_depth_fog"].depth_fog
     shrink(runs, steps=2)
     train_all(runs)
     results = evaluate_all(config, runs)
@@ -49,10 +56,13 @@ def test_reproduce_writes_tables_figures_and_report(tmp_path):
         "DLKPN",
         "DLKPN (adaptive)",
     ]
-    assert len(results["table2"]) == 5 and all(r["n_images"] == 8 for r in results["table2"])
+    table2 = results["table2"]
+    assert len(table2) == 9 and all(r["n_images"] == 8 for r in table2)
+    assert all("fog_abs_rel" in r for r in table2[:-1]) and "fog_abs_rel" not in table2[-1]
     path = report(config, runs, results, "python examples/reproduce_paper.py --quick")
     text = path.read_text()
     assert "KPNDepth(D)" in text and "(paper)" in text and "--quick" in text
+    assert "The paper's order" in text and "Joint fine-tuning" in text and "depth-guided" in text
     for figure in ("restoration.png", "depth_maps.png"):
         assert (tmp_path / figure).stat().st_size > 0
     assert json.loads((tmp_path / "results.json").read_text())["table2"][0]["abs_rel"] > 0
@@ -76,7 +86,9 @@ def test_reproduce_on_a_kitti_layout(tmp_path):
     )
     runs = plan(config)
     assert runs["lapdepth_clean"].data == "kitti" and runs["kpn"].data == f"folder:{raw}"
-    runs = {k: v for k, v in runs.items() if not k.startswith("baseline_")}  # covered above
+    assert "lapdepth_depth_fog" not in runs  # sparse LiDAR depth: no depth-guided fog
+    keep = ("kpn", "dlkpn", "lapdepth_clean", "lapdepth_rain")  # the rest is covered above
+    runs = {k: v for k, v in runs.items() if k in keep}
     shrink(runs, steps=1, workers=0, batch=2)
     train_all(runs)
     results = evaluate_all(config, runs)

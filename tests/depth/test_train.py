@@ -79,3 +79,82 @@ def test_skip_nonfinite_counts_and_keeps_weights(tmp_path, monkeypatch):
     assert all(
         torch.isfinite(v).all() for v in state["state_dict"].values() if v.is_floating_point()
     )
+
+
+def _restorer_checkpoint(tmp_path):
+    from kpn import create_model
+    from kpn.engine import model_state, save_checkpoint
+
+    torch.manual_seed(0)
+    return save_checkpoint(tmp_path / "restorer", model_state(create_model("kpn_t")) | {"step": 0})
+
+
+def test_finetune_restorer_trains_both_and_resumes_exactly(tmp_path):
+    restorer = str(_restorer_checkpoint(tmp_path))
+    config = dict(steps=4, ckpt_every=2, eval_every=100, keep=5, restorer=restorer)
+    config |= dict(finetune_restorer=True, restorer_lr=1e-3)
+    train(tiny(tmp_path / "full", **config))
+    start = load_checkpoint(restorer)["state_dict"]
+    end = load_checkpoint(tmp_path / "full" / "checkpoints" / "ckpt_00000004.pt")
+    assert end["restorer"] == restorer and end["config"]["restorer_lr"] == 1e-3
+    moved = [not torch.equal(start[k], v) for k, v in end["restorer_state"]["state_dict"].items()]
+    assert any(moved)  # the restorer learned; a frozen one would not move
+    resumed = tmp_path / "resumed"
+    (resumed / "checkpoints").mkdir(parents=True)
+    shutil.copy(tmp_path / "full" / "checkpoints" / "ckpt_00000002.pt", resumed / "checkpoints")
+    train(tiny(resumed, **config, resume="auto"))
+    again = load_checkpoint(resumed / "checkpoints" / "ckpt_00000004.pt")
+    for part in ("state_dict",):
+        for name, value in end[part].items():
+            torch.testing.assert_close(again[part][name], value, rtol=0, atol=0, msg=name)
+    for name, value in end["restorer_state"]["state_dict"].items():
+        torch.testing.assert_close(
+            again["restorer_state"]["state_dict"][name], value, rtol=0, atol=0, msg=name
+        )
+
+
+def test_pipeline_from_a_finetuned_checkpoint_carries_its_restorer(tmp_path):
+    from depth.framework import KPNDepth
+
+    restorer = str(_restorer_checkpoint(tmp_path))
+    config = dict(steps=2, ckpt_every=2, eval_every=100, restorer=restorer)
+    train(tiny(tmp_path, **config, finetune_restorer=True, restorer_lr=1e-3))
+    pipeline = KPNDepth.from_checkpoints(tmp_path / "checkpoints" / "ckpt_00000002.pt")
+    saved = load_checkpoint(tmp_path / "checkpoints" / "ckpt_00000002.pt")["restorer_state"]
+    for name, value in pipeline.restorer.state_dict().items():
+        torch.testing.assert_close(value, saved["state_dict"][name])
+
+
+def test_frozen_restorer_does_not_move_and_is_not_saved(tmp_path):
+    restorer = str(_restorer_checkpoint(tmp_path))
+    train(tiny(tmp_path, steps=2, ckpt_every=2, eval_every=100, restorer=restorer))
+    state = load_checkpoint(tmp_path / "checkpoints" / "ckpt_00000002.pt")
+    assert "restorer_state" not in state and state["restorer"] == restorer
+
+
+def test_finetune_without_a_restorer_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="finetune_restorer"):
+        train(tiny(tmp_path, steps=1, finetune_restorer=True))
+
+
+def test_depth_fog_rains_with_the_scene_depth(tmp_path, monkeypatch):
+    calls = []
+    original = trainer.RCFLaneAug.forward
+
+    def spy(self, *args, **kwargs):
+        calls.append(kwargs.get("depth"))
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(trainer.RCFLaneAug, "forward", spy)
+    train(tiny(tmp_path, steps=2, eval_every=100, ckpt_every=100, depth_fog=True))
+    assert len(calls) == 2 and all(d is not None and d.shape[1] == 1 for d in calls)
+
+
+def test_init_starts_from_a_depth_checkpoint(tmp_path):
+    train(tiny(tmp_path / "a", steps=2, ckpt_every=2, eval_every=100))
+    init = str(tmp_path / "a" / "checkpoints" / "ckpt_00000002.pt")
+    model = trainer.build_model(tiny(tmp_path / "b", init=init), torch.device("cpu"))
+    for name, value in model.depth_model.state_dict().items():
+        torch.testing.assert_close(value, load_checkpoint(init)["state_dict"][name], msg=name)
+    with pytest.raises(ValueError, match="init"):
+        trainer.build_model(tiny(tmp_path / "c", init=init, model="lapdepth_r34"), "cpu")

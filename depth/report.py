@@ -1,0 +1,206 @@
+"""The reproduction's report: ``OUT/README.md``, our tables with the paper's beside.
+
+Findings are computed from the numbers, so the text can never disagree with them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import kpn.pretrained as kpn_pretrained
+from depth.reproduce import ReproduceConfig, ShippedRestorer
+from kpn.engine import JsonlLogger
+from kpn.evaluation import TABLE_HEADER, format_table
+
+DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
+PAPER_TABLE1 = [  # the paper's Table 1/3, on its own RainKITTI (not reproducible here)
+    ("DRSformer", 0.708, 22.381, 754.72),
+    ("PReNet", 0.685, 16.491, 95.35),
+    ("PRN", 0.684, 16.440, 33.05),
+    ("EfDeRain (KPN)", 0.699, 21.999, 68.54),
+    ("DLKPN", 0.941, 30.601, 152.89),
+]
+PAPER_TABLE2 = [  # the paper's Table 2: LapDepth (ResNeXt-101) on RainKITTI
+    ("LapDepth", 0.172, 1.383, 6.304, 0.298, 0.708, 0.846, 0.921),
+    ("KPNDepth(S)", 0.110, 0.715, 4.276, 0.202, 0.838, 0.930, 0.981),
+    ("KPNDepth(D)", 0.066, 0.447, 2.897, 0.136, 0.941, 0.977, 0.988),
+]
+
+
+def plot_curves(runs: dict[str, Any], path: Path) -> bool:
+    """Held-out PSNR of the restorers and training SILog of LapDepth vs step (needs matplotlib)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 3.5))
+    for name in ("kpn", "dlkpn"):
+        records = _restorer_history(runs[name])
+        left.plot(
+            [r["step"] for r in records],
+            [r["eval_psnr_of"] for r in records],
+            "o-",
+            label=runs[name].model,
+        )
+    left.set(xlabel="step", ylabel="held-out PSNR (dB)", title="restorers")
+    for name in (n for n in runs if n.startswith(("lapdepth_", "kpndepth_"))):
+        records = [r for r in JsonlLogger(Path(runs[name].out) / "log.jsonl").read() if "loss" in r]
+        right.plot([r["step"] for r in records], [r["loss"] for r in records], label=name)
+    right.set(xlabel="step", ylabel="training loss", title="depth runs")
+    for axes in (left, right):
+        axes.legend()
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return True
+
+
+def _restorer_history(run) -> list[dict[str, Any]]:
+    """Held-out evaluations of a restorer run (shipped weights keep theirs in the card)."""
+    if isinstance(run, ShippedRestorer):
+        records = kpn_pretrained.card(run.model).get("history", [])
+    else:
+        records = JsonlLogger(Path(run.out) / "log.jsonl").read()
+    return [r for r in records if "eval_psnr_of" in r]
+
+
+def _fmt(value: float, digits: int = 3) -> str:
+    return f"{value:.{digits}f}"
+
+
+DEPTH_HEADER = (
+    "| method | Abs Rel | Sq Rel | RMSE | RMSE log | δ<1.25 | δ<1.25² | δ<1.25³ |\n"
+    + "|---"
+    + "|---:" * 7
+    + "|"
+)
+
+
+def _table1(results: dict[str, Any]) -> list[str]:
+    lines = [
+        "## Table 1/3 — restoration (held-out scenes, fixed rain)",
+        "",
+        format_table(results["table1"]),
+    ]
+    threshold = results["adaptive_threshold"]
+    lines += [
+        "",
+        f"DLKPN's adaptive threshold, calibrated on separate scenes: {threshold:.4f}.",
+        "",
+    ]
+    lines += ["The paper's Table 1/3, on its RainKITTI with an RTX 4090 (not comparable):", ""]
+    lines += [TABLE_HEADER] + [
+        f"| {m} (paper) | {a:.3f} | {b:.3f} | {t:.2f} |" for m, a, b, t in PAPER_TABLE1
+    ]
+    return lines
+
+
+def _table2(results: dict[str, Any]) -> list[str]:
+    lines = ["## Table 2 — depth in the rain (the same held-out scenes, the same rain)", ""]
+    lines += [DEPTH_HEADER] + [
+        f"| {row['method']} | " + " | ".join(_fmt(row[k]) for k in DEPTH_METRICS) + " |"
+        for row in results["table2"]
+    ]
+    fogged = [row for row in results["table2"] if "fog_abs_rel" in row]
+    if fogged:
+        lines += ["", "The same pipelines on the same scenes and rain, with the fog following "]
+        lines[-1] += "the scenes' real distance (`td = exp(-fog_lambda * depth)`) instead:"
+        lines += ["", "| method | Abs Rel | RMSE | δ<1.25 |", "|---|---:|---:|---:|"]
+        lines += [
+            f"| {r['method']} | {_fmt(r['fog_abs_rel'])} | {_fmt(r['fog_rmse'])} | "
+            f"{_fmt(r['fog_a1'])} |"
+            for r in fogged
+        ]
+    lines += ["", "The paper's Table 2 (LapDepth ResNeXt-101 on its RainKITTI):", "", DEPTH_HEADER]
+    lines += [
+        f"| {r[0]} (paper) | " + " | ".join(_fmt(v) for v in r[1:]) + " |" for r in PAPER_TABLE2
+    ]
+    return lines
+
+
+def _findings(results: dict[str, Any]) -> list[str]:
+    """What the tables say, computed from them."""
+    psnr = {row["method"].split(" [")[0]: row["psnr"] for row in results["table1"]}
+    dl_vs_kpn = psnr["DLKPN"] - psnr["KPN"]
+    lines = ["## What the numbers say", ""]
+    lines.append(
+        f"- Restoration gains {psnr['KPN'] - psnr['rainy input']:+.2f} dB (KPN) and "
+        f"{psnr['DLKPN'] - psnr['rainy input']:+.2f} dB (DLKPN) over the rainy input; DLKPN "
+        + (
+            f"beats KPN by {dl_vs_kpn:.2f} dB."
+            if dl_vs_kpn > 0
+            else f"does not beat KPN here ({dl_vs_kpn:+.2f} dB)."
+        )
+    )
+    return lines + _depth_findings(results["table2"])
+
+
+def _depth_findings(table2: list[dict[str, Any]]) -> list[str]:
+    """The paper's order, and the distances to the rain-trained and the clean LapDepth."""
+    rel = {row["method"]: row["abs_rel"] for row in table2}
+    by_run = {row["run"]: row["abs_rel"] for row in table2}  # unique for the kpndepth_* runs
+    rainy = rel["LapDepth (trained clean) on rainy input"]
+    lines = [f"- Lowest Abs Rel: {min(table2, key=lambda row: row['abs_rel'])['method']}."]
+    if {"kpndepth_s", "kpndepth_d"} <= set(by_run):
+        s, d = by_run["kpndepth_s"], by_run["kpndepth_d"]
+        order = rainy > s > d
+        lines.append(
+            f"- The paper's order, LapDepth > KPNDepth(S) > KPNDepth(D) in Abs Rel (depth "
+            f"trained behind the restorers): {rainy:.3f} / {s:.3f} / {d:.3f}, "
+            + ("holds." if order else "does not hold.")
+        )
+        lines.append(
+            f"- KPNDepth(D) (trained behind DLKPN) vs LapDepth trained with rain: "
+            f"{d - rel['LapDepth trained with RCFLaneAug rain']:+.3f} Abs Rel; vs the clean "
+            f"upper bound: {d - rel['LapDepth on clean input (upper bound)']:+.3f}."
+        )
+    if "kpndepth_d_joint" in by_run and "kpndepth_d" in by_run:
+        change = by_run["kpndepth_d_joint"] - by_run["kpndepth_d"]
+        lines.append(f"- Joint fine-tuning changes KPNDepth(D)'s Abs Rel by {change:+.3f}.")
+    fog = {row["run"]: row for row in table2 if "fog_abs_rel" in row}
+    if "lapdepth_depth_fog" in fog:
+        a, b = fog["lapdepth_depth_fog"], fog["lapdepth_rain"]
+        lines.append(
+            "- Training on depth-guided fog vs central fog: Abs Rel "
+            f"{a['abs_rel'] - b['abs_rel']:+.3f} on the central-fog test rain, "
+            f"{a['fog_abs_rel'] - b['fog_abs_rel']:+.3f} on depth-guided fog test rain."
+        )
+    return lines
+
+
+def report(
+    config: ReproduceConfig, runs: dict[str, Any], results: dict[str, Any], command: str
+) -> Path:
+    """Write ``out/README.md``: our tables and figures, the command, the paper's numbers beside."""
+    data = (
+        "KITTI (the given split)" if config.kitti_raw else "procedural LaneScenes, `rainkitti` rain"
+    )
+    trained = ", ".join(
+        f"{name} = `{run.model}` ({run.steps} steps"
+        + (", shipped weights)" if isinstance(run, ShippedRestorer) else ")")
+        for name, run in runs.items()
+    )
+    lines = [f"# KPNDepth reproduction{' (quick CPU run)' if config.quick else ''}", ""]
+    lines += [f"Made by `{command}` (seed {config.seed}); data: {data}; runs: {trained}.", ""]
+    lines += [
+        *_table1(results),
+        "",
+        *_table2(results),
+        "",
+        *_findings(results),
+        "",
+        "## Figures",
+        "",
+    ]
+    lines += ["Rainy | KPN | DLKPN | clean:", "", "![restoration](restoration.png)", ""]
+    columns = " | ".join(r["method"] for r in results["table2"])
+    lines += [f"Rainy image | {columns} | ground truth:", "", "![depth maps](depth_maps.png)", ""]
+    if plot_curves(runs, Path(config.out) / "training_curves.png"):
+        lines += ["Training curves:", "", "![curves](training_curves.png)", ""]
+    path = Path(config.out) / "README.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
