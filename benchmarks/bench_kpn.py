@@ -153,35 +153,41 @@ TRAINING_VARIANTS = {  # the ablation's rows: registry name, keyword arguments
 def training_steps(repeats: int, device: str, size=(96, 320), batch: int = 4) -> None:
     """ms per restorer training step (forward, loss, backward, fused Adam) on one rained batch.
 
-    Columns: float32, bf16 autocast, channels-last (float32), as the trainers' --amp and
-    --channels-last run them.
+    Columns: float32, bf16 autocast, channels-last (float32), torch.compile (float32), as the
+    trainers' --amp, --channels-last and --compile run them (compile time excluded: warm-up).
     """
     torch.manual_seed(0)
     clean = torch.rand(batch, 3, *size, device=device)
     rainy = (clean * 0.7 + 0.2).clamp(0, 1)
     print(f"restorer training step, batch {batch} x {size[0]}x{size[1]}, {device}")
-    print(f"{'variant':<24}{'fp32 ms':>10}{'bf16 ms':>10}{'ch-last ms':>12}")
+    print(f"{'variant':<24}{'fp32 ms':>10}{'bf16 ms':>10}{'ch-last ms':>12}{'compile ms':>12}")
     base = None
     for label, (name, kwargs) in TRAINING_VARIANTS.items():
         row = []
-        for amp, channels_last in (("off", False), ("bf16", False), ("off", True)):
+        for amp, channels_last, compiled in (
+            ("off", False, False),
+            ("bf16", False, False),
+            ("off", True, False),
+            ("off", False, True),
+        ):
             model = prepare_model(kpn.create_model(name, **kwargs).to(device), channels_last)
+            call = torch.compile(model) if compiled else model
             recipe, precision = kpn.recipe(name), Precision(amp, torch.device(device).type)
             optimizer = recipe.build_optimizer(
                 model.parameters(), **fused_optimizer_options(device)
             )
             x = rainy.contiguous(memory_format=torch.channels_last) if channels_last else rainy
 
-            def step(model=model, optimizer=optimizer, precision=precision, recipe=recipe, x=x):
+            def step(call=call, optimizer=optimizer, precision=precision, recipe=recipe, x=x):
                 with precision.autocast():
-                    stages = forward_stages(model.train(), x)
+                    stages = forward_stages(call.train(), x)
                 loss = recipe.loss({k: v.float() for k, v in stages.items()}, clean, None)
                 optimizer.zero_grad(set_to_none=True)
                 precision.backward_and_step(loss, optimizer)
 
             row.append(best_ms(step, repeats, device))
         base = base or row[0]
-        cells = "".join(f"{ms:>10.1f}" for ms in row[:2]) + f"{row[2]:>12.1f}"
+        cells = "".join(f"{ms:>10.1f}" for ms in row[:2]) + f"{row[2]:>12.1f}{row[3]:>12.1f}"
         print(f"{label:<24}{cells}  (fp32 {row[0] / base:.2f}x kpn_t)")
 
 

@@ -16,7 +16,6 @@ from typing import Any
 
 import torch
 from torch import Tensor, nn
-from torch.nn.parallel import DistributedDataParallel
 
 from depth.data import KITTIDepth, LaneScenes
 from depth.framework import KPNDepth
@@ -41,6 +40,7 @@ from kpn.engine import (
     save_checkpoint,
     setup_distributed,
     training_state,
+    wrap_for_training,
 )
 from kpn.evaluation import load_restorer
 from kpn.train import HELD_OUT_RAIN_SEED, HELD_OUT_SEED_OFFSET, SCENE_POOL
@@ -88,6 +88,7 @@ class DepthTrainConfig:
     skip_nonfinite: bool = False  # skip (and count) NaN/inf steps instead of stopping
     amp: str = "off"  # "bf16" or "fp16": autocast the model (fp16 adds a GradScaler)
     channels_last: bool = False  # channels-last memory layout for the model and its input
+    compile: bool = False  # torch.compile the model for the training step (not for evaluation)
     rank_logs: bool = False  # every rank logs its own loss and final weights (DDP diagnostics)
 
     @classmethod
@@ -204,7 +205,7 @@ def train(config: DepthTrainConfig) -> dict[str, Any]:
     step = _maybe_resume(
         config, model, optimizer, scheduler, dist.device, dist.rank, precision.scaler
     )
-    wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model
+    wrapped = wrap_for_training(model, dist, config.compile)
     batches = (kitti_batches if config.data == "kitti" else scene_batches)(config, dist)
     rain = RCFLaneAug.from_preset(config.rain).to(dist.device)
     logger = JsonlLogger(out / "log.jsonl", enabled=dist.is_main)

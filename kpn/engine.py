@@ -22,6 +22,7 @@ from typing import Any
 import torch
 import torch.distributed as dist
 from torch import Tensor, nn
+from torch.nn.parallel import DistributedDataParallel
 
 __all__ = [
     "AMP_MODES",
@@ -340,6 +341,23 @@ class Precision:
 def prepare_model(model: nn.Module, channels_last: bool) -> nn.Module:
     """Move ``model`` to the channels-last memory layout when asked (in place)."""
     return model.to(memory_format=torch.channels_last) if channels_last else model
+
+
+def wrap_for_training(model: nn.Module, dist: Distributed, compile: bool = False) -> nn.Module:
+    """What the training step calls: ``model`` under DDP when distributed, then compiled if asked.
+
+    Checkpoints keep saving ``model`` itself, so their keys never carry ``module.`` or
+    ``_orig_mod.`` prefixes; evaluation calls ``model`` too (eager: no recompiles for other
+    shapes).
+    """
+    wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model
+    return torch.compile(wrapped) if compile else wrapped
+
+
+def unwrapped(model: nn.Module) -> nn.Module:
+    """The module inside a ``torch.compile`` and/or DDP wrapper."""
+    model = getattr(model, "_orig_mod", model)  # torch.compile's OptimizedModule
+    return model.module if isinstance(model, DistributedDataParallel) else model
 
 
 def resume_state(
@@ -693,4 +711,7 @@ def add_training_arguments(parser, defaults: Any) -> None:
     parser.add_argument("--amp", choices=sorted(AMP_MODES), help="autocast the model (off)")
     parser.add_argument(
         "--channels-last", action="store_true", default=None, help="channels-last memory layout"
+    )
+    parser.add_argument(
+        "--compile", action="store_true", default=None, help="torch.compile the training step"
     )

@@ -15,7 +15,6 @@ from typing import Any
 import torch
 from kornia.io import ImageLoadType, load_image
 from torch import Tensor, nn
-from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import Dataset
 
 import kpn
@@ -36,6 +35,8 @@ from kpn.engine import (
     save_checkpoint,
     setup_distributed,
     training_state,
+    unwrapped,
+    wrap_for_training,
 )
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
@@ -82,6 +83,7 @@ class RestorerTrainConfig:
     skip_nonfinite: bool = False  # skip (and count) NaN/inf steps instead of stopping
     amp: str = "off"  # "bf16" or "fp16": autocast the model (fp16 adds a GradScaler)
     channels_last: bool = False  # channels-last memory layout for the model and its input
+    compile: bool = False  # torch.compile the model for the training step (not for evaluation)
     rank_logs: bool = False  # every rank logs its own loss and final weights (DDP diagnostics)
 
     @classmethod
@@ -212,8 +214,7 @@ def held_out_set(
 
 def forward_stages(model: nn.Module, rainy: Tensor) -> dict[str, Tensor]:
     """``{"om", "of"}`` for a DLKPN, ``{"of"}`` for a single-layer restorer."""
-    inner = model.module if isinstance(model, DistributedDataParallel) else model
-    if isinstance(inner, DLKPN):
+    if isinstance(unwrapped(model), DLKPN):
         return model(rainy, return_stages=True)
     return {"of": model(rainy)}
 
@@ -263,7 +264,7 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
         optimizer, config.steps, eta_min=lr / 100
     )
     step = _maybe_resume(config, model, optimizer, scheduler, dist, precision.scaler)
-    wrapped = DistributedDataParallel(model) if dist.world_size > 1 else model
+    wrapped = wrap_for_training(model, dist, config.compile)
     batches = clean_batches(config, dist, scene_factory)
     rain = RCFLaneAug.from_preset(config.rain, p=1 - config.clean_fraction).to(dist.device)
     logger = JsonlLogger(out / "log.jsonl", enabled=dist.is_main)

@@ -1,4 +1,4 @@
-"""Mixed precision and channels-last in the trainers: finite, and close to float32."""
+"""Mixed precision, channels-last and torch.compile in the trainers: close to float32 eager."""
 
 import pytest
 import torch
@@ -9,9 +9,9 @@ from kpn.train import RestorerTrainConfig, train
 from rainaug import RCFLaneAug
 
 
-def first_losses(tmp_path, name, **options):
+def first_losses(tmp_path, name, model="dlkpn_t", **options):
     config = RestorerTrainConfig.quick(
-        model="dlkpn_t", crop=(32, 64), steps=2, batch=2, log_every=1, eval_every=2,
+        model=model, crop=(32, 64), steps=2, batch=2, log_every=1, eval_every=2,
         ckpt_every=2, eval_size=2, workers=0, out=str(tmp_path / name), **options,
     )  # fmt: skip
     train(config, scene_factory=LaneScenes)
@@ -30,6 +30,14 @@ def test_bf16_fp16_and_channels_last_train_close_to_float32(tmp_path):
         assert abs(losses[0] - reference[0]) <= tolerance * abs(reference[0]), name
     state = load_checkpoint(tmp_path / "fp16" / "checkpoints" / "ckpt_00000002.pt")
     assert state["scaler"]["scale"] > 0  # fp16's loss scale resumes with the run
+
+
+def test_compiled_training_matches_eager_and_saves_plain_keys(tmp_path):
+    reference = first_losses(tmp_path, "eager", model="kpn_t")  # kpn_t: the shortest compile
+    losses = first_losses(tmp_path, "compiled", model="kpn_t", compile=True)
+    torch.testing.assert_close(torch.tensor(losses), torch.tensor(reference), rtol=1e-3, atol=1e-5)
+    state = load_checkpoint(tmp_path / "compiled" / "checkpoints" / "ckpt_00000002.pt")
+    assert not any(k.startswith(("_orig_mod.", "module.")) for k in state["state_dict"])
 
 
 def test_rain_stays_float32_under_autocast():
