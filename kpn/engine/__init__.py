@@ -1,0 +1,71 @@
+"""Training machinery shared by the restorer and depth trainers, one module per job.
+
+``registry`` (named model variants), ``checkpoint`` (atomic saves, exact resume, RNG),
+``distributed`` (torchrun/DDP set-up), ``precision`` (AMP, channels-last, compile, fused
+optimisers), ``logs`` (rank-0 JSON lines, progress bar), ``sources`` (step-addressed batches),
+``loop`` (the training loop) and ``cli`` (the shared command line). It lives in ``kpn`` because
+the dependency direction is ``rainaug <- kpn <- depth``: the depth trainer reuses it, the
+restorer trainer owns it. Everything public is importable from ``kpn.engine`` directly.
+"""
+
+from kpn.engine.checkpoint import (
+    CheckpointError,
+    capture_rng,
+    latest_checkpoint,
+    load_checkpoint,
+    load_model,
+    model_state,
+    restore_rng,
+    restore_training,
+    resume_state,
+    save_checkpoint,
+    training_state,
+)
+from kpn.engine.cli import add_training_arguments, config_from_args, parse_size
+from kpn.engine.distributed import Distributed, setup_distributed
+from kpn.engine.logs import JsonlLogger, progress_bar
+from kpn.engine.loop import LoopSettings, StopRequest, run_loop, weight_fingerprint
+from kpn.engine.precision import (
+    AMP_MODES,
+    Precision,
+    fused_optimizer_options,
+    prepare_model,
+    unwrapped,
+    wrap_for_training,
+)
+from kpn.engine.registry import Registry
+from kpn.engine.sources import StepLoader, StepScenes
+
+__all__ = [
+    "AMP_MODES",
+    "CheckpointError",
+    "Distributed",
+    "JsonlLogger",
+    "LoopSettings",
+    "Precision",
+    "Registry",
+    "StepLoader",
+    "StepScenes",
+    "StopRequest",
+    "add_training_arguments",
+    "capture_rng",
+    "config_from_args",
+    "fused_optimizer_options",
+    "latest_checkpoint",
+    "load_checkpoint",
+    "load_model",
+    "model_state",
+    "parse_size",
+    "prepare_model",
+    "progress_bar",
+    "restore_rng",
+    "restore_training",
+    "resume_state",
+    "run_loop",
+    "save_checkpoint",
+    "setup_distributed",
+    "training_state",
+    "unwrapped",
+    "weight_fingerprint",
+    "wrap_for_training",
+]

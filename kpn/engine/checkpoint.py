@@ -1,0 +1,166 @@
+"""Atomic checkpoints, model rebuilding from them, RNG capture and exact resume."""
+
+from __future__ import annotations
+
+import os
+import random
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from kpn.engine.registry import Registry
+
+
+class CheckpointError(RuntimeError):
+    """A checkpoint that cannot be read or does not fit the model."""
+
+
+def save_checkpoint(folder: str | Path, state: Mapping[str, Any], keep: int = 3) -> Path:
+    """Write ``folder/ckpt_{step:08d}.pt`` atomically and keep only the newest ``keep`` of them.
+
+    The file is written under a temporary name and renamed (``os.replace``), so a crash leaves
+    either the previous checkpoint or the new one, never half of one. Older files are removed
+    only after the new one is in place.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"ckpt_{int(state.get('step', 0)):08d}.pt"
+    tmp = folder / f".{path.name}.tmp"
+    torch.save(dict(state), tmp)
+    os.replace(tmp, path)
+    for old in sorted(folder.glob("ckpt_*.pt"))[:-keep] if keep > 0 else []:
+        old.unlink(missing_ok=True)
+    return path
+
+
+def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Load with ``weights_only=True``; a missing or corrupt file raises ``CheckpointError``."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint: no file at {path}")
+    try:
+        state = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as error:  # truncated zip, pickle garbage, wrong format
+        raise CheckpointError(f"checkpoint: {path} is corrupt or truncated ({error})") from error
+    if not isinstance(state, dict):
+        raise CheckpointError(f"checkpoint: {path} holds a {type(state).__name__}, expected a dict")
+    return state
+
+
+def latest_checkpoint(folder: str | Path) -> Path | None:
+    """The newest readable ``ckpt_*.pt`` in ``folder`` (a corrupt newest one falls back)."""
+    for path in sorted(Path(folder).glob("ckpt_*.pt"), reverse=True):
+        try:
+            load_checkpoint(path)
+        except CheckpointError as error:
+            warnings.warn(f"skipping an unreadable checkpoint: {error}", stacklevel=2)
+            continue
+        return path
+    return None
+
+
+def model_state(model: nn.Module) -> dict[str, Any]:
+    """What a checkpoint needs to rebuild ``model``: registry name, kwargs and weights."""
+    model = model.module if hasattr(model, "module") else model
+    return {
+        "model": getattr(model, "registry_name", type(model).__name__),
+        "model_kwargs": getattr(model, "registry_kwargs", {}),
+        "state_dict": model.state_dict(),
+    }
+
+
+def load_model(state: Mapping[str, Any], registry: Registry) -> nn.Module:
+    """Rebuild a model from :func:`model_state`'s dict; a mismatched architecture raises."""
+    for key in ("model", "state_dict"):
+        if key not in state:
+            raise CheckpointError(
+                f"checkpoint: missing {key!r}; is this a {registry.family} checkpoint?"
+            )
+    if state["model"] not in registry.names():
+        raise CheckpointError(
+            f"checkpoint: holds a {state['model']!r} model, not a {registry.family} model "
+            f"({', '.join(registry.names())})"
+        )
+    model = registry.create(state["model"], **state.get("model_kwargs", {}))
+    try:
+        model.load_state_dict(state["state_dict"])
+    except RuntimeError as error:
+        raise CheckpointError(
+            f"checkpoint: weights do not fit {state['model']}: {error}"
+        ) from error
+    return model
+
+
+def capture_rng() -> dict[str, Any]:
+    """Every RNG state our training steps draw from (python, torch CPU and CUDA)."""
+    state = {"python": random.getstate(), "torch": torch.get_rng_state()}
+    if torch.cuda.is_available():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def restore_rng(state: Mapping[str, Any]) -> None:
+    """Inverse of :func:`capture_rng`."""
+    random.setstate(state["python"])
+    torch.set_rng_state(state["torch"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def resume_state(
+    resume: str | None, out: str | Path, device: torch.device
+) -> dict[str, Any] | None:
+    """The checkpoint to resume from: a path, ``"auto"`` (newest in ``out/checkpoints``) or None."""
+    if resume is None:
+        return None
+    path = latest_checkpoint(Path(out) / "checkpoints") if resume == "auto" else Path(resume)
+    return None if path is None else load_checkpoint(path, map_location=device)
+
+
+def restore_training(
+    state: Mapping[str, Any],
+    model: nn.Module,
+    optimizer,
+    scheduler,
+    seed: int,
+    rank: int,
+    scaler=None,
+) -> int:
+    """Load weights, optimiser, scheduler and RNG from ``state``; returns the step to continue at.
+
+    The saved RNG state is rank 0's; other ranks reseed from (seed, rank, step), so each keeps a
+    distinct and reproducible stream.
+    """
+    model.load_state_dict(state["state_dict"])
+    optimizer.load_state_dict(state["optimizer"])
+    scheduler.load_state_dict(state["scheduler"])
+    if scaler is not None and state.get("scaler"):
+        scaler.load_state_dict(state["scaler"])
+    restore_rng(state["rng"])
+    step = int(state["step"])
+    if rank:
+        torch.manual_seed(seed + rank + 7919 * step)
+    return step
+
+
+def training_state(
+    model: nn.Module,
+    optimizer,
+    scheduler,
+    step: int,
+    config: Mapping[str, Any],
+    scaler=None,
+) -> dict[str, Any]:
+    """Everything needed to resume exactly, as plain data (fp16's loss scale included)."""
+    return model_state(model) | {
+        "optimizer": optimizer.state_dict(),
+        "scheduler": scheduler.state_dict(),
+        "scaler": scaler.state_dict() if scaler is not None else None,
+        "step": step,
+        "rng": capture_rng(),
+        "config": dict(config),  # weights_only loading keeps tuples
+    }
