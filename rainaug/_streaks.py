@@ -1,0 +1,323 @@
+"""The rain-streak layer: hashed drop noise, the rotated, blurred line kernel, the filter.
+
+Public through :mod:`rainaug.functional`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from kornia.filters import get_gaussian_kernel1d
+from kornia.geometry.transform import get_rotation_matrix2d, warp_affine
+from torch import Tensor
+
+from rainaug._checks import (
+    Scalar,
+    batch_param,
+    batch_size_of,
+    check_image,
+    host_floats,
+    integer_param,
+)
+
+# OpenCV's getGaussianKernel uses these fixed taps when sigma <= 0 and ksize <= 7
+# (modules/imgproc/src/smooth.dispatch.cpp, "small_gaussian_tab").
+_OPENCV_SMALL_GAUSSIAN = {
+    1: (1.0,),
+    3: (0.25, 0.5, 0.25),
+    5: (0.0625, 0.25, 0.375, 0.25, 0.0625),
+    7: (0.03125, 0.109375, 0.21875, 0.28125, 0.21875, 0.109375, 0.03125),
+}
+
+
+# The common OpenCV rain recipe spreads every drop with this 3x3 kernel before the streak blur.
+_DROP_SPREAD = ((0.0, 0.1, 0.0), (0.1, 8.0, 0.1), (0.0, 0.1, 0.0))
+
+
+# The recipe shrinks the streak kernel by ``1 - length / 100``: lengths of 100 or more vanish.
+_MAX_LENGTH = 99
+
+
+_MASK32 = 0xFFFFFFFF
+
+
+_GOLDEN32 = (
+    0x9E3779B9  # 2^32 / golden ratio: a Weyl step that decorrelates consecutive drop indices
+)
+
+
+def _compute_dtype(dtype: torch.dtype) -> torch.dtype:
+    """float16/bfloat16 are computed in float32 (FFT and min-max need the range)."""
+    return dtype if dtype in (torch.float32, torch.float64) else torch.float32
+
+
+def _reflect101(index: Tensor, size: Tensor | int) -> Tensor:
+    """Map any integer index into ``[0, size)`` by reflect-101 (``dcb|abcd|cba``, as OpenCV)."""
+    size = torch.as_tensor(size, device=index.device)
+    period = (2 * (size - 1)).clamp(min=1)
+    index = index.abs() % period
+    return torch.where(index >= size, period - index, index)
+
+
+def _mul32(x: Tensor, c: int) -> Tensor:
+    """``(x * c) mod 2^32`` for uint32 values held in int64, split so no product overflows int64."""
+    low, high = x & 0xFFFF, x >> 16
+    return (low * c + ((high * (c & 0xFFFF)) << 16)) & _MASK32
+
+
+def _hash32(x: Tensor) -> Tensor:
+    """Chris Wellons' "lowbias32" integer hash: a bijection of uint32 with good avalanche."""
+    x = x ^ (x >> 16)
+    x = _mul32(x, 0x7FEB352D)
+    x = x ^ (x >> 15)
+    x = _mul32(x, 0x846CA68B)
+    return x ^ (x >> 16)
+
+
+def drop_noise(
+    height: int,
+    width: int,
+    density: Scalar,
+    seed: Tensor | int,
+    *,
+    dtype: torch.dtype = torch.float32,
+    device: torch.device | str | None = None,
+) -> Tensor:
+    """Sparse rain-drop noise: ``round(density * H * W)`` drops at hashed positions, value 1.
+
+    The positions are a counter-based hash of ``(seed, drop index)``, so a sample's noise depends on
+    its seed alone: the same on CPU and GPU, whatever the batch it is drawn in, with no RNG state.
+    This matches the recipe's "each pixel is a drop with probability density" in expectation (drops
+    may coincide, as independent uniform positions do).
+
+    Args:
+        height: image height H.
+        width: image width W.
+        density: fraction of pixels that are drops, in [0, 1], float or ``(B,)``.
+        seed: integer seed, int or ``(B,)`` integer tensor.
+        dtype: output dtype.
+        device: output device (default: ``seed``'s). ``density`` and ``seed`` on the host cost no
+            device sync: the drop counts are sized there.
+
+    Returns:
+        Binary noise of shape ``(B, 1, H, W)``.
+
+    Shape:
+        - Output: ``(B, 1, H, W)``.
+
+    Example:
+        >>> noise = drop_noise(4, 5, 0.25, torch.tensor([0, 1]))
+        >>> noise.shape, noise.sum(dim=(1, 2, 3)).tolist()
+        (torch.Size([2, 1, 4, 5]), [5.0, 5.0])
+    """
+    seeds = torch.as_tensor(seed).long().reshape(-1)
+    batch = max(batch_size_of(density, seeds), seeds.numel())
+    device = seeds.device if device is None else torch.device(device)
+    seeds = seeds.expand(batch).to(device)
+    dens = host_floats(density, "density", batch)  # sizes come from the host: no device sync
+    if not np.all((dens >= 0) & (dens <= 1)):
+        raise ValueError(f"density: expected values in [0, 1], got {dens.tolist()}")
+    counts_host = np.round(dens * height * width).astype(np.int64)
+    counts = torch.from_numpy(counts_host).to(device)
+    index = torch.arange(int(counts_host.max()) if batch else 0, device=device)
+    key = _hash32(seeds & _MASK32)
+    position = _hash32((key[:, None] + _mul32(index, _GOLDEN32)[None]) & _MASK32) % (height * width)
+    is_drop = (index[None] < counts[:, None]).to(dtype)  # the batch's longest index list, masked
+    noise = torch.zeros(batch, height * width, dtype=dtype, device=device)
+    noise.scatter_reduce_(1, position, is_drop, reduce="amax")  # order-independent: deterministic
+    return noise.view(batch, 1, height, width)
+
+
+def _gaussian_taps(widths: np.ndarray, dtype: torch.dtype, device: torch.device | None) -> Tensor:
+    """OpenCV ``getGaussianKernel(w, sigma=0)`` taps per sample, zero-padded to the widest."""
+    longest = int(widths.max())
+    table = []
+    for w in range(1, longest + 1, 2):  # one row per odd width, not per sample
+        if w in _OPENCV_SMALL_GAUSSIAN:
+            taps = torch.tensor(_OPENCV_SMALL_GAUSSIAN[w], dtype=torch.float64)
+        else:  # OpenCV's sigma rule for sigma <= 0
+            taps = get_gaussian_kernel1d(w, 0.3 * ((w - 1) * 0.5 - 1) + 0.8, dtype=torch.float64)
+            taps = taps.flatten()
+        pad = (longest - w) // 2
+        table.append(F.pad(taps, (pad, pad)))
+    rows = torch.from_numpy((widths - 1) // 2).to(device)
+    return torch.stack(table).to(device=device, dtype=dtype)[rows]
+
+
+def _blur_last_axis_in_window(kernel: Tensor, taps: Tensor, start: Tensor, size: Tensor) -> Tensor:
+    """Blur along the last axis with reflect-101 at the borders of each sample's window.
+
+    Sample b's kernel occupies ``[start_b, start_b + size_b)`` of the canvas; OpenCV blurs that
+    L x L image on its own, so the border is reflected at the window, not the canvas.
+    """
+    batch, canvas, _ = kernel.shape
+    radius = taps.shape[1] // 2
+    cols = torch.arange(canvas, device=kernel.device)[None, :, None]
+    offsets = torch.arange(-radius, radius + 1, device=kernel.device)[None, None, :]
+    start, size = start[:, None, None], size[:, None, None]
+    source = (_reflect101(cols + offsets - start, size) + start).clamp(0, canvas - 1)
+    index = source.reshape(batch, 1, -1).expand(batch, canvas, -1)
+    gathered = kernel.gather(2, index).view(batch, canvas, canvas, -1)
+    return (gathered * taps[:, None, None, :]).sum(-1)
+
+
+def streak_kernel(
+    length: Scalar,
+    angle: Scalar,
+    width: Scalar = 3,
+    size: int | None = None,
+) -> Tensor:
+    """Motion-blur streak kernels of the OpenCV rain recipe, one per sample, on a common canvas.
+
+    An L x L identity matrix is rotated about ``(L/2, L/2)`` by ``angle - 45`` degrees
+    (counter-clockwise positive) with scale ``1 - L/100`` (bilinear, zero border), then blurred by
+    a Gaussian of odd size ``width`` (OpenCV's ``sigma=0`` taps, reflect-101 border). Each L x L
+    kernel is placed on an S x S canvas so that its anchor ``L // 2`` falls on ``S // 2``:
+    correlating with the canvas (anchor ``S // 2``) equals OpenCV's ``filter2D`` with the L x L
+    kernel.
+    ``angle = 0`` is a vertical streak. Differentiable with respect to ``angle``.
+
+    Args:
+        length: streak length L in pixels, integer in [1, 99], int or ``(B,)`` tensor.
+        angle: streak angle in degrees from vertical, float or ``(B,)`` tensor.
+        width: Gaussian blur size, odd integer >= 1, int or ``(B,)`` tensor.
+        size: canvas size S (default: the largest L). Must be >= every L.
+
+    Returns:
+        Kernels of shape ``(B, S, S)``, dtype of ``angle`` (float32 for Python numbers).
+
+    Shape:
+        - Output: ``(B, S, S)``.
+
+    Example:
+        >>> k = streak_kernel(torch.tensor([5, 9]), torch.tensor([0.0, 30.0]), width=3)
+        >>> k.shape
+        torch.Size([2, 9, 9])
+    """
+    batch = batch_size_of(length, angle, width)
+    like = angle if isinstance(angle, Tensor) and angle.is_floating_point() else None
+    device = like.device if like is not None else None
+    dtype = _compute_dtype(like.dtype) if like is not None else torch.float32
+    lengths_host = integer_param(length, "length", batch, 1, _MAX_LENGTH)  # sized on the host
+    widths_host = integer_param(width, "width", batch, 1)
+    if np.any(widths_host % 2 == 0):
+        raise ValueError(f"width: expected odd blur sizes, got {widths_host.tolist()}")
+    longest = int(lengths_host.max(initial=1))
+    canvas = longest if size is None else size
+    if not isinstance(canvas, int) or canvas < longest:
+        raise ValueError(f"size: expected an int >= the longest length {longest}, got {size}")
+    lengths = torch.from_numpy(lengths_host).to(device)
+
+    start = canvas // 2 - lengths // 2
+    pixels = torch.arange(canvas, device=device)
+    inside = (pixels >= start[:, None]) & (pixels < (start + lengths)[:, None])  # (B, S)
+    diagonal = torch.diag_embed(inside.to(dtype))[:, None]
+    centre = (start + lengths / 2).to(dtype)[:, None].expand(batch, 2)
+    scale = (1 - lengths / 100).to(dtype)[:, None].expand(batch, 2)
+    angles = batch_param(angle, "angle", batch, diagonal).flatten()
+    matrix = get_rotation_matrix2d(centre, angles - 45, scale)
+    rotated = warp_affine(
+        diagonal, matrix, (canvas, canvas), "bilinear", "zeros", align_corners=True
+    )
+    window = (inside[:, :, None] & inside[:, None, :]).to(dtype)
+    kernel = rotated[:, 0] * window  # OpenCV's output is L x L: nothing outside survives
+
+    taps = _gaussian_taps(widths_host, dtype, device)
+    kernel = _blur_last_axis_in_window(kernel, taps, start, lengths)
+    kernel = _blur_last_axis_in_window(kernel.transpose(1, 2), taps, start, lengths).transpose(1, 2)
+    return kernel * window
+
+
+def _fast_len(n: int) -> int:
+    """Smallest m >= n whose only prime factors are 2, 3 and 5 (fast FFT sizes)."""
+    while True:
+        m = n
+        for p in (2, 3, 5):
+            while m % p == 0:
+                m //= p
+        if m == 1:
+            return n
+        n += 1
+
+
+def _pad_reflect101(x: Tensor, top: int, bottom: int, left: int, right: int) -> Tensor:
+    """Reflect-101 padding of any width (torch's ``reflect`` needs pads smaller than the image)."""
+    height, width = x.shape[-2:]
+    if max(top, bottom) < height and max(left, right) < width:
+        return F.pad(x, (left, right, top, bottom), mode="reflect")
+    rows = _reflect101(torch.arange(-top, height + bottom, device=x.device), height)
+    cols = _reflect101(torch.arange(-left, width + right, device=x.device), width)
+    return x[..., rows, :][..., cols]
+
+
+def _correlate_reflect101(x: Tensor, kernel: Tensor) -> Tensor:
+    """Per-sample ``filter2D(x, kernel)``: correlation, anchor ``S // 2``, reflect-101, by FFT.
+
+    The cost does not depend on the kernel size: one FFT of the padded image per sample. The
+    correlation is computed as a convolution with the flipped kernel (no complex conjugate).
+    """
+    (height, width), canvas = x.shape[-2:], kernel.shape[-1]
+    anchor = canvas // 2
+    far = canvas - 1 - anchor
+    padded = _pad_reflect101(x, anchor, far, anchor, far)
+    shape = (_fast_len(padded.shape[-2]), _fast_len(padded.shape[-1]))
+    flipped = kernel.flip(-1, -2)[:, None]
+    spectrum = torch.fft.rfft2(padded, s=shape) * torch.fft.rfft2(flipped, s=shape)
+    full = torch.fft.irfft2(spectrum, s=shape)
+    return full[..., canvas - 1 : canvas - 1 + height, canvas - 1 : canvas - 1 + width]
+
+
+def _minmax(x: Tensor) -> Tensor:
+    """Per-image min-max normalisation to [0, 1]; a constant image becomes 0."""
+    low = x.amin(dim=(1, 2, 3), keepdim=True)
+    high = x.amax(dim=(1, 2, 3), keepdim=True)
+    return (x - low) / (high - low).clamp_min(torch.finfo(x.dtype).eps)
+
+
+def rain_layer(noise: Tensor, kernel: Tensor) -> Tensor:
+    """The rain-streak layer R: drops spread, smeared by the streak kernel, min-max normalised.
+
+    Follows the OpenCV recipe: ``filter2D(noise, spread3x3)``, then ``filter2D(., kernel)``
+    (reflect-101 border, anchor ``S // 2``), then per-image normalisation to [0, 1]. The streak
+    filtering is an FFT, so its cost is independent of the streak length.
+
+    Args:
+        noise: drop noise (e.g. from :func:`drop_noise`).
+        kernel: one streak kernel per sample (from :func:`streak_kernel`), or one for all.
+
+    Returns:
+        Rain layer in [0, 1], dtype of ``noise``.
+
+    Shape:
+        - noise: ``(B, 1, H, W)``
+        - kernel: ``(B, S, S)`` or ``(1, S, S)``
+        - Output: ``(B, 1, H, W)``
+
+    Example:
+        >>> noise = drop_noise(32, 48, 0.01, torch.tensor([3]))
+        >>> rain = rain_layer(noise, streak_kernel(9, 20.0))
+        >>> rain.shape, float(rain.max())
+        (torch.Size([1, 1, 32, 48]), 1.0)
+    """
+    check_image(noise, "noise", channels=(1,))
+    if not isinstance(kernel, Tensor) or kernel.ndim != 3 or kernel.shape[-1] != kernel.shape[-2]:
+        got = tuple(kernel.shape) if isinstance(kernel, Tensor) else type(kernel).__name__
+        raise ValueError(f"kernel: expected shape (B, S, S), got {got}")
+    if kernel.shape[0] not in (1, noise.shape[0]):
+        raise ValueError(f"kernel: expected batch 1 or {noise.shape[0]}, got {kernel.shape[0]}")
+    dtype = _compute_dtype(torch.promote_types(noise.dtype, kernel.dtype))
+    kernel = _with_drop_spread(kernel.to(dtype)).expand(noise.shape[0], -1, -1)
+    return _minmax(_correlate_reflect101(noise.to(dtype), kernel)).to(noise.dtype)
+
+
+def _with_drop_spread(kernel: Tensor) -> Tensor:
+    """Fold the recipe's 3x3 drop spread into the streak kernel: (B, S, S) -> (B, S + 2, S + 2).
+
+    Correlating with the spread and then the kernel is correlating once with their full
+    convolution, whose anchor ``S // 2 + 1`` is again the canvas centre. The spread is symmetric,
+    so with reflect-101 borders the fused result equals the two-pass recipe exactly, and the
+    image is filtered once (one FFT) instead of twice.
+    """
+    spread = torch.tensor(_DROP_SPREAD, device=kernel.device, dtype=kernel.dtype)
+    return F.conv2d(kernel[:, None], spread[None, None], padding=2)[:, 0]
