@@ -113,7 +113,7 @@ class ResNetEncoder(nn.Module):
         if arch not in ENCODER_SPECS:
             raise ValueError(f"arch: expected one of {sorted(ENCODER_SPECS)}, got {arch!r}")
         block, depths, groups, width, self.timm_name = ENCODER_SPECS[arch]
-        make_norm = norm_factory(norm)
+        make_norm, self.norm = norm_factory(norm), norm
         self.conv1 = nn.Conv2d(3, 64, 7, 2, 3, bias=False)
         self.bn1 = make_norm(64)
         self.relu = nn.ReLU(inplace=True)
@@ -149,10 +149,31 @@ class ResNetEncoder(nn.Module):
                 "pretrained=True loads ImageNet weights through timm: pip install timm "
                 "(the weights are downloaded on first use)"
             ) from error
-        source = timm.create_model(self.timm_name, pretrained=True).state_dict()
+        self.load_imagenet_state(timm.create_model(self.timm_name, pretrained=True).state_dict())
+
+    def load_imagenet_state(self, source: dict[str, Tensor]) -> None:
+        """Load a timm ResNet/ResNeXt state dict: every key of ours must be there, shape for shape.
+
+        Only the parts we do not have (``layer4``, ``fc``) may be left over; anything else, a
+        missing key or a shape mismatch raises, naming the keys, instead of loading silently
+        less. The GroupNorm variant is refused: ImageNet's BatchNorm statistics and affine
+        weights do not carry over to GroupNorm.
+        """
+        if self.norm != "bn":
+            raise ValueError(
+                f"pretrained: ImageNet weights are BatchNorm weights; norm={self.norm!r} "
+                "cannot take them (train the GroupNorm variant from scratch)"
+            )
         own = self.state_dict()
-        matched = {k: v for k, v in source.items() if k in own and own[k].shape == v.shape}
-        self.load_state_dict(matched, strict=False)
+        missing = sorted(set(own) - set(source))
+        extra = sorted(k for k in set(source) - set(own) if not k.startswith(("layer4.", "fc.")))
+        shapes = sorted(k for k in own if k in source and source[k].shape != own[k].shape)
+        if missing or extra or shapes:
+            raise ValueError(
+                f"pretrained: {self.timm_name} does not fit (missing {missing[:5]}, unexpected "
+                f"{extra[:5]}, other shapes {shapes[:5]})"
+            )
+        self.load_state_dict({k: source[k] for k in own})
 
     def forward(self, x: Tensor) -> list[Tensor]:
         """Run the module (see the class docstring for shapes)."""

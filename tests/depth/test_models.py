@@ -76,3 +76,23 @@ def test_laplacian_pyramid_reconstructs_the_image():
     )
     up = torch.nn.functional.interpolate(down, scale_factor=2, mode="bilinear", align_corners=False)
     torch.testing.assert_close(bands[0] + up, x)
+
+
+def test_imagenet_state_loads_every_key_or_fails_loudly():
+    from depth.models.encoders import ResNetEncoder
+
+    torch.manual_seed(0)
+    source = ResNetEncoder("resnet18").state_dict()
+    source |= {"layer4.0.conv1.weight": torch.zeros(1), "fc.weight": torch.zeros(1)}  # not ours
+    encoder = ResNetEncoder("resnet18")
+    encoder.load_imagenet_state(source)
+    for name, value in encoder.state_dict().items():
+        torch.testing.assert_close(value, source[name], msg=name)
+    renamed = {k.replace("layer1.", "stage1."): v for k, v in source.items()}
+    with pytest.raises(ValueError, match="missing"):
+        ResNetEncoder("resnet18").load_imagenet_state(renamed)
+    reshaped = source | {"conv1.weight": torch.zeros(64, 3, 3, 3)}
+    with pytest.raises(ValueError, match=r"conv1\.weight"):
+        ResNetEncoder("resnet18").load_imagenet_state(reshaped)
+    with pytest.raises(ValueError, match="GroupNorm"):
+        ResNetEncoder("resnet18", norm="gn").load_imagenet_state(source)
