@@ -29,10 +29,14 @@ from depth.viz import depth_figure
 from kpn import MODELS as KPN_MODELS
 from kpn import create_model as kpn_create
 from kpn.engine import latest_checkpoint, load_checkpoint, load_model
-from kpn.evaluation import KITTI_EVAL_SIZE, ms_per_image, quality
+from kpn.evaluation import (
+    KITTI_EVAL_SIZE,
+    held_out_rain,
+    held_out_scenes,
+    ms_per_image,
+    quality,
+)
 from kpn.viz import write_grid
-from rainaug import sample_preset
-from rainaug.functional import rcflane
 
 CALIBRATION_SEED_OFFSET = 2000  # scenes that set DLKPN's adaptive threshold (not the test scenes)
 # The paper's other Table 1 rows, trained here by the same trainer with their authors' recipes.
@@ -222,13 +226,10 @@ def test_set(config: ReproduceConfig, runs: dict[str, Any], device) -> dict[str,
             torch.stack(x).to(device) for x in zip(*[dataset[i] for i in range(count)], strict=True)
         )
     else:
-        scenes = LaneScenes(count, size, config.seed + kpn_train.HELD_OUT_SEED_OFFSET)
-        clean, gt = scenes.batch(range(count), device)
-    generator = torch.Generator().manual_seed(kpn_train.HELD_OUT_RAIN_SEED)
-    params = sample_preset("rainkitti", count, *clean.shape[-2:], generator=generator)
-    data = {"clean": clean, "depth": gt, "rainy": rcflane(clean, params)}
+        clean, gt = held_out_scenes(LaneScenes, count, size, config.seed, device)
+    data = {"clean": clean, "depth": gt, "rainy": held_out_rain(clean)}
     if not config.kitti_raw:  # the same rain with fog from the real distance (dense depth only)
-        data["rainy_depth_fog"] = rcflane(clean, params, depth=gt)
+        data["rainy_depth_fog"] = held_out_rain(clean, depth=gt)
     return data
 
 
@@ -236,8 +237,7 @@ def test_set(config: ReproduceConfig, runs: dict[str, Any], device) -> dict[str,
 def calibrate_adaptive(dlkpn: nn.Module, size: tuple[int, int], seed: int, device) -> float:
     """Threshold halfway between DLKPN's severity on clean and on rained calibration scenes."""
     clean = LaneScenes(8, size, seed + CALIBRATION_SEED_OFFSET).batch(range(8), device)[0]
-    generator = torch.Generator().manual_seed(seed + CALIBRATION_SEED_OFFSET)
-    rainy = rcflane(clean, sample_preset("rainkitti", 8, *size, generator=generator))
+    rainy = held_out_rain(clean, seed=seed + CALIBRATION_SEED_OFFSET)
     clean_severity = dlkpn(clean, mode="full", return_stages=True)["severity"].mean()
     rainy_severity = dlkpn(rainy, mode="full", return_stages=True)["severity"].mean()
     return float((clean_severity + rainy_severity) / 2)
@@ -245,11 +245,8 @@ def calibrate_adaptive(dlkpn: nn.Module, size: tuple[int, int], seed: int, devic
 
 def _rainy_kitti_sized_image(seed: int, device) -> Tensor:
     """One rained 374 x 1238 scene: restorers are timed on the paper's image size and content."""
-    clean = LaneScenes(1, KITTI_EVAL_SIZE, seed + kpn_train.HELD_OUT_SEED_OFFSET).batch(
-        [0], device
-    )[0]
-    generator = torch.Generator().manual_seed(kpn_train.HELD_OUT_RAIN_SEED)
-    return rcflane(clean, sample_preset("rainkitti", 1, *KITTI_EVAL_SIZE, generator=generator))
+    clean = held_out_scenes(LaneScenes, 1, KITTI_EVAL_SIZE, seed, device)[0]
+    return held_out_rain(clean)
 
 
 def _device(config: ReproduceConfig) -> torch.device:

@@ -42,10 +42,9 @@ from kpn.engine import (
     training_state,
     wrap_for_training,
 )
-from kpn.evaluation import load_restorer
-from kpn.train import HELD_OUT_RAIN_SEED, HELD_OUT_SEED_OFFSET, SCENE_POOL
-from rainaug import RCFLaneAug, sample_preset
-from rainaug.functional import rcflane
+from kpn.evaluation import held_out_rain, held_out_scenes, load_restorer
+from kpn.train import SCENE_POOL
+from rainaug import RCFLaneAug
 
 
 @dataclass
@@ -136,16 +135,11 @@ def held_out_set(config: DepthTrainConfig, device: torch.device) -> tuple[Tensor
         samples = [dataset[i] for i in range(min(config.eval_size, len(dataset)))]
         clean, depth = (torch.stack(x).to(device) for x in zip(*samples, strict=True))
     else:
-        scenes = LaneScenes(
-            config.eval_size,
-            tuple(config.size),
-            config.seed + HELD_OUT_SEED_OFFSET,
-            config.max_depth,
+        size, seed = tuple(config.size), config.seed
+        clean, depth = held_out_scenes(
+            LaneScenes, config.eval_size, size, seed, device, max_depth=config.max_depth
         )
-        clean, depth = scenes.batch(range(config.eval_size), device)
-    generator = torch.Generator().manual_seed(HELD_OUT_RAIN_SEED)
-    params = sample_preset(config.rain, clean.shape[0], *clean.shape[-2:], generator=generator)
-    return clean, rcflane(clean, params), depth
+    return clean, held_out_rain(clean, config.rain), depth
 
 
 @torch.no_grad()

@@ -13,21 +13,27 @@ import argparse
 import json
 from pathlib import Path
 
-import torch
-
 from depth.data import LaneScenes
-from kpn.evaluation import format_table, load_restorer, ms_per_image, quality
+from kpn.engine import parse_size
+from kpn.evaluation import (
+    format_table,
+    held_out_rain,
+    held_out_scenes,
+    load_restorer,
+    ms_per_image,
+    quality,
+)
 from kpn.models import DLKPN
-from kpn.train import HELD_OUT_RAIN_SEED, HELD_OUT_SEED_OFFSET
-from rainaug import preset_names, sample_preset
-from rainaug.functional import rcflane
+from rainaug import preset_names
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("checkpoints", nargs="+")
     parser.add_argument("--images", type=int, default=8)
-    parser.add_argument("--size", default="188x621", help="HxW of the held-out scenes")
+    parser.add_argument(
+        "--size", default=(188, 621), type=parse_size, help="HxW of the held-out scenes"
+    )
     parser.add_argument("--rain", default="rainkitti", choices=preset_names())
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--device", default="cpu")
@@ -35,13 +41,8 @@ def main() -> None:
     parser.add_argument("--no-timing", action="store_true", help="skip the ms / image column")
     parser.add_argument("--json", help="also write the rows (with the settings) to this file")
     args = parser.parse_args()
-    size = tuple(int(v) for v in args.size.split("x"))
-    scenes = LaneScenes(args.images, size, args.seed + HELD_OUT_SEED_OFFSET)
-    clean = scenes.batch(range(args.images), args.device)[0]
-    params = sample_preset(
-        args.rain, args.images, *size, generator=torch.Generator().manual_seed(HELD_OUT_RAIN_SEED)
-    )
-    rainy = rcflane(clean, params)
+    clean = held_out_scenes(LaneScenes, args.images, args.size, args.seed, args.device)[0]
+    rainy = held_out_rain(clean, args.rain)
     rows = [{"method": "rainy input"} | quality(None, rainy, clean)]
     for path in args.checkpoints:
         model = load_restorer(path, args.device)
@@ -59,7 +60,7 @@ def main() -> None:
             rows.append(row)
     print(format_table(rows))
     if args.json:
-        settings = {"images": args.images, "size": size, "rain": args.rain, "seed": args.seed}
+        settings = {"images": args.images, "size": args.size, "rain": args.rain, "seed": args.seed}
         Path(args.json).write_text(json.dumps({"settings": settings, "rows": rows}, indent=2))
 
 

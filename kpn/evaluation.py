@@ -11,8 +11,47 @@ from torch import Tensor, nn
 import kpn
 from kpn.engine import load_checkpoint, load_model
 from kpn.metrics import psnr, ssim
+from rainaug import sample_preset
+from rainaug.functional import rcflane
 
 KITTI_EVAL_SIZE = (374, 1238)  # the paper times restorers on 1238 x 374 images
+HELD_OUT_SEED_OFFSET = 1000  # held-out scenes: another seed family than the training scenes
+HELD_OUT_RAIN_SEED = 12345  # fixed rain on the held-out set, so numbers compare across runs
+
+
+def held_out_scenes(factory, count: int, size: tuple[int, int], seed: int, device, **kwargs):
+    """The fixed held-out scenes of a run seeded ``seed``, as one batch on ``device``.
+
+    ``factory(count, size, seed + HELD_OUT_SEED_OFFSET)``'s whole batch, e.g. ``(clean, depth)``
+    for :class:`depth.data.LaneScenes`: another seed family than the training scenes.
+    """
+    scenes = factory(count, size, seed + HELD_OUT_SEED_OFFSET, **kwargs)
+    return scenes.batch(range(count), device)
+
+
+def held_out_rain(
+    clean: Tensor,
+    preset: str = "rainkitti",
+    *,
+    seed: int = HELD_OUT_RAIN_SEED,
+    depth: Tensor | None = None,
+    return_layers: bool = False,
+) -> Tensor | dict[str, Tensor]:
+    """The fixed evaluation rain on ``clean``: the same draw for the same batch size and size.
+
+    Every table and held-out curve rains through this one function, so their numbers compare.
+
+    Shape:
+        - clean: ``(B, 3, H, W)``; Output: ``(B, 3, H, W)`` (or RCFLane's layers).
+
+    Example:
+        >>> clean = torch.rand(2, 3, 16, 24)
+        >>> torch.equal(held_out_rain(clean), held_out_rain(clean))
+        True
+    """
+    generator = torch.Generator().manual_seed(seed)
+    params = sample_preset(preset, clean.shape[0], *clean.shape[-2:], generator=generator)
+    return rcflane(clean, params, depth=depth, return_layers=return_layers)
 
 
 def load_restorer(path: str | Path, device: torch.device | str = "cpu") -> nn.Module:

@@ -38,15 +38,14 @@ from kpn.engine import (
     unwrapped,
     wrap_for_training,
 )
+from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
 from kpn.pretrained import load_pretrained
 from kpn.viz import write_grid
-from rainaug import RCFLaneAug, RCFLaneParams, sample_preset
+from rainaug import RCFLaneAug, RCFLaneParams
 from rainaug.functional import rcflane
 
-HELD_OUT_SEED_OFFSET = 1000  # held-out scenes: another seed family than the training scenes
-HELD_OUT_RAIN_SEED = 12345  # fixed rain on the held-out set, so numbers compare across runs
 SCENE_POOL = 1_000_000
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
@@ -198,18 +197,15 @@ def held_out_set(
     first = _share(config.data.split("+")[0])[0]
     if first.startswith("folder:"):
         dataset = ImageFolderCrops(first.removeprefix("folder:"), tuple(config.crop))
-        generator_state = torch.get_rng_state()
-        torch.manual_seed(HELD_OUT_RAIN_SEED)  # fixed crops, without disturbing the training RNG
-        clean = torch.stack([dataset[i % len(dataset)] for i in range(config.eval_size)]).to(device)
-        torch.set_rng_state(generator_state)
+        with torch.random.fork_rng(devices=[]):  # fixed crops; the training RNG is left alone
+            torch.manual_seed(HELD_OUT_RAIN_SEED)
+            clean = torch.stack([dataset[i % len(dataset)] for i in range(config.eval_size)])
+        clean = clean.to(device)
     else:
-        scenes = _factory(first, sources)(
-            config.eval_size, tuple(config.crop), config.seed + HELD_OUT_SEED_OFFSET
-        )
-        clean = scenes.batch(range(config.eval_size), device)[0]
-    generator = torch.Generator().manual_seed(HELD_OUT_RAIN_SEED)
-    params = sample_preset(config.rain, clean.shape[0], *clean.shape[-2:], generator=generator)
-    return rcflane(clean, params, return_layers=True) | {"clean": clean}
+        factory = _factory(first, sources)
+        size, count = tuple(config.crop), config.eval_size
+        clean = held_out_scenes(factory, count, size, config.seed, device)[0]
+    return held_out_rain(clean, config.rain, return_layers=True) | {"clean": clean}
 
 
 def forward_stages(model: nn.Module, rainy: Tensor) -> dict[str, Tensor]:
