@@ -79,7 +79,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
 
     Each argument is a fixed number or a ``(min, max)`` range sampled uniformly per sample; the
     ones left as ``None`` take the ``rainkitti`` preset's range. It composes in
-    ``kornia.augmentation.AugmentationSequential``, replays ``aug._params`` exactly (the drop
+    ``kornia.augmentation.AugmentationSequential``, replays :attr:`last_params` exactly (the drop
     positions come from the stored ``noise_seed``), and also accepts a ``(C, H, W)`` tensor or a
     numpy ``(H, W, C)`` image (uint8 or float), returning the same kind. Pass ``depth=`` to the
     call for depth-guided fog instead of central fog.
@@ -195,6 +195,23 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         aug._param_generator = RCFLaneGenerator(tuple(components), reference_width)
         aug.ranges = None  # a mixture has no single set of ranges: see ``components``
         return aug
+
+    @property
+    def last_params(self) -> RCFLaneParams:
+        """The parameters of the last call, to inspect or to replay exactly.
+
+        ``aug(x, params=aug.last_params.to_dict())`` rains ``x`` again the same way; kornia's
+        ``forward_parameters(shape)`` draws a replayable set ahead of the call instead.
+
+        Example:
+            >>> aug = RCFLaneAug.from_preset("light")
+            >>> x = torch.rand(2, 3, 32, 48)
+            >>> torch.equal(aug(x), aug(x, params=aug.last_params.to_dict()))
+            True
+        """
+        if not getattr(self, "_params", None):  # kornia starts it as an empty dict
+            raise RuntimeError("last_params: the augmentation has not been called yet")
+        return RCFLaneParams.from_dict(self._params)
 
     @property
     def components(self) -> tuple[RainComponent, ...]:

@@ -67,7 +67,7 @@ def test_in_augmentation_sequential():
     out = pipeline(img)
     assert out.shape == img.shape
     flipped = img.flip(-1)
-    params = RCFLaneParams.from_dict(pipeline[1]._params)
+    params = pipeline[1].last_params
     torch.testing.assert_close(out, RF.rcflane(flipped, params))
 
 
@@ -157,3 +157,8 @@ def test_bad_inputs_and_presets():
     with pytest.raises(TypeError, match="uint8 or float"):
         RCFLaneAug()(np.zeros((8, 8, 3), dtype=np.int32))
     assert set(PRESETS) == {"none", "light", "rainkitti", "heavy"}
+
+
+def test_last_params_before_any_call_is_a_clear_error():
+    with pytest.raises(RuntimeError, match="last_params"):
+        _ = RCFLaneAug().last_params

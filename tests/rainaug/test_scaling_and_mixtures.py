@@ -44,8 +44,8 @@ def test_augmentation_scales_by_default_and_opts_out():
     scaled(image)
     torch.manual_seed(0)
     pixels(image)
-    assert (scaled._params["length"] < pixels._params["length"]).all()
-    assert pixels._params["length"].min() >= 20  # rainkitti's 20-40 px, unscaled
+    assert (scaled.last_params.length < pixels.last_params.length).all()
+    assert pixels.last_params.length.min() >= 20  # rainkitti's 20-40 px, unscaled
 
 
 def test_several_layers_are_screen_blended():
@@ -88,7 +88,7 @@ def test_mixed_preset_draws_every_component_and_replays():
     aug = RCFLaneAug.from_preset("mixed")
     image = torch.rand(4, 3, 48, 96)
     out = aug(image)
-    torch.testing.assert_close(aug(image, params=aug._params), out)
+    torch.testing.assert_close(aug(image, params=aug.last_params.to_dict()), out)
     assert len(aug.components) == len(MIXTURES["mixed"])
 
 
