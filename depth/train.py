@@ -10,7 +10,7 @@ evaluates and saves. ``examples/train_depth.py`` is its command line.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -24,32 +24,24 @@ from depth.metrics import DepthMetrics
 from depth.models import MODELS
 from kpn.engine import (
     Distributed,
-    JsonlLogger,
-    LoopSettings,
-    Precision,
     StepLoader,
     StepScenes,
     fused_optimizer_options,
     load_checkpoint,
     model_state,
-    prepare_model,
-    progress_bar,
-    restore_training,
-    resume_state,
-    run_loop,
-    save_checkpoint,
-    setup_distributed,
-    training_state,
-    wrap_for_training,
 )
+from kpn.engine.skeleton import Task, TrainConfig, fit
 from kpn.evaluation import held_out_rain, held_out_scenes, load_restorer
 from kpn.train import SCENE_POOL
 from rainaug import RCFLaneAug
 
 
 @dataclass
-class DepthTrainConfig:
-    """Everything a run needs; saved in every checkpoint as a plain dict."""
+class DepthTrainConfig(TrainConfig):
+    """Everything a depth run needs (the shared fields: :class:`~kpn.engine.TrainConfig`).
+
+    ``init`` is a depth checkpoint to start the depth model from.
+    """
 
     model: str = "lapdepth_r18"
     restorer: str | None = None  # a kpn checkpoint or "pretrained:NAME" put in front (frozen)
@@ -60,7 +52,6 @@ class DepthTrainConfig:
     restorer_lr: float = 1e-5
     restoration_weight: float = 1.0
     depth_fog: bool = False  # training rain's fog from the scene depth: td = exp(-fog_lambda * d)
-    init: str | None = None  # start the depth model from this depth checkpoint (a fine-tune)
     data: str = "scenes"  # "scenes" or "kitti"
     raw_root: str | None = None
     gt_root: str | None = None
@@ -68,7 +59,6 @@ class DepthTrainConfig:
     eval_split: str | None = None
     rain: str = "rainkitti"
     size: tuple[int, int] = (352, 704)  # scene render size / KITTI training crop
-    steps: int = 2000
     batch: int = 4
     lr: float = 1e-4
     weight_decay: float = 1e-2
@@ -76,19 +66,8 @@ class DepthTrainConfig:
     eval_every: int = 500
     eval_size: int = 16
     ckpt_every: int = 500
-    keep: int = 3
-    log_every: int = 10
     out: str = "runs/depth"
-    seed: int = 0
-    device: str = "auto"
-    workers: int = 2
-    resume: str | None = None  # a checkpoint path, or "auto" for the newest in out/checkpoints
     max_depth: float = 80.0
-    skip_nonfinite: bool = False  # skip (and count) NaN/inf steps instead of stopping
-    amp: str = "off"  # "bf16" or "fp16": autocast the model (fp16 adds a GradScaler)
-    channels_last: bool = False  # channels-last memory layout for the model and its input
-    compile: bool = False  # torch.compile the model for the training step (not for evaluation)
-    rank_logs: bool = False  # every rank logs its own loss and final weights (DDP diagnostics)
 
     @classmethod
     def quick(cls, **overrides: Any) -> DepthTrainConfig:
@@ -184,95 +163,70 @@ def param_groups(config: DepthTrainConfig, model: KPNDepth) -> list[dict[str, An
 
 def train(config: DepthTrainConfig) -> dict[str, Any]:
     """Run (or resume) a training run; returns the last held-out metrics."""
-    dist = setup_distributed(config.device)
-    out = Path(config.out)
-    torch.manual_seed(config.seed + dist.rank)  # per-rank rain and augmentation draws
-    model = prepare_model(build_model(config, dist.device), config.channels_last)
-    precision = Precision(config.amp, dist.device.type)
-    optimizer = torch.optim.AdamW(
-        param_groups(config, model),
-        lr=config.lr,
-        weight_decay=config.weight_decay,
-        **fused_optimizer_options(dist.device),
-    )
-    scheduler = poly_schedule(optimizer, config.steps)
-    step = _maybe_resume(
-        config, model, optimizer, scheduler, dist.device, dist.rank, precision.scaler
-    )
-    wrapped = wrap_for_training(model, dist, config.compile)
-    batches = (kitti_batches if config.data == "kitti" else scene_batches)(config, dist)
-    rain = RCFLaneAug.from_preset(config.rain).to(dist.device)
-    logger = JsonlLogger(out / "log.jsonl", enabled=dist.is_main)
-    held_out = held_out_set(config, dist.device) if dist.is_main else None
-    progress = progress_bar(config.steps, step, dist.is_main, "train depth")
-    metrics: dict[str, Any] = {}
-    model.train()
+    return fit(config, DepthTask(config))
 
-    def compute_loss(step: int) -> Tensor:
-        clean, depth = batches.get(step)
+
+class DepthTask(Task):
+    """Clean batches -> rain on the device -> (restorer ->) depth model -> SILog."""
+
+    label = "train depth"
+
+    def __init__(self, config: DepthTrainConfig) -> None:
+        self.config = config
+
+    def build(self, dist: Distributed) -> KPNDepth:
+        """The pipeline (see :func:`build_model`), its data, rain and held-out set."""
+        config = self.config
+        model = build_model(config, dist.device)
+        self.batches = (kitti_batches if config.data == "kitti" else scene_batches)(config, dist)
+        self.rain = RCFLaneAug.from_preset(config.rain).to(dist.device)
+        self.held_out = held_out_set(config, dist.device) if dist.is_main else None
+        return model
+
+    def optimizers(self, model: KPNDepth, dist: Distributed):
+        """AdamW over :func:`param_groups`; LapDepth's polynomial decay."""
+        config = self.config
+        options = fused_optimizer_options(dist.device)
+        groups = param_groups(config, model)
+        optimizer = torch.optim.AdamW(groups, weight_decay=config.weight_decay, **options)
+        return optimizer, poly_schedule(optimizer, config.steps)
+
+    def loss(self, step: int, forward) -> Tensor:
+        """SILog (+ gradient and restoration terms when asked) on this step's rained batch."""
+        config = self.config
+        clean, depth = self.batches.get(step)
         with torch.no_grad():
-            rainy = rain(clean, depth=depth) if config.depth_fog else rain(clean)
-        if config.channels_last:
-            rainy = rainy.contiguous(memory_format=torch.channels_last)
-        with precision.autocast():
-            pred, restored = wrapped(rainy, return_restored=True)
-        pred = pred.float()  # the loss in float32
+            rainy = self.rain(clean, depth=depth) if config.depth_fog else self.rain(clean)
+        pred, restored = forward(rainy, return_restored=True)
         loss = silog_loss(pred, depth)
         if config.gradient_weight:
             loss = loss + config.gradient_weight * gradient_loss(pred, depth)
         if config.finetune_restorer:
-            restoration = (restored.float() - clean).abs().mean()
-            loss = loss + config.restoration_weight * restoration
+            loss = loss + config.restoration_weight * (restored - clean).abs().mean()
         return loss
 
-    def evaluate_now(step: int) -> None:
-        metrics.clear()
-        metrics.update(evaluate(model, held_out[1], held_out[2], config.batch, config.max_depth))
-        logger.log(step=step, **{f"eval_{k}": v for k, v in metrics.items()})
-        _save_figure(model, held_out, out / f"depth_step{step:06d}.png", config.max_depth)
+    def evaluate(self, step: int, model: KPNDepth) -> dict[str, float]:
+        """Eigen metrics and SILog on the held-out set; the figure of its first scenes."""
+        config, (_, rainy, depth) = self.config, self.held_out
+        figure = Path(config.out) / f"depth_step{step:06d}.png"
+        _save_figure(model, self.held_out, figure, config.max_depth)
+        return evaluate(model, rainy, depth, config.batch, config.max_depth)
 
-    def save(step: int) -> None:
-        state = _training_state(config, model, optimizer, scheduler, step, precision.scaler)
-        save_checkpoint(out / "checkpoints", state, config.keep)
+    def saved_module(self, model: KPNDepth) -> nn.Module:
+        """The depth model: a checkpoint's ``model`` is a depth model, whatever is in front."""
+        return model.depth_model
 
-    run_loop(
-        step,
-        LoopSettings.of(config),
-        compute_loss,
-        optimizer,
-        scheduler,
-        dist,
-        logger,
-        evaluate=evaluate_now,
-        save=save,
-        precision=precision,
-        progress=progress,
-        model=model,
-    )
-    return metrics
+    def extra_state(self, model: KPNDepth) -> dict[str, Any]:
+        """Which restorer was in front, and its weights when it trained too."""
+        state: dict[str, Any] = {"restorer": self.config.restorer}
+        if self.config.finetune_restorer:  # the restorer trained too: its weights are this run's
+            state["restorer_state"] = model_state(model.restorer)
+        return state
 
-
-def _training_state(config, model, optimizer, scheduler, step, scaler) -> dict[str, Any]:
-    state = training_state(model.depth_model, optimizer, scheduler, step, asdict(config), scaler)
-    state["restorer"] = config.restorer
-    if config.finetune_restorer:  # the restorer trained too: its weights belong to this run
-        state["restorer_state"] = model_state(model.restorer)
-    return state
-
-
-def _maybe_resume(config, model, optimizer, scheduler, device, rank, scaler=None) -> int:
-    state = resume_state(config.resume, config.out, device)
-    if state is None:
-        return 0  # nothing to resume ("auto" before the first checkpoint): a fresh start
-    if state.get("model") != config.model:
-        raise ValueError(
-            f"resume: the checkpoint holds a {state.get('model')!r} model, not {config.model!r}"
-        )
-    if config.finetune_restorer:
-        model.restorer.load_state_dict(state["restorer_state"]["state_dict"])
-    return restore_training(
-        state, model.depth_model, optimizer, scheduler, config.seed, rank, scaler
-    )
+    def load_state(self, state: dict[str, Any], model: KPNDepth) -> None:
+        """A fine-tuned restorer's weights back from the checkpoint."""
+        if self.config.finetune_restorer:
+            model.restorer.load_state_dict(state["restorer_state"]["state_dict"])
 
 
 @torch.no_grad()

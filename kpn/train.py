@@ -8,36 +8,26 @@ on a fixed held-out set (fixed scenes, fixed rain seeds), logs, draws figures an
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import torch
 from kornia.io import ImageLoadType, load_image
 from torch import Tensor, nn
+from torch.optim.lr_scheduler import CosineAnnealingLR
 from torch.utils.data import Dataset
 
 import kpn
 from kpn.engine import (
     Distributed,
-    JsonlLogger,
-    LoopSettings,
-    Precision,
     StepLoader,
     StepScenes,
     fused_optimizer_options,
     load_checkpoint,
-    prepare_model,
-    progress_bar,
-    restore_training,
-    resume_state,
-    run_loop,
-    save_checkpoint,
-    setup_distributed,
-    training_state,
     unwrapped,
-    wrap_for_training,
 )
+from kpn.engine.skeleton import Task, TrainConfig, fit
 from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
@@ -51,39 +41,23 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
 @dataclass
-class RestorerTrainConfig:
-    """Everything a restorer run needs; saved in every checkpoint as a plain dict."""
+class RestorerTrainConfig(TrainConfig):
+    """Everything a restorer run needs (the shared fields: :class:`~kpn.engine.TrainConfig`).
+
+    ``lr=None`` takes the model's recipe (``kpn.recipe(model).lr``); ``init`` is a checkpoint
+    path or ``"pretrained:NAME"``.
+    """
 
     model: str = "dlkpn_s"
     model_kwargs: dict[str, Any] = field(default_factory=dict)  # e.g. {"affine": False}
     data: str = "scenes"  # "scenes", "deadleaves", "folder:PATH", or "3*scenes+deadleaves"
     rain: str = "rainkitti"
     crop: tuple[int, int] = (128, 256)
-    steps: int = 2000
-    batch: int = 8
-    lr: float | None = None  # None: the model's recipe (kpn.recipe(model).lr)
     stage_targets: bool = False  # supervise DLKPN's layer 1 with RCFLane's o1 (rain only)
     # Share of training images left clean: the restorer learns to leave clean input alone, which
     # is what makes DLKPN's adaptive severity (how much layer 1 changes the image) meaningful.
     clean_fraction: float = 0.1
-    eval_every: int = 250
-    eval_size: int = 8
-    ckpt_every: int = 250
-    keep: int = 3
-    log_every: int = 10
     out: str = "runs/restorer"
-    seed: int = 0
-    device: str = "auto"
-    workers: int = 2
-    resume: str | None = None
-    # Start from these weights (a checkpoint path or "pretrained:NAME") with a fresh optimiser
-    # and schedule: a fine-tune. A resumed run's own checkpoint wins over it.
-    init: str | None = None
-    skip_nonfinite: bool = False  # skip (and count) NaN/inf steps instead of stopping
-    amp: str = "off"  # "bf16" or "fp16": autocast the model (fp16 adds a GradScaler)
-    channels_last: bool = False  # channels-last memory layout for the model and its input
-    compile: bool = False  # torch.compile the model for the training step (not for evaluation)
-    rank_logs: bool = False  # every rank logs its own loss and final weights (DDP diagnostics)
 
     @classmethod
     def quick(cls, **overrides: Any) -> RestorerTrainConfig:
@@ -208,9 +182,15 @@ def held_out_set(
     return held_out_rain(clean, config.rain, return_layers=True) | {"clean": clean}
 
 
-def forward_stages(model: nn.Module, rainy: Tensor) -> dict[str, Tensor]:
-    """``{"om", "of"}`` for a DLKPN, ``{"of"}`` for a single-layer restorer."""
-    if isinstance(unwrapped(model), DLKPN):
+def forward_stages(model, rainy: Tensor, dual: bool | None = None) -> dict[str, Tensor]:
+    """``{"om", "of"}`` for a DLKPN, ``{"of"}`` for a single-layer restorer.
+
+    ``model`` is a module or a callable standing for one (the trainer's forward); ``dual`` says
+    whether it is a DLKPN when that cannot be read from ``model`` itself.
+    """
+    if dual is None:
+        dual = isinstance(unwrapped(model), DLKPN)
+    if dual:
         return model(rainy, return_stages=True)
     return {"of": model(rainy)}
 
@@ -244,66 +224,50 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
     e.g. ``depth.data.LaneScenes``; a mapping of such factories names several sources
     (``{"scenes": LaneScenes, "deadleaves": DeadLeaves}``) for ``data="scenes+deadleaves"``.
     """
-    dist = setup_distributed(config.device)
-    out = Path(config.out)
-    torch.manual_seed(config.seed + dist.rank)
-    model = kpn.create_model(config.model, **config.model_kwargs)
-    _initialise(model, config)
-    prepare_model(model.to(dist.device), config.channels_last)
-    precision = Precision(config.amp, dist.device.type)
-    recipe = kpn.recipe(config.model)
-    lr = recipe.lr if config.lr is None else config.lr
-    optimizer = recipe.build_optimizer(
-        model.parameters(), lr, **fused_optimizer_options(dist.device)
-    )
-    scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(
-        optimizer, config.steps, eta_min=lr / 100
-    )
-    step = _maybe_resume(config, model, optimizer, scheduler, dist, precision.scaler)
-    wrapped = wrap_for_training(model, dist, config.compile)
-    batches = clean_batches(config, dist, scene_factory)
-    rain = RCFLaneAug.from_preset(config.rain, p=1 - config.clean_fraction).to(dist.device)
-    logger = JsonlLogger(out / "log.jsonl", enabled=dist.is_main)
-    held_out = held_out_set(config, dist.device, scene_factory) if dist.is_main else None
-    progress = progress_bar(config.steps, step, dist.is_main, f"train {config.model}")
-    metrics: dict[str, float] = {}
-    model.train()
+    return fit(config, RestorerTask(config, scene_factory))
 
-    def compute_loss(step: int) -> Tensor:
-        (clean,) = batches.get(step)
-        rainy, layer1_target = _rain(rain, clean, config.stage_targets)
-        if config.channels_last:
-            rainy = rainy.contiguous(memory_format=torch.channels_last)
-        with precision.autocast():
-            stages = forward_stages(wrapped, rainy)
-        stages = {k: v.float() for k, v in stages.items() if k in ("om", "of")}  # loss in fp32
-        return recipe.loss(stages, clean, layer1_target)
 
-    def evaluate_now(step: int) -> None:
-        metrics.clear()
-        metrics.update(evaluate(model, held_out, config.batch))
-        logger.log(step=step, **{f"eval_{k}": v for k, v in metrics.items()})
-        _save_figure(model, held_out, out / f"restored_step{step:06d}.png")
+class RestorerTask(Task):
+    """Clean batches -> rain on the device -> the restorer -> its recipe's loss."""
 
-    def save(step: int) -> None:
-        state = training_state(model, optimizer, scheduler, step, asdict(config), precision.scaler)
-        save_checkpoint(out / "checkpoints", state, config.keep)
+    def __init__(self, config: RestorerTrainConfig, sources: Sources = None) -> None:
+        self.config, self.sources = config, sources
+        self.recipe = kpn.recipe(config.model)
+        self.label = f"train {config.model}"
 
-    run_loop(
-        step,
-        LoopSettings.of(config),
-        compute_loss,
-        optimizer,
-        scheduler,
-        dist,
-        logger,
-        evaluate=evaluate_now,
-        save=save,
-        progress=progress,
-        model=model,
-        precision=precision,
-    )
-    return metrics
+    def build(self, dist: Distributed) -> nn.Module:
+        """The restorer (``init``'s weights if given), its data, rain and held-out set."""
+        config = self.config
+        model = kpn.create_model(config.model, **config.model_kwargs)
+        _initialise(model, config)
+        self.batches = clean_batches(config, dist, self.sources)
+        self.rain = RCFLaneAug.from_preset(config.rain, p=1 - config.clean_fraction)
+        self.rain = self.rain.to(dist.device)
+        self.held_out = held_out_set(config, dist.device, self.sources) if dist.is_main else None
+        self.dual = isinstance(model, DLKPN)
+        return model.to(dist.device)
+
+    def optimizers(self, model: nn.Module, dist: Distributed):
+        """The recipe's optimiser; cosine decay to 1 % of the learning rate."""
+        lr = self.recipe.lr if self.config.lr is None else self.config.lr
+        options = fused_optimizer_options(dist.device)
+        optimizer = self.recipe.build_optimizer(model.parameters(), lr, **options)
+        steps = self.config.steps
+        return optimizer, CosineAnnealingLR(optimizer, steps, eta_min=lr / 100)
+
+    def loss(self, step: int, forward) -> Tensor:
+        """The recipe's loss on this step's batch, rained on the device."""
+        (clean,) = self.batches.get(step)
+        rainy, layer1_target = _rain(self.rain, clean, self.config.stage_targets)
+        stages = forward_stages(forward, rainy, dual=self.dual)
+        stages = {k: v for k, v in stages.items() if k in ("om", "of")}
+        return self.recipe.loss(stages, clean, layer1_target)
+
+    def evaluate(self, step: int, model: nn.Module) -> dict[str, float]:
+        """Held-out PSNR/SSIM of every stage; the figure of the first scenes."""
+        figure = Path(self.config.out) / f"restored_step{step:06d}.png"
+        _save_figure(model, self.held_out, figure)
+        return evaluate(model, self.held_out, self.config.batch)
 
 
 def _rain(rain: RCFLaneAug, clean: Tensor, stage_targets: bool) -> tuple[Tensor, Tensor | None]:
@@ -335,17 +299,6 @@ def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:
             f"init: {config.init!r} holds a {state.get('model')!r} model, not {config.model!r}"
         )
     model.load_state_dict(state["state_dict"])
-
-
-def _maybe_resume(config, model, optimizer, scheduler, dist, scaler=None) -> int:
-    state = resume_state(config.resume, config.out, dist.device)
-    if state is None:
-        return 0
-    if state.get("model") != config.model:
-        raise ValueError(
-            f"resume: the checkpoint holds a {state.get('model')!r} model, not {config.model!r}"
-        )
-    return restore_training(state, model, optimizer, scheduler, config.seed, dist.rank, scaler)
 
 
 @torch.no_grad()

@@ -3,7 +3,8 @@
 ``registry`` (named model variants), ``checkpoint`` (atomic saves, exact resume, RNG),
 ``distributed`` (torchrun/DDP set-up), ``precision`` (AMP, channels-last, compile, fused
 optimisers), ``logs`` (rank-0 JSON lines, progress bar), ``sources`` (step-addressed batches),
-``loop`` (the training loop) and ``cli`` (the shared command line). It lives in ``kpn`` because
+``loop`` (the training loop), ``skeleton`` (one trainer: ``fit(config, task)``) and ``cli``
+(the shared command line). It lives in ``kpn`` because
 the dependency direction is ``rainaug <- kpn <- depth``: the depth trainer reuses it, the
 restorer trainer owns it. Everything public is importable from ``kpn.engine`` directly.
 """
@@ -34,6 +35,7 @@ from kpn.engine.precision import (
     wrap_for_training,
 )
 from kpn.engine.registry import Registry
+from kpn.engine.skeleton import Task, TrainConfig, fit
 from kpn.engine.sources import StepLoader, StepScenes
 
 __all__ = [
@@ -47,9 +49,12 @@ __all__ = [
     "StepLoader",
     "StepScenes",
     "StopRequest",
+    "Task",
+    "TrainConfig",
     "add_training_arguments",
     "capture_rng",
     "config_from_args",
+    "fit",
     "fused_optimizer_options",
     "latest_checkpoint",
     "load_checkpoint",

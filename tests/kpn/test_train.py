@@ -109,13 +109,14 @@ def test_weighted_sources_share_each_batch(tmp_path):
 
 
 def test_init_starts_from_the_given_weights_with_a_fresh_schedule(tmp_path, monkeypatch):
+    import kpn.engine.skeleton as skeleton
     import kpn.train as trainer
 
     first = tmp_path / "first"
     train(tiny(first, steps=2, ckpt_every=2, eval_every=100), scene_factory=LaneScenes)
     source = first / "checkpoints" / "ckpt_00000002.pt"
     seen = {}
-    monkeypatch.setattr(trainer, "run_loop", lambda step, *a, **k: seen.update(step=step))
+    monkeypatch.setattr(skeleton, "run_loop", lambda step, *a, **k: seen.update(step=step))
     monkeypatch.setattr(trainer, "evaluate", lambda *a, **k: {})
     captured = []
     original = trainer._initialise
