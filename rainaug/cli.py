@@ -13,7 +13,6 @@ as an uninterrupted one.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import os
 import sys
@@ -26,6 +25,7 @@ from torch import Tensor
 
 from rainaug import functional as RF
 from rainaug.params import REFERENCE_WIDTH, RCFLaneParams, preset_names, sample_preset
+from rainaug.seeds import derive_seed
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 JPEG_QUALITY = 95
@@ -35,8 +35,7 @@ PREVIEW_LAYERS = ("clean", "rain", "o1", "o2", "transmission", "output")
 
 def image_seed(seed: int, relative_path: str) -> int:
     """A stable 63-bit seed for one image: independent of batch, order and platform."""
-    digest = hashlib.sha256(f"{seed}:{relative_path}".encode()).digest()
-    return int.from_bytes(digest[:8], "little") >> 1
+    return derive_seed(seed, relative_path)
 
 
 def draw_for(

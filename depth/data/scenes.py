@@ -20,6 +20,7 @@ from torch import Tensor
 from torch.utils.data import Dataset
 
 from depth.data.textures import brick_mortar, fractal_noise
+from rainaug.seeds import derive_seed
 
 KITTI_SIZE = (375, 1242)
 KITTI_FOCAL = 721.5377  # px at 1242 wide (KITTI raw calibration, 2011_09_26)
@@ -55,7 +56,7 @@ def _u(g: torch.Generator, low: float, high: float, n: int = 1) -> Tensor:
 
 def sample_scene(seed: int, index: int) -> dict[str, Tensor]:
     """One scene's layout, colours and lighting, from its own generator (CPU, tiny)."""
-    g = torch.Generator().manual_seed(seed * 1_000_003 + index)
+    g = torch.Generator().manual_seed(derive_seed(seed, index))
     lanes = int(torch.randint(1, 3, (1,), generator=g))  # lanes per direction
     half_road = lanes * LANE_WIDTH
     pavement = float(_u(g, 1.5, 4.0))

@@ -13,6 +13,8 @@ import torch.nn.functional as F
 from torch import Tensor
 from torch.utils.data import Dataset
 
+from rainaug.seeds import derive_seed
+
 # Odd 32-bit multipliers (xxHash's primes) of the seed hash that shifts the lattice.
 _PRIME_X, _PRIME_Y = 0x27D4EB2F, 0x165667B1
 LATTICE = 256  # noise lattice points per side (the noise repeats every 256 units)
@@ -113,7 +115,7 @@ def dead_leaves_params(
     Radii follow ``p(r) ~ r^-3`` on ``radius`` (fractions of the image's longer side): the
     scale-invariant law of natural images.
     """
-    g = torch.Generator().manual_seed(seed * 1_000_003 + index)
+    g = torch.Generator().manual_seed(derive_seed(seed, index))
     low, high = radius
     q = torch.rand(discs, generator=g)
     return {

@@ -13,6 +13,7 @@ import torch
 from torch import nn
 
 from kpn.engine.registry import Registry
+from rainaug.seeds import derive_seed
 
 
 class CheckpointError(RuntimeError):
@@ -132,8 +133,8 @@ def restore_training(
 ) -> int:
     """Load weights, optimiser, scheduler and RNG from ``state``; returns the step to continue at.
 
-    The saved RNG state is rank 0's; other ranks reseed from (seed, rank, step), so each keeps a
-    distinct and reproducible stream.
+    The saved RNG state is rank 0's; other ranks reseed from ``derive_seed(seed, rank, step)``,
+    so each keeps a distinct and reproducible stream.
     """
     model.load_state_dict(state["state_dict"])
     optimizer.load_state_dict(state["optimizer"])
@@ -143,7 +144,7 @@ def restore_training(
     restore_rng(state["rng"])
     step = int(state["step"])
     if rank:
-        torch.manual_seed(seed + rank + 7919 * step)
+        torch.manual_seed(derive_seed(seed, rank, step))
     return step
 
 

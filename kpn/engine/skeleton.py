@@ -20,6 +20,7 @@ from kpn.engine.distributed import Distributed, setup_distributed
 from kpn.engine.logs import JsonlLogger, progress_bar
 from kpn.engine.loop import LoopSettings, run_loop
 from kpn.engine.precision import Precision, prepare_model, wrap_for_training
+from rainaug.seeds import derive_seed
 
 
 @dataclass
@@ -95,7 +96,7 @@ def fit(config: TrainConfig, task: Task) -> dict[str, float]:
     """Run (or resume) ``task`` as ``config`` says; returns the last held-out metrics."""
     dist = setup_distributed(config.device)
     out = Path(config.out)
-    torch.manual_seed(config.seed + dist.rank)  # per-rank rain and augmentation draws
+    torch.manual_seed(derive_seed(config.seed, dist.rank))  # per-rank rain and augmentation
     model = prepare_model(task.build(dist), config.channels_last)
     precision = Precision(config.amp, dist.device.type)
     optimizer, scheduler = task.optimizers(model, dist)

@@ -7,6 +7,7 @@ from typing import Any
 import torch
 
 from kpn.engine.distributed import Distributed
+from rainaug.seeds import derive_seed
 
 
 class StepLoader:
@@ -36,7 +37,8 @@ class StepLoader:
 
     def _loader(self, epoch: int, skip: int):
         order = torch.randperm(
-            len(self.dataset), generator=torch.Generator().manual_seed(self.seed + epoch)
+            len(self.dataset),
+            generator=torch.Generator().manual_seed(derive_seed(self.seed, epoch)),
         )
         per_step = self.batch * self.dist.world_size
         positions = torch.arange(skip * per_step, self.per_epoch * per_step).view(-1, per_step)
@@ -44,7 +46,7 @@ class StepLoader:
         items = _SeededItems(
             self.dataset,
             order[mine].tolist(),
-            (self.seed * 1_000_003 + epoch) * 100_003,
+            (self.seed, epoch),
             mine.tolist(),
         )
         return iter(torch.utils.data.DataLoader(items, self.batch, num_workers=self.workers))
@@ -78,9 +80,9 @@ class StepScenes:
 
 
 class _SeededItems(torch.utils.data.Dataset):
-    """``dataset[indices[i]]``, the torch RNG seeded by ``base + positions[i]`` (then restored)."""
+    """``dataset[indices[i]]``, the torch RNG seeded by ``derive_seed(*base, positions[i])``."""
 
-    def __init__(self, dataset, indices: list[int], base: int, positions: list[int]) -> None:
+    def __init__(self, dataset, indices: list[int], base: tuple, positions: list[int]) -> None:
         self.dataset, self.indices, self.base, self.positions = dataset, indices, base, positions
 
     def __len__(self) -> int:
@@ -88,7 +90,7 @@ class _SeededItems(torch.utils.data.Dataset):
 
     def __getitem__(self, i: int):
         with torch.random.fork_rng(devices=[]):
-            torch.manual_seed((self.base + self.positions[i]) % 2**63)
+            torch.manual_seed(derive_seed(*self.base, self.positions[i]))
             return self.dataset[self.indices[i]]
 
 
