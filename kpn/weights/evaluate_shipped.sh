@@ -1,25 +1,25 @@
 #!/usr/bin/env bash
-# Export the shipped weights from the runs of train_shipped.sh (prefix "ship") or of
-# finetune_shipped.sh (prefix "ft") and make every figure the README gives for them.
-# Usage: kpn/weights/evaluate_shipped.sh STEP [PREFIX]   (e.g. 2000 ship, 1200 ft)
+# Export the shipped weights from two checkpoints (train_shipped.sh, finetune_shipped.sh,
+# finetune_round3.sh) and make every figure the README gives for them.
+# Usage: kpn/weights/evaluate_shipped.sh KPN_CHECKPOINT DLKPN_CHECKPOINT
+#   today: runs/ft_kpn_t/checkpoints/ckpt_00001200.pt runs/r3_dlkpn_t/checkpoints/ckpt_00001400.pt
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-step=$(printf "%08d" "$1")
-prefix=${2:-ship}
+kpn_ckpt=$1
+dlkpn_ckpt=$2
 out=results/restorers
 mkdir -p "$out"
 
 # 1. Export; DLKPN's adaptive threshold is calibrated on scenes that are neither training nor test.
-python -m kpn.pretrained "runs/${prefix}_kpn_t/checkpoints/ckpt_$step.pt" kpn_t
-python -m kpn.pretrained "runs/${prefix}_dlkpn_t/checkpoints/ckpt_$step.pt" dlkpn_t
+python -m kpn.pretrained "$kpn_ckpt" kpn_t
+python -m kpn.pretrained "$dlkpn_ckpt" dlkpn_t
 threshold=$(python - <<'EOF'
 import kpn
 from depth.reproduce import calibrate_adaptive
 print(calibrate_adaptive(kpn.create_model("dlkpn_t", pretrained=True), (188, 621), 0, "cpu"))
 EOF
 )
-python -m kpn.pretrained "runs/${prefix}_dlkpn_t/checkpoints/ckpt_$step.pt" dlkpn_t \
-    --threshold "$threshold"
+python -m kpn.pretrained "$dlkpn_ckpt" dlkpn_t --threshold "$threshold"
 
 # 2. Held-out scenes at 188x621 (the issue's target), rainkitti and mixed rain.
 python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t --adaptive \
@@ -31,10 +31,11 @@ python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t --rain mixe
 python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t \
     --figure docs/real_photos.png | tee "$out/real_photos.md"
 
-# 4. Step scaling and the ablation (same held-out set; checkpoints every 250 steps).
+# 4. Step scaling and the ablation (same held-out set; checkpoints every 250 or 200 steps).
 python examples/eval_restorer.py runs/ship_kpn_t/checkpoints/ckpt_*.pt \
     runs/ship_dlkpn_t/checkpoints/ckpt_*.pt runs/abl_*/checkpoints/ckpt_*.pt \
-    runs/ft_kpn_t/checkpoints/ckpt_*.pt runs/ft_dlkpn_t/checkpoints/ckpt_*.pt --no-timing \
+    runs/ft_kpn_t/checkpoints/ckpt_*.pt runs/ft_dlkpn_t/checkpoints/ckpt_*.pt \
+    runs/r3_dlkpn_t/checkpoints/ckpt_0000{0200,0400,0600,0800,1000,1200,1400}.pt --no-timing \
     --json "$out/steps.json" | tee "$out/steps.md"
 
 # 5. The cards get the held-out and real-photo figures.
