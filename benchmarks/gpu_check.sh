@@ -3,7 +3,7 @@
 # after the README's install line:  bash benchmarks/gpu_check.sh [OUT_DIR]
 # 1. the test suite's CUDA-parametrised tests, 2. the sync debugger on the device path,
 # 3. every benchmark with --device cuda, 4. the quick restorer and depth runs on CUDA with
-# --amp bf16 --channels-last, 5. one summary. Tables and logs land in OUT_DIR (gpu_check/).
+# --amp bf16 --channels-last (and one with --compile), 5. one summary. Tables and logs land in OUT_DIR (gpu_check/).
 set -u
 out=${1:-gpu_check}
 mkdir -p "$out"
@@ -25,10 +25,12 @@ run train_restorer python examples/train_restorer.py --quick --device cuda --amp
   --channels-last --out "$out/runs/restorer"
 run train_depth python examples/train_depth.py --quick --device cuda --amp bf16 \
   --channels-last --out "$out/runs/depth"
+run train_compiled python examples/train_restorer.py --quick --steps 100 --device cuda \
+  --compile --out "$out/runs/restorer_compiled"
 {
   echo; echo "== summary ($(cat "$out/gpu.txt" | tail -n 1))"
   for name in cuda_tests sync_check bench_rainaug bench_kpn bench_depth bench_train \
-      train_restorer train_depth; do
+      train_restorer train_depth train_compiled; do
     printf '%-16s %s\n' "$name" "${status[$name]}"
   done
 } | tee -a "$out/summary.txt"

@@ -10,6 +10,7 @@ from torch import Tensor, nn
 import kpn
 from depth.models import MODELS
 from kpn.engine import load_checkpoint, load_model
+from kpn.evaluation import load_restorer
 
 
 class KPNDepth(nn.Module):
@@ -87,9 +88,10 @@ class KPNDepth(nn.Module):
     ) -> KPNDepth:
         """Build from a depth checkpoint and optionally a restorer (kpn) checkpoint.
 
-        Both are the files the trainers write (``model``, ``model_kwargs``, ``state_dict``). A
-        depth checkpoint of a run that fine-tuned its restorer carries that restorer, which is
-        used when ``restorer_checkpoint`` is None.
+        Both are the files the trainers write (``model``, ``model_kwargs``, ``state_dict``).
+        When ``restorer_checkpoint`` is None, the depth run's own restorer is used: the one it
+        fine-tuned (saved in its checkpoints), else the one it was trained behind (its
+        ``restorer`` path or ``pretrained:NAME``), else none.
         """
         state = load_checkpoint(depth_checkpoint)
         depth_model = load_model(state, MODELS)
@@ -98,4 +100,6 @@ class KPNDepth(nn.Module):
             restorer = load_model(load_checkpoint(restorer_checkpoint), kpn.MODELS)
         elif state.get("restorer_state") is not None:
             restorer = load_model(state["restorer_state"], kpn.MODELS)
+        elif state.get("restorer"):
+            restorer = load_restorer(state["restorer"])
         return cls(depth_model, restorer, freeze_restorer)

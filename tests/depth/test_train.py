@@ -130,6 +130,11 @@ def test_frozen_restorer_does_not_move_and_is_not_saved(tmp_path):
     train(tiny(tmp_path, steps=2, ckpt_every=2, eval_every=100, restorer=restorer))
     state = load_checkpoint(tmp_path / "checkpoints" / "ckpt_00000002.pt")
     assert "restorer_state" not in state and state["restorer"] == restorer
+    from depth.framework import KPNDepth
+
+    pipeline = KPNDepth.from_checkpoints(tmp_path / "checkpoints" / "ckpt_00000002.pt")
+    for name, value in pipeline.restorer.state_dict().items():  # the one it was trained behind
+        torch.testing.assert_close(value, load_checkpoint(restorer)["state_dict"][name])
 
 
 def test_finetune_without_a_restorer_is_refused(tmp_path):
