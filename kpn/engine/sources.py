@@ -34,6 +34,7 @@ class StepLoader:
             )
         self._epoch: int | None = None
         self._iterator = None
+        self._next = 0  # the position the open iterator yields next
 
     def _loader(self, epoch: int, skip: int):
         order = torch.randperm(
@@ -52,10 +53,15 @@ class StepLoader:
         return iter(torch.utils.data.DataLoader(items, self.batch, num_workers=self.workers))
 
     def get(self, step: int):
-        """The batch of this rank at ``step``, moved to the rank's device."""
+        """The batch of this rank at ``step``, moved to the rank's device.
+
+        Sequential steps stream from one DataLoader; any other step (a jump, a repeat) opens a
+        new one at that position, so ``get(step)`` is always batch ``step``.
+        """
         epoch, position = divmod(step, self.per_epoch)
-        if self._epoch != epoch or self._iterator is None:
+        if self._iterator is None or self._epoch != epoch or self._next != position:
             self._iterator, self._epoch = self._loader(epoch, position), epoch
+        self._next = position + 1
         return tuple(
             t.to(self.dist.device, non_blocking=True) for t in _as_tuple(next(self._iterator))
         )

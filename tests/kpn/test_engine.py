@@ -81,6 +81,16 @@ def test_step_loader_resumes_at_the_exact_batch():
     assert len(set(first_epoch)) == 9  # an epoch never repeats an item
 
 
+def test_step_loader_honours_any_step_order():
+    single = Distributed(0, 1, 0, torch.device("cpu"))
+    reference = StepLoader(Numbers(), batch=3, seed=5, dist=single, workers=0)
+    expected = [reference.get(step) for step in range(7)]
+    loader = StepLoader(Numbers(), batch=3, seed=5, dist=single, workers=0)
+    for step in (0, 2, 2, 1, 6, 4):  # jumps forward, repeats, goes back, crosses epochs
+        index, noise = loader.get(step)
+        assert torch.equal(index, expected[step][0]) and torch.equal(noise, expected[step][1])
+
+
 def test_step_loader_shards_ranks():
     ranks = [
         StepLoader(Numbers(), 2, 0, Distributed(r, 2, r, torch.device("cpu")), 0) for r in range(2)
