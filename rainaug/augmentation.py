@@ -82,7 +82,8 @@ class RCFLaneAug(IntensityAugmentationBase2D):
     ``kornia.augmentation.AugmentationSequential``, replays :attr:`last_params` exactly (the drop
     positions come from the stored ``noise_seed``), and also accepts a ``(C, H, W)`` tensor or a
     numpy ``(H, W, C)`` image (uint8 or float), returning the same kind. Pass ``depth=`` to the
-    call for depth-guided fog instead of central fog.
+    call for depth-guided fog instead of central fog. As in kornia, an empty batch comes back
+    empty, ``p=0`` returns the input unchanged, and the output is clamped to [0, 1].
 
     The ranges are meant for a ``reference_width``-pixel-wide image (KITTI's 1242 by default):
     on a narrower or wider image the streak lengths and blur widths scale with the width and the
@@ -236,10 +237,16 @@ class RCFLaneAug(IntensityAugmentationBase2D):
     def forward(self, input: Any, params: dict[str, Tensor] | None = None, **kwargs: Any) -> Any:
         """Rain a tensor, or a numpy ``(H, W, C)``/``(H, W)`` image returned as the same dtype."""
         if not isinstance(input, np.ndarray):
-            if isinstance(input, Tensor) and not input.is_floating_point():
+            if not isinstance(input, Tensor):
+                raise TypeError(
+                    f"input: expected a tensor or a numpy image, got {type(input).__name__}"
+                )
+            if not input.is_floating_point():
                 raise TypeError(
                     f"input: expected a floating-point tensor in [0, 1], got {input.dtype}"
                 )
+            if input.ndim == 4 and input.shape[0] == 0:
+                return input  # an empty batch stays empty, as in kornia's augmentations
             return super().forward(input, params, **kwargs)
         return self._forward_numpy(input, params, **kwargs)
 

@@ -162,3 +162,10 @@ def test_bad_inputs_and_presets():
 def test_last_params_before_any_call_is_a_clear_error():
     with pytest.raises(RuntimeError, match="last_params"):
         _ = RCFLaneAug().last_params
+
+
+def test_empty_batch_and_non_tensor_input():
+    empty = torch.rand(0, 3, 16, 16)
+    assert RCFLaneAug.from_preset("light")(empty).shape == (0, 3, 16, 16)
+    with pytest.raises(TypeError, match="input"):
+        RCFLaneAug()([1, 2, 3])
