@@ -39,6 +39,12 @@ class Registry:
 
         return decorator
 
+    def unregister(self, name: str) -> None:
+        """Remove ``name`` (e.g. a variant a test registered for its own use)."""
+        if name not in self._factories:
+            raise ValueError(f"name: unknown {self.family} model {name!r}; known: {self.names()}")
+        del self._factories[name], self._info[name]
+
     def info(self, name: str) -> dict[str, Any]:
         """What ``name`` was registered with besides its factory (e.g. ``{"recipe": ...}``)."""
         if name not in self._factories:

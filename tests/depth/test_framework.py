@@ -21,8 +21,12 @@ class Brighten(nn.Module):
         return torch.sigmoid(self.norm(self.conv(x)))
 
 
-if "test_brighten" not in kpn.list_models():
+@pytest.fixture
+def registered():
+    """``test_brighten`` in kpn's registry for the test, removed afterwards."""
     kpn.MODELS.register("test_brighten")(Brighten)
+    yield
+    kpn.MODELS.unregister("test_brighten")
 
 
 def test_baseline_is_the_depth_model():
@@ -32,7 +36,7 @@ def test_baseline_is_the_depth_model():
     torch.testing.assert_close(KPNDepth(depth_model)(x), depth_model(x))
 
 
-def test_frozen_restorer_stays_in_eval_without_gradients():
+def test_frozen_restorer_stays_in_eval_without_gradients(registered):
     restorer = kpn.create_model("test_brighten")
     model = KPNDepth(create_model("lapdepth_r18"), restorer).train()
     assert model.depth_model.training and not restorer.training
@@ -54,7 +58,7 @@ def test_unfrozen_restorer_trains():
     assert restorer.conv.weight.grad is not None and restorer.training
 
 
-def test_from_checkpoints_round_trip(tmp_path):
+def test_from_checkpoints_round_trip(tmp_path, registered):
     torch.manual_seed(1)
     depth_model, restorer = create_model("lapdepth_r18"), kpn.create_model("test_brighten")
     depth_path = save_checkpoint(tmp_path / "depth", model_state(depth_model) | {"step": 1})
@@ -86,3 +90,11 @@ def test_shape_mismatch_errors():
         model(torch.rand(1, 3, 32, 32))
     with pytest.raises(ValueError, match="RGB"):
         model(torch.rand(1, 1, 32, 32))
+
+
+def test_registry_unregister():
+    kpn.MODELS.register("test_brighten")(Brighten)
+    kpn.MODELS.unregister("test_brighten")
+    assert "test_brighten" not in kpn.list_models()
+    with pytest.raises(ValueError, match="unknown"):
+        kpn.MODELS.unregister("test_brighten")
