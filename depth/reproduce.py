@@ -91,9 +91,9 @@ def plan(config: ReproduceConfig) -> dict[str, Any]:
     out = Path(config.out) / "runs"  # checkpoints and logs; the report lives in config.out
     common = {"seed": config.seed, "device": config.device, "resume": "auto"}
     if config.quick:  # CPU: tiny networks, 96 x 320 scenes, a few minutes each
-        size, steps = (96, 320), {"restorer": 250, "depth": 250}
+        size, steps = (96, 320), {"restorer": 250, "depth": 200}
         restorers, depth_model, batch = ("kpn_t", "dlkpn_t"), "lapdepth_r18", 4
-        eval_every = {"restorer": 125, "depth": 125}
+        eval_every = {"restorer": 125, "depth": 100}
     else:  # GPU: the paper's networks at KITTI-like size
         size, steps = (352, 704), {"restorer": 20000, "depth": 40000}
         restorers, depth_model, batch = ("kpn_efderain", "dlkpn_base"), "lapdepth_rx101", 8

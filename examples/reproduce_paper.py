@@ -1,6 +1,6 @@
 """Reproduce the paper's three tables on the embedded LaneScenes (no download), or on KITTI.
 
-    python examples/reproduce_paper.py --quick                    # CPU, about 19 minutes
+    python examples/reproduce_paper.py --quick                    # CPU, about 14 minutes
     python examples/reproduce_paper.py --device cuda              # full size: paper networks, GPU
     python examples/reproduce_paper.py --device cuda --kitti-raw RAW --kitti-gt GT \
         --split train.txt --eval-split eval.txt
