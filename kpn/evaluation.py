@@ -76,13 +76,16 @@ def ms_per_image(
     """
     x = torch.rand(1, 3, *size, device=device) if image is None else image.to(device)
     sync = torch.cuda.synchronize if torch.device(device).type == "cuda" else (lambda: None)
-    model(x)  # warm-up
-    sync()
+    return best_ms(lambda: (model(x), sync()), repeats)
+
+
+def best_ms(run, repeats: int = 3) -> float:
+    """Best-of-``repeats`` wall-clock time of ``run()`` in ms, after one warm-up call."""
+    run()
     best = float("inf")
     for _ in range(repeats):
         start = time.perf_counter()
-        model(x)
-        sync()
+        run()
         best = min(best, time.perf_counter() - start)
     return 1e3 * best
 

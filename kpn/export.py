@@ -11,7 +11,6 @@ Needs the ``[export]`` extra (``onnx``, ``onnxscript``, ``onnxruntime``).
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from kpn.evaluation import best_ms
 from kpn.models import DLKPN
 
 INPUT_NAME = "image"
@@ -141,10 +141,4 @@ def ms_per_image_onnx(path: str | Path, image: Tensor, threads: int, repeats: in
     options.intra_op_num_threads = threads
     session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
     feed = {INPUT_NAME: image.numpy()}
-    session.run(None, feed)  # warm-up
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        session.run(None, feed)
-        best = min(best, time.perf_counter() - start)
-    return 1e3 * best
+    return best_ms(lambda: session.run(None, feed), repeats)
