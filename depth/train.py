@@ -179,7 +179,8 @@ class DepthTask(Task):
         config = self.config
         model = build_model(config, dist.device)
         self.batches = (kitti_batches if config.data == "kitti" else scene_batches)(config, dist)
-        self.rain = RCFLaneAug.from_preset(config.rain).to(dist.device)
+        # Scenes and KITTI frames load in [0, 1]: no pixel check (it would read every batch).
+        self.rain = RCFLaneAug.from_preset(config.rain, validate=False).to(dist.device)
         self.held_out = held_out_set(config, dist.device) if dist.is_main else None
         return model
 

@@ -42,6 +42,9 @@ def main() -> None:
         "--init", help="fine-tune from a checkpoint or 'pretrained:NAME' (fresh optimiser)"
     )
     parser.add_argument("--clean-fraction", type=float, help="share of images left clean")
+    parser.add_argument(
+        "--color-jitter", type=float, help="colour jitter of clean images, strength 0-1 (0)"
+    )
     args = vars(parser.parse_args())
     quick = args.pop("quick")
     config = config_from_args(RestorerTrainConfig, args, quick)

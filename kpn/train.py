@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from kornia.augmentation import ColorJitter
 from kornia.io import ImageLoadType, load_image
 from torch import Tensor, nn
 from torch.optim.lr_scheduler import CosineAnnealingLR
@@ -37,6 +38,8 @@ from rainaug import RCFLaneAug, RCFLaneParams
 from rainaug.functional import rcflane
 
 SCENE_POOL = 1_000_000
+# kornia ColorJitter ranges at color_jitter=1: brightness, contrast, saturation factors, hue shift.
+CLEAN_JITTER = {"brightness": 0.25, "contrast": 0.5, "saturation": 0.7, "hue": 0.05}
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
@@ -57,6 +60,11 @@ class RestorerTrainConfig(TrainConfig):
     # Share of training images left clean: the restorer learns to leave clean input alone, which
     # is what makes DLKPN's adaptive severity (how much layer 1 changes the image) meaningful.
     clean_fraction: float = 0.1
+    # Strength (0: off, 1: the full ranges of CLEAN_JITTER) of a random colour jitter of every
+    # clean image before the rain; the jittered image is the target. Real photographs are often
+    # warmer, flatter or greyer than the scenes: without it, layer 1 takes such clean photos for
+    # fog and "dehazes" them.
+    color_jitter: float = 0.0
     out: str = "runs/restorer"
 
     @classmethod
@@ -241,8 +249,10 @@ class RestorerTask(Task):
         model = kpn.create_model(config.model, **config.model_kwargs)
         _initialise(model, config)
         self.batches = clean_batches(config, dist, self.sources)
-        self.rain = RCFLaneAug.from_preset(config.rain, p=1 - config.clean_fraction)
-        self.rain = self.rain.to(dist.device)
+        # Our sources render in [0, 1]: no pixel check (on the CPU it would read every batch).
+        rain = RCFLaneAug.from_preset(config.rain, p=1 - config.clean_fraction, validate=False)
+        self.rain = rain.to(dist.device)
+        self.jitter = clean_jitter(config.color_jitter)
         self.held_out = held_out_set(config, dist.device, self.sources) if dist.is_main else None
         self.dual = isinstance(model, DLKPN)
         return model.to(dist.device)
@@ -258,6 +268,9 @@ class RestorerTask(Task):
     def loss(self, step: int, forward) -> Tensor:
         """The recipe's loss on this step's batch, rained on the device."""
         (clean,) = self.batches.get(step)
+        if self.jitter is not None:
+            with torch.no_grad():
+                clean = self.jitter(clean)
         rainy, layer1_target = _rain(self.rain, clean, self.config.stage_targets)
         stages = forward_stages(forward, rainy, dual=self.dual)
         stages = {k: v for k, v in stages.items() if k in ("om", "of")}
@@ -270,13 +283,31 @@ class RestorerTask(Task):
         return evaluate(model, self.held_out, self.config.batch)
 
 
+def clean_jitter(strength: float) -> nn.Module | None:
+    """Colour jitter (kornia ``ColorJitter``) of ``strength`` times :data:`CLEAN_JITTER`, or None.
+
+    Example:
+        >>> clean_jitter(0.0) is None
+        True
+        >>> clean_jitter(0.5)(torch.rand(2, 3, 8, 8)).shape
+        torch.Size([2, 3, 8, 8])
+    """
+    if not 0.0 <= strength <= 1.0:
+        raise ValueError(f"color_jitter: expected a strength in [0, 1], got {strength}")
+    if strength == 0.0:
+        return None
+    ranges = {name: value * strength for name, value in CLEAN_JITTER.items()}
+    return ColorJitter(**ranges, p=1.0)
+
+
 def _rain(rain: RCFLaneAug, clean: Tensor, stage_targets: bool) -> tuple[Tensor, Tensor | None]:
     """Rainy batch, and RCFLane's ``o1`` (rain only) when layer 1 gets a stage target."""
     with torch.no_grad():
         if not stage_targets:
             return rain(clean), None
         drawn = rain.forward_parameters(clean.shape)
-        layers = rcflane(clean, RCFLaneParams.from_dict(drawn), return_layers=True)
+        params = RCFLaneParams.from_dict(drawn)
+        layers = rcflane(clean, params, return_layers=True, validate=False)
         rained = (drawn["batch_prob"] > 0.5).to(clean.device).view(-1, 1, 1, 1)  # RCFLaneAug's p
         return torch.where(rained, layers["output"], clean), torch.where(
             rained, layers["o1"].clamp(0, 1), clean

@@ -43,16 +43,34 @@ def host_array(value: object) -> np.ndarray:
     return np.asarray(value)
 
 
+# Input may overshoot [0, 1] by this much (a bicubic resize does, by about 0.15) and is then
+# only clamped, as kornia's intensity augmentations clamp; beyond it, it is an error.
+UNIT_RANGE_SLACK = 0.5
+
+
+def should_validate(validate: bool | None, img: Tensor) -> bool:
+    """``validate``, or for None: check CPU input (no device to wait for), not accelerator input."""
+    return img.device.type == "cpu" if validate is None else bool(validate)
+
+
 def check_unit_range(img: Tensor, name: str = "img") -> None:
-    """Raise if any pixel is NaN, infinite or outside [0, 1] (a host sync: opt-in only)."""
+    """Raise if any pixel is NaN or infinite, or the values are not on a [0, 1] scale.
+
+    Values up to :data:`UNIT_RANGE_SLACK` outside [0, 1] pass (the output is clamped); a
+    0-255 image fails with a hint. One device-to-host copy: a sync on an accelerator.
+    """
     if img.numel() == 0:
         return
-    lo, hi = torch.stack(torch.aminmax(img)).double().tolist()  # one device-to-host copy
-    if lo >= 0 and hi <= 1:  # False for NaN too
+    lo, hi = torch.stack(torch.aminmax(img)).double().tolist()
+    if lo >= -UNIT_RANGE_SLACK and hi <= 1 + UNIT_RANGE_SLACK:  # False for NaN too
         return
     if not bool(torch.isfinite(img).all()):
         raise ValueError(f"{name}: expected finite pixel values, got NaN or inf")
-    raise ValueError(f"{name}: expected pixel values in [0, 1], got range [{lo:.4g}, {hi:.4g}]")
+    hint = " (a 0-255 image? divide it by 255)" if hi > 2 else ""
+    raise ValueError(
+        f"{name}: expected pixel values in [0, 1] (within {UNIT_RANGE_SLACK} of it is clamped), "
+        f"got range [{lo:.4g}, {hi:.4g}]{hint}"
+    )
 
 
 def batch_param(value: Scalar, name: str, batch: int, like: Tensor) -> Tensor:

@@ -106,9 +106,10 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         p: probability of raining each sample.
         same_on_batch: one draw for the whole batch.
         keepdim: keep a ``(C, H, W)`` input's shape.
-        validate: raise on input that is not finite or outside [0, 1]. Off by default, as in
-            kornia's intensity augmentations (the output is clamped to [0, 1]): reading the
-            pixel values would make the host wait for the device on every call.
+        validate: raise on input that is not finite or not on a [0, 1] scale (a 0-255
+            image); overshoot up to 0.5 is clamped, as kornia's intensity augmentations clamp.
+            None (default): checked on CPU input, not on accelerators, where reading the pixel
+            values would make the host wait for the device on every call.
 
     Shape:
         - Input: ``(B, C, H, W)`` or ``(C, H, W)``, C = 1 or 3, values in [0, 1].
@@ -137,7 +138,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         p: float = 1.0,
         same_on_batch: bool = False,
         keepdim: bool = False,
-        validate: bool = False,
+        validate: bool | None = None,
     ) -> None:
         if isinstance(p, bool) or not isinstance(p, int | float) or not 0 <= p <= 1:
             raise ValueError(f"p: expected a probability in [0, 1], got {p!r}")
@@ -154,7 +155,10 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         self._param_generator = RCFLaneGenerator(
             (RainComponent(self.ranges, layers),), reference_width
         )
-        self.flags = {"depth": None, "validate": bool(validate)}
+        self.flags = {"depth": None, "validate": validate}
+        # kornia rains the whole batch and keeps the drawn samples; where the input may be
+        # checked, skipped samples are swapped for 0.5 first, so only rained ones are judged.
+        self.SUBSTITUTE_SKIPPED_SAMPLES = validate is not False
 
     @classmethod
     def from_preset(cls, name: str, **kwargs: Any) -> RCFLaneAug:
@@ -231,7 +235,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
             input,
             RCFLaneParams.from_dict(params),
             depth=flags["depth"],
-            validate=flags.get("validate", False),
+            validate=flags.get("validate"),
         )
 
     def forward(self, input: Any, params: dict[str, Tensor] | None = None, **kwargs: Any) -> Any:

@@ -20,6 +20,7 @@ from rainaug._checks import (
     batch_param,
     check_image,
     check_unit_range,
+    should_validate,
 )
 from rainaug._fog import (
     _depth_transmission,
@@ -59,14 +60,16 @@ def rcflane(
     *,
     return_layers: bool = False,
     depth: Tensor | None = None,
-    validate: bool = False,
+    validate: bool | None = None,
 ) -> Tensor | dict[str, Tensor]:
     """The whole RCFLane pipeline: rain streaks, darkening, fog, clamp to [0, 1].
 
-    No host sync: parameters drawn on the CPU (as :func:`sample_params` draws them) are checked
-    and sized there, and the image's values are not read. As in kornia's intensity augmentations,
-    the output is clamped to [0, 1]; ``validate=True`` checks the input instead (NaN, inf or
-    values outside [0, 1] raise), at the cost of one sync.
+    No host sync on an accelerator: parameters drawn on the CPU (as :func:`sample_params` draws
+    them) are checked and sized there, and the image's values are not read. As in kornia's
+    intensity augmentations, the output is clamped to [0, 1], so input that overshoots [0, 1] a
+    little (a bicubic resize's ringing) is fine. NaN, inf or a 0-255 image raise where the input
+    is checked: by default on the CPU (cheap there), on an accelerator only with
+    ``validate=True`` (one sync).
 
     Args:
         img: clean images in [0, 1].
@@ -74,7 +77,7 @@ def rcflane(
         return_layers: also return the intermediates.
         depth: optional metric depth; when given, fog follows depth (:func:`depth_fog`)
             instead of the image centre.
-        validate: check that ``img`` is finite and in [0, 1] (one host sync).
+        validate: check that ``img`` is finite and on a [0, 1] scale; None: on CPU input only.
 
     Returns:
         The rainy images, or with ``return_layers`` a dict with ``rain`` (R), ``o1``, ``o2``,
@@ -91,7 +94,7 @@ def rcflane(
         torch.Size([2, 3, 32, 48])
     """
     check_image(img)
-    if validate:
+    if should_validate(validate, img):
         check_unit_range(img)
     if not isinstance(params, RCFLaneParams):
         raise TypeError(f"params: expected RCFLaneParams, got {type(params).__name__}")

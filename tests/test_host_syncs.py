@@ -16,6 +16,7 @@ import kpn.train as restorer_trainer
 from depth import train as depth_trainer
 from rainaug import RCFLaneAug, sample_preset
 from rainaug import functional as RF
+from rainaug._checks import should_validate
 from tests.host_syncs import HostSyncCounter
 
 
@@ -37,7 +38,7 @@ def test_the_counter_sees_every_kind_of_sync_and_not_host_views():
 
 @pytest.mark.parametrize("preset", ["rainkitti", "mixed"])
 def test_rcflane_aug_has_no_host_sync(preset):
-    aug = RCFLaneAug.from_preset(preset, p=0.8)
+    aug = RCFLaneAug.from_preset(preset, p=0.8, validate=False)  # off on accelerators
     images = torch.rand(4, 3, 48, 160)
     assert syncs(lambda: aug(images)) == []
     assert syncs(lambda: aug(images, depth=torch.rand(4, 1, 48, 160) * 50)) == []
@@ -46,7 +47,9 @@ def test_rcflane_aug_has_no_host_sync(preset):
 def test_rcflane_reads_no_pixel_unless_asked_to_validate():
     images = torch.rand(2, 3, 32, 64)
     params = sample_preset("heavy", 2, 32, 64)
-    assert syncs(lambda: RF.rcflane(images, params, return_layers=True)) == []
+    assert syncs(lambda: RF.rcflane(images, params, return_layers=True, validate=False)) == []
+    on_accelerator = torch.empty(0, device="meta")  # what the default (None) decides there
+    assert not should_validate(None, on_accelerator) and should_validate(None, images)
     with pytest.raises(ValueError, match="finite"):
         RF.rcflane(images * float("nan"), params, validate=True)
 

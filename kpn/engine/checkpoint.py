@@ -38,13 +38,18 @@ def save_checkpoint(folder: str | Path, state: Mapping[str, Any], keep: int = 3)
     return path
 
 
-def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Load with ``weights_only=True``; a missing or corrupt file raises ``CheckpointError``."""
+def load_checkpoint(
+    path: str | Path, map_location: str | torch.device = "cpu", *, mmap: bool = False
+) -> dict[str, Any]:
+    """Load with ``weights_only=True``; a missing or corrupt file raises ``CheckpointError``.
+
+    ``mmap=True`` maps the tensors instead of reading them: a cheap check that the file is whole.
+    """
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint: no file at {path}")
     try:
-        state = torch.load(path, map_location=map_location, weights_only=True)
+        state = torch.load(path, map_location=map_location, weights_only=True, mmap=mmap)
     except Exception as error:  # truncated zip, pickle garbage, wrong format
         raise CheckpointError(f"checkpoint: {path} is corrupt or truncated ({error})") from error
     if not isinstance(state, dict):
@@ -53,10 +58,14 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
 
 
 def latest_checkpoint(folder: str | Path) -> Path | None:
-    """The newest readable ``ckpt_*.pt`` in ``folder`` (a corrupt newest one falls back)."""
+    """The newest readable ``ckpt_*.pt`` in ``folder`` (a corrupt newest one falls back).
+
+    Candidates are checked memory-mapped (the archive's structure, not every tensor's bytes),
+    so finding the checkpoint does not read it whole before the resume loads it.
+    """
     for path in sorted(Path(folder).glob("ckpt_*.pt"), reverse=True):
         try:
-            load_checkpoint(path)
+            load_checkpoint(path, mmap=True)
         except CheckpointError as error:
             warnings.warn(f"skipping an unreadable checkpoint: {error}", stacklevel=2)
             continue
@@ -130,21 +139,33 @@ def restore_training(
     seed: int,
     rank: int,
     scaler=None,
+    world_size: int = 1,
 ) -> int:
     """Load weights, optimiser, scheduler and RNG from ``state``; returns the step to continue at.
 
-    The saved RNG state is rank 0's; other ranks reseed from ``derive_seed(seed, rank, step)``,
-    so each keeps a distinct and reproducible stream.
+    Every rank gets back its own saved RNG state (``rng_ranks``), so a DDP run resumes exactly.
+    A checkpoint from another world size (or one without ``rng_ranks``) holds no state for some
+    ranks: those reseed from ``derive_seed(seed, rank, step)`` (distinct and reproducible
+    streams, but not the uninterrupted run's), with a warning.
     """
     model.load_state_dict(state["state_dict"])
     optimizer.load_state_dict(state["optimizer"])
     scheduler.load_state_dict(state["scheduler"])
     if scaler is not None and state.get("scaler"):
         scaler.load_state_dict(state["scaler"])
-    restore_rng(state["rng"])
     step = int(state["step"])
-    if rank:
-        torch.manual_seed(derive_seed(seed, rank, step))
+    per_rank = state.get("rng_ranks") or [state["rng"]]
+    if len(per_rank) == world_size:
+        restore_rng(per_rank[rank])
+    else:
+        warnings.warn(
+            f"resume: the checkpoint holds the RNG of {len(per_rank)} rank(s), this run has "
+            f"{world_size}; rank {rank} reseeds, so the resumed run is not bit-exact",
+            stacklevel=2,
+        )
+        restore_rng(state["rng"])
+        if rank:
+            torch.manual_seed(derive_seed(seed, rank, step))
     return step
 
 
@@ -155,13 +176,20 @@ def training_state(
     step: int,
     config: Mapping[str, Any],
     scaler=None,
+    rng_ranks: list[dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """Everything needed to resume exactly, as plain data (fp16's loss scale included)."""
+    """Everything needed to resume exactly, as plain data (fp16's loss scale included).
+
+    ``rng_ranks``: every rank's :func:`capture_rng` (gathered by the caller under DDP); by
+    default this process's only.
+    """
+    rng_ranks = rng_ranks or [capture_rng()]
     return model_state(model) | {
         "optimizer": optimizer.state_dict(),
         "scheduler": scheduler.state_dict(),
         "scaler": scaler.state_dict() if scaler is not None else None,
         "step": step,
-        "rng": capture_rng(),
+        "rng": rng_ranks[0],
+        "rng_ranks": rng_ranks,
         "config": dict(config),  # weights_only loading keeps tuples
     }

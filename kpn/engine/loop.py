@@ -81,7 +81,10 @@ def run_loop(
     """The training loop both trainers share; returns the step it stopped at.
 
     Per step: loss, backward, optimiser and scheduler step; then rank-0 logging, evaluation and
-    checkpoints on their schedules. Ctrl-C saves and stops after the current step.
+    checkpoints on their schedules. Ctrl-C saves and stops after the current step; under DDP
+    the ranks agree on it at the next scheduled step (at most ``log_every`` steps later), so a
+    signal to one rank stops them all at the same step and none waits in a collective. ``save``
+    is called on every rank (it may gather state from all of them); rank 0 writes.
 
     The per-step path never waits for the device: losses are read only at logging, evaluation
     and checkpoint steps. A non-finite loss is flagged on the device and acted on at the next
@@ -112,17 +115,18 @@ def run_loop(
             if progress is not None:
                 progress.update(1)
             scheduled = _due(step, settings)  # the same on every rank; a Ctrl-C may not be
-            due = scheduled | ({"save"} if stop.requested else set())
-            if not due:
+            alone = dist.world_size == 1
+            if not scheduled and not (alone and stop.requested):
                 continue
-            _stop_if_nonfinite(first_bad, dist, agree=bool(scheduled))
+            stopping = _agree(first_bad, stop.requested, dist)
+            due = scheduled | ({"save"} if stopping else set())
             if "log" in due:
                 _log(step, loss, skipped, dist, logger, rank_log, scheduler, progress)
             if dist.is_main and "eval" in due:
                 evaluate(step)
-            if dist.is_main and "save" in due:
+            if "save" in due:
                 save(step)
-            if stop.requested:
+            if stopping:
                 break
     if progress is not None:
         progress.close()
@@ -143,22 +147,22 @@ def _finite_on_all_ranks(loss: Tensor, dist: Distributed) -> bool:
     return float(dist.mean(torch.isfinite(loss.detach()).float())) == 1.0
 
 
-def _stop_if_nonfinite(first_bad: Tensor, dist: Distributed, agree: bool = True) -> None:
-    """Raise if a non-finite loss was seen since the start (one host sync).
+def _agree(first_bad: Tensor, requested: bool, dist: Distributed) -> bool:
+    """Raise if a loss was non-finite on any rank; else whether any rank asked to stop.
 
-    ``agree``: all ranks are at this check together (a scheduled step), so the flag is reduced
-    across them; a Ctrl-C save checks this rank's own flag, with no collective to hang on.
+    One host sync; under DDP one all-reduce (max) of both flags, so every rank decides alike.
     """
-    if agree and dist.world_size > 1:
-        first_bad = first_bad.clone()
-        torch.distributed.all_reduce(first_bad, op=torch.distributed.ReduceOp.MAX)
-    bad_step = int(first_bad)
+    flags = torch.stack([first_bad, torch.tensor(int(requested), device=first_bad.device)])
+    if dist.world_size > 1:
+        torch.distributed.all_reduce(flags, op=torch.distributed.ReduceOp.MAX)
+    bad_step, stop = flags.tolist()
     if bad_step >= 0:
         raise FloatingPointError(
             f"step {bad_step}: the loss is not finite on some rank; stopping before the weights "
             "are saved, so the last checkpoint is the last good one (--skip-nonfinite skips "
             "such steps instead)"
         )
+    return bool(stop)
 
 
 def weight_fingerprint(model: nn.Module) -> dict[str, float]:

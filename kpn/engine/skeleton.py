@@ -15,7 +15,13 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from kpn.engine.checkpoint import restore_training, resume_state, save_checkpoint, training_state
+from kpn.engine.checkpoint import (
+    capture_rng,
+    restore_training,
+    resume_state,
+    save_checkpoint,
+    training_state,
+)
 from kpn.engine.distributed import Distributed, setup_distributed
 from kpn.engine.logs import JsonlLogger, progress_bar
 from kpn.engine.loop import LoopSettings, run_loop
@@ -110,9 +116,18 @@ def fit(config: TrainConfig, task: Task) -> dict[str, float]:
         metrics.update(task.evaluate(step, model))
         logger.log(step=step, **{f"eval_{k}": v for k, v in metrics.items()})
 
-    def save(step: int) -> None:
+    def save(step: int) -> None:  # on every rank: each one's RNG goes into the checkpoint
+        rng_ranks = dist.gather(capture_rng())
+        if not dist.is_main:
+            return
         state = training_state(
-            task.saved_module(model), optimizer, scheduler, step, asdict(config), precision.scaler
+            task.saved_module(model),
+            optimizer,
+            scheduler,
+            step,
+            asdict(config),
+            precision.scaler,
+            rng_ranks,
         )
         save_checkpoint(out / "checkpoints", state | task.extra_state(model), config.keep)
 
@@ -152,6 +167,7 @@ def _resume(config, task, model, optimizer, scheduler, dist, precision) -> int:
         config.seed,
         dist.rank,
         precision.scaler,
+        dist.world_size,
     )
 
 

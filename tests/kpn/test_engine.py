@@ -15,7 +15,9 @@ from kpn.engine import (
     latest_checkpoint,
     load_checkpoint,
     restore_rng,
+    restore_training,
     save_checkpoint,
+    training_state,
 )
 
 
@@ -59,6 +61,26 @@ def test_rng_capture_and_restore():
     restore_rng(state)
     again = (random.random(), torch.rand(3))
     assert expected[0] == again[0] and torch.equal(expected[1], again[1])
+
+
+def test_resume_restores_each_ranks_rng_and_warns_on_another_world_size():
+    model = nn.Linear(2, 2)
+    optimizer = torch.optim.SGD(model.parameters(), lr=0.1)
+    scheduler = torch.optim.lr_scheduler.StepLR(optimizer, 1)
+    ranks = []
+    for seed in (1, 2):  # two ranks' RNG states, as DDP's save gathers them
+        torch.manual_seed(seed)
+        ranks.append(capture_rng())
+    state = training_state(model, optimizer, scheduler, 7, {}, rng_ranks=ranks)
+    expected = [None, None]
+    for rank, seed in enumerate((1, 2)):
+        torch.manual_seed(seed)
+        expected[rank] = torch.rand(3)
+    for rank in (0, 1):
+        assert restore_training(state, model, optimizer, scheduler, 0, rank, world_size=2) == 7
+        assert torch.equal(torch.rand(3), expected[rank])
+    with pytest.warns(UserWarning, match="holds the RNG of 2 rank"):
+        restore_training(state, model, optimizer, scheduler, 0, 1, world_size=3)
 
 
 class Numbers(torch.utils.data.Dataset):

@@ -148,9 +148,11 @@ def test_bad_inputs_and_presets():
     with pytest.raises(ValueError, match="finite"):
         RCFLaneAug(validate=True)(torch.full((1, 3, 8, 8), float("nan")))
     with pytest.raises(ValueError, match=r"\[0, 1\]"):
-        RCFLaneAug.from_preset("mixed", validate=True)(torch.full((1, 3, 8, 8), 1.5))
-    # without validate (kornia's convention) out-of-range input is not read, only clamped
-    out = RCFLaneAug.from_preset("none")(torch.full((1, 3, 8, 8), 1.5))
+        RCFLaneAug.from_preset("mixed", validate=True)(torch.full((1, 3, 8, 8), 3.0))
+    with pytest.raises(ValueError, match="divide it by 255"):  # checked on CPU by default
+        RCFLaneAug()(torch.rand(1, 3, 8, 8) * 255)
+    # validate=False (the accelerator default): the input is not read, only clamped
+    out = RCFLaneAug.from_preset("none", validate=False)(torch.full((1, 3, 8, 8), 3.0))
     assert float(out.max()) <= 1.0
     with pytest.raises(ValueError, match="channels"):
         RCFLaneAug()(torch.rand(1, 4, 8, 8))
@@ -169,3 +171,18 @@ def test_empty_batch_and_non_tensor_input():
     assert RCFLaneAug.from_preset("light")(empty).shape == (0, 3, 16, 16)
     with pytest.raises(TypeError, match="input"):
         RCFLaneAug()([1, 2, 3])
+
+
+def test_kornia_conventions_resize_overshoot_p0_and_empty_batch():
+    """Inside a kornia pipeline: a bicubic resize's overshoot is clamped, not an error."""
+    step = torch.zeros(2, 3, 32, 64)
+    step[..., 32:] = 1.0  # a hard edge: bicubic resampling rings past [0, 1]
+    resize = K.Resize((24, 40), resample="bicubic")
+    assert float(resize(step).min()) < 0 or float(resize(step).max()) > 1
+    pipeline = K.AugmentationSequential(resize, RCFLaneAug.from_preset("rainkitti"))
+    out = pipeline(step)
+    assert out.shape == (2, 3, 24, 40) and 0 <= float(out.min()) and float(out.max()) <= 1
+    odd = torch.rand(2, 3, 8, 8) * 300  # p=0: returned as given, whatever its values
+    assert torch.equal(RCFLaneAug(p=0.0)(odd), odd)
+    for p in (0.0, 0.5, 1.0):
+        assert RCFLaneAug(p=p)(torch.rand(0, 3, 8, 8)).shape == (0, 3, 8, 8)
