@@ -14,7 +14,7 @@ import argparse
 import json
 
 import kpn
-from depth.data import DeadLeaves, LaneScenes
+from depth.data import LaneScenes
 from kpn.engine import add_training_arguments, config_from_args, parse_size
 from kpn.train import RestorerTrainConfig, train
 from rainaug import preset_names
@@ -30,8 +30,9 @@ def main() -> None:
     )
     parser.add_argument(
         "--data",
-        help="'scenes' (default), 'deadleaves', 'folder:PATH', or several sharing each batch "
-        "by weight, e.g. 3*scenes+deadleaves",
+        default="scenes",
+        help="'scenes' (the example's default), 'deadleaves', 'folder:PATH', or several sharing "
+        "each batch by weight, e.g. 3*scenes+deadleaves",
     )
     parser.add_argument("--rain", choices=preset_names())
     parser.add_argument("--crop", type=parse_size, help="HxW training crops")
@@ -48,8 +49,7 @@ def main() -> None:
     args = vars(parser.parse_args())
     quick = args.pop("quick")
     config = config_from_args(RestorerTrainConfig, args, quick)
-    sources = {"scenes": LaneScenes, "deadleaves": DeadLeaves}  # (length, size, seed) -> images
-    metrics = train(config, scene_factory=sources)
+    metrics = train(config, scene_factory={"scenes": LaneScenes})  # deadleaves: built in
     print(json.dumps({"held_out": metrics}, indent=2))
 
 

@@ -33,6 +33,7 @@ from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
 from kpn.pretrained import load_pretrained
+from kpn.textures import DeadLeaves
 from kpn.viz import write_grid
 from rainaug import RCFLaneAug, RCFLaneParams
 from rainaug.functional import rcflane
@@ -53,7 +54,9 @@ class RestorerTrainConfig(TrainConfig):
 
     model: str = "dlkpn_s"
     model_kwargs: dict[str, Any] = field(default_factory=dict)  # e.g. {"affine": False}
-    data: str = "scenes"  # "scenes", "deadleaves", "folder:PATH", or "3*scenes+deadleaves"
+    # "deadleaves" (built in), "folder:PATH", a source passed to train() (the examples pass
+    # "scenes": depth.data.LaneScenes), or several by weight: "3*scenes+deadleaves"
+    data: str = "deadleaves"
     rain: str = "rainkitti"
     crop: tuple[int, int] = (128, 256)
     stage_targets: bool = False  # supervise DLKPN's layer 1 with RCFLane's o1 (rain only)
@@ -104,8 +107,9 @@ Sources = SceneFactory | Mapping[str, SceneFactory] | None
 def clean_batches(config: RestorerTrainConfig, dist: Distributed, sources: Sources):
     """The training source named by ``config.data``: one name, or several joined by ``+``.
 
-    Each name is ``folder:PATH`` or a key of ``sources`` (``{"scenes": LaneScenes,
-    "deadleaves": DeadLeaves}``; a bare factory counts as ``"scenes"``), optionally weighted as
+    Each name is ``folder:PATH``, ``deadleaves`` (:class:`kpn.textures.DeadLeaves`, built in)
+    or a key of ``sources`` (e.g. ``{"scenes": LaneScenes}``; a bare factory counts as
+    ``"scenes"``), optionally weighted as
     ``N*name``. Several sources share every batch in proportion to their weights (e.g.
     ``3*scenes+deadleaves``: three quarters scenes); the batch must divide evenly.
     """
@@ -142,8 +146,11 @@ def _source(name: str, batch: int, k: int, config, dist: Distributed, sources: S
     return _ImagesOnly(StepScenes(scenes, batch, dist))
 
 
+BUILTIN_SOURCES: dict[str, SceneFactory] = {"deadleaves": DeadLeaves}
+
+
 def _factory(name: str, sources: Sources) -> SceneFactory:
-    known = {"scenes": sources} if callable(sources) else dict(sources or {})
+    known = BUILTIN_SOURCES | ({"scenes": sources} if callable(sources) else dict(sources or {}))
     if name not in known:
         raise ValueError(
             f"data: expected 'folder:PATH' or a source in {sorted(known)} (joined by '+'), "
@@ -229,8 +236,9 @@ def train(config: RestorerTrainConfig, scene_factory: Sources = None) -> dict[st
     """Run (or resume) a restorer training run; returns the last held-out metrics.
 
     ``scene_factory(length, size, seed)`` builds the procedural scenes of ``data="scenes"``,
-    e.g. ``depth.data.LaneScenes``; a mapping of such factories names several sources
-    (``{"scenes": LaneScenes, "deadleaves": DeadLeaves}``) for ``data="scenes+deadleaves"``.
+    e.g. ``depth.data.LaneScenes``; a mapping of such factories names more sources
+    (``{"scenes": LaneScenes}`` for ``data="3*scenes+deadleaves"``). The default config needs
+    none: dead-leaves images are built in.
     """
     return fit(config, RestorerTask(config, scene_factory))
 

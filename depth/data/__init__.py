@@ -2,6 +2,6 @@
 
 from depth.data.kitti import KITTIDepth
 from depth.data.scenes import LaneScenes
-from depth.data.textures import DeadLeaves
+from kpn.textures import DeadLeaves
 
 __all__ = ["DeadLeaves", "KITTIDepth", "LaneScenes"]

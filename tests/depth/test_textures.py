@@ -5,7 +5,7 @@ import torch
 import torch.nn.functional as F
 
 from depth.data import DeadLeaves, LaneScenes
-from depth.data.textures import (
+from kpn.textures import (
     LATTICE,
     brick_mortar,
     fractal_noise,

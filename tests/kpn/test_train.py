@@ -24,6 +24,7 @@ def tiny(tmp_path, **overrides):
         device="cpu",
         rain="rainkitti",
         clean_fraction=0.25,
+        data="scenes",
     )
     return RestorerTrainConfig(**(base | overrides))
 
@@ -82,6 +83,19 @@ def test_folder_data_and_stage_targets(tmp_path):
     assert {"psnr_rainy", "psnr_of", "ssim_of"} <= set(metrics)
 
 
+def test_the_default_config_trains_with_no_source_given(tmp_path):
+    """Dead leaves are built in: kpn alone runs its default config, no depth import needed."""
+    config = RestorerTrainConfig(
+        model="kpn_t", crop=(32, 48), steps=2, batch=2, eval_every=2, eval_size=2,
+        ckpt_every=2, out=str(tmp_path), device="cpu", color_jitter=0.5,
+    )  # fmt: skip
+    assert config.data == "deadleaves"
+    metrics = train(config)
+    assert {"psnr_rainy", "psnr_of"} <= set(metrics)
+    with pytest.raises(ValueError, match="color_jitter"):
+        train(RestorerTrainConfig(out=str(tmp_path / "bad"), color_jitter=2.0, device="cpu"))
+
+
 def test_bad_data_sources(tmp_path):
     with pytest.raises(ValueError, match="scene factories"):
         train(tiny(tmp_path, steps=1))
@@ -93,7 +107,7 @@ def test_bad_data_sources(tmp_path):
 
 def test_weighted_sources_share_each_batch(tmp_path):
     config = tiny(tmp_path, data="3*scenes+deadleaves", batch=4, crop=(32, 48))
-    sources = {"scenes": LaneScenes, "deadleaves": DeadLeaves}
+    sources = {"scenes": LaneScenes}  # deadleaves: built in
     dist = Distributed(rank=0, world_size=1, local_rank=0, device=torch.device("cpu"))
     (batch,) = clean_batches(config, dist, sources).get(5)
     scenes = LaneScenes(10**6, (32, 48), config.seed).batch(range(15, 18))[0]
