@@ -16,6 +16,8 @@ import torch
 
 from kpn.engine import JsonlLogger, load_checkpoint
 
+pytestmark = pytest.mark.slow  # subprocesses: run with --slow
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

@@ -12,6 +12,8 @@ import torch
 
 from kpn.engine import load_checkpoint
 
+pytestmark = pytest.mark.slow  # subprocesses: run with --slow
+
 ROOT = Path(__file__).resolve().parents[2]
 STEPS = 8
 ARGS = [

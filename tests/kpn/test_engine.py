@@ -54,11 +54,32 @@ def test_checkpoints_are_atomic_keep_the_last_k_and_skip_corrupt(tmp_path):
     assert float(load_checkpoint(tmp_path / "ckpt_00000004.pt")["w"][0]) == 4.0
 
 
-def test_rng_capture_and_restore():
-    state = capture_rng()
+def test_a_crash_between_write_and_rename_leaves_the_previous_checkpoints(tmp_path, monkeypatch):
+    """The save is atomic: killed after the bytes are written but before the rename, nothing
+    named ``ckpt_*.pt`` is half-written, the old checkpoints are all kept, resume finds them."""
+    import kpn.engine.checkpoint as checkpoint
+
+    for step in (1, 2):
+        save_checkpoint(tmp_path, {"step": step, "w": torch.full((2,), float(step))}, keep=2)
+
+    def crash(src, dst):
+        raise OSError("killed between write and rename")
+
+    monkeypatch.setattr(checkpoint.os, "replace", crash)
+    with pytest.raises(OSError, match="killed"):
+        save_checkpoint(tmp_path, {"step": 3, "w": torch.zeros(2)}, keep=2)
+    assert sorted(p.name for p in tmp_path.glob("ckpt_*.pt")) == [
+        "ckpt_00000001.pt",
+        "ckpt_00000002.pt",
+    ]
+    assert latest_checkpoint(tmp_path).name == "ckpt_00000002.pt"
+    assert float(load_checkpoint(tmp_path / "ckpt_00000002.pt")["w"][0]) == 2.0
+
+
+def test_rng_capture_and_restore(tmp_path):
+    save_checkpoint(tmp_path, {"step": 0, "rng": capture_rng()})
     expected = (random.random(), torch.rand(3))
-    torch.save(state, "/dev/null")  # the state must be saveable
-    restore_rng(state)
+    restore_rng(load_checkpoint(tmp_path / "ckpt_00000000.pt")["rng"])  # through weights_only
     again = (random.random(), torch.rand(3))
     assert expected[0] == again[0] and torch.equal(expected[1], again[1])
 
