@@ -15,12 +15,13 @@ run() {  # name, command...
   tail -n 25 "$out/$name.log"
 }
 nvidia-smi --query-gpu=name,memory.total --format=csv > "$out/gpu.txt" 2>&1
-run cuda_tests python -m pytest -q -k cuda tests
+run cuda_tests python -m pytest -q --slow -k cuda tests
 run sync_check python benchmarks/gpu_sync_check.py
 run bench_rainaug python benchmarks/bench_rainaug.py --device cuda
 run bench_kpn python benchmarks/bench_kpn.py --device cuda
 run bench_depth python benchmarks/bench_depth.py --device cuda
 run bench_train python benchmarks/bench_train.py --device cuda
+run bench_train_bf16 python benchmarks/bench_train.py --device cuda --amp bf16 --channels-last
 run train_restorer python examples/train_restorer.py --quick --device cuda --amp bf16 \
   --channels-last --out "$out/runs/restorer"
 run train_depth python examples/train_depth.py --quick --device cuda --amp bf16 \
@@ -30,7 +31,7 @@ run train_compiled python examples/train_restorer.py --quick --steps 100 --devic
 {
   echo; echo "== summary ($(cat "$out/gpu.txt" | tail -n 1))"
   for name in cuda_tests sync_check bench_rainaug bench_kpn bench_depth bench_train \
-      train_restorer train_depth train_compiled; do
+      bench_train_bf16 train_restorer train_depth train_compiled; do
     printf '%-16s %s\n' "$name" "${status[$name]}"
   done
 } | tee -a "$out/summary.txt"
