@@ -2,6 +2,7 @@
 
     python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t [CKPT ...] \
         [--rain rainkitti] [--figure docs/real_photos.png] [--device cpu]
+    python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t --generator kornia
 
 The photographs are scikit-image's bundled samples (astronaut, coffee, chelsea, rocket, the left
 view of stereo_motorcycle: real camera images, none used in training; ``pip install
@@ -9,6 +10,13 @@ scikit-image``) or the PNG/JPEG files under ``--folder``. Each is rained with a 
 scaled to its width. Reported per restorer: PSNR of the rainy input, of the restored image and
 their gain, and the PSNR of the restored *clean* photo against itself (a restorer must leave
 clean input alone).
+
+``--generator`` renders the rain with someone else's model instead of RCFLane, to see whether
+a restorer learned rain or only RCFLane's rain: ``kornia`` (``kornia.augmentation.RandomRain``:
+straight drops, no blur, no fog) or ``albumentations`` (``RandomRain``: slanted grey drops
+and a darkened frame; the ``[bench]`` extra), both seeded per photo and sized to the photo's
+width. albumentations' frame blur is off (``blur_value=1``) and its fog is not used (it blurs
+too): a derainer is no deblurrer.
 """
 
 import argparse
@@ -43,12 +51,43 @@ def folder_photos(folder: str) -> dict[str, torch.Tensor]:
     return {p.stem: load_image(p, ImageLoadType.RGB32)[None] for p in files}
 
 
+GENERATORS = ("rcflane", "kornia", "albumentations")
+
+
+def render_rain(clean: torch.Tensor, generator: str, preset: str, seed: int) -> torch.Tensor:
+    """``clean`` ``(1, 3, H, W)`` rained by ``generator`` with a fixed draw of ``seed``."""
+    height, width = clean.shape[-2:]
+    scale = width / 1242  # the generators' pixel sizes are meant for KITTI-width frames
+    if generator == "rcflane":
+        draw = torch.Generator().manual_seed(seed)
+        return rcflane(clean, sample_preset(preset, 1, height, width, generator=draw))
+    if generator == "kornia":
+        import kornia.augmentation as K
+
+        drops = max(1, round(1500 * height * width / (375 * 1242)))
+        length = (max(2, round(20 * scale)), max(3, round(40 * scale)))
+        rain = K.RandomRain(
+            p=1.0, number_of_drops=(drops, drops), drop_height=length, drop_width=(-3, 3)
+        )
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            return rain(clean)
+    import albumentations as A
+
+    rain = A.RandomRain(drop_length=max(2, round(30 * scale)), blur_value=1, p=1.0)
+    transform = A.Compose([rain], seed=seed)
+    image = (clean[0].permute(1, 2, 0).cpu() * 255).round().byte().numpy()
+    rainy = torch.from_numpy(transform(image=image)["image"]).permute(2, 0, 1)
+    return rainy[None].float().div(255).to(clean.device)
+
+
 @torch.no_grad()
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("restorers", nargs="+", help="checkpoints or pretrained:NAME")
     parser.add_argument("--folder", help="photos to use instead of scikit-image's samples")
     parser.add_argument("--rain", default="rainkitti", choices=preset_names())
+    parser.add_argument("--generator", default="rcflane", choices=GENERATORS)
     parser.add_argument("--figure", help="write rainy | restored... | clean rows here")
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args()
@@ -60,8 +99,7 @@ def main() -> None:
     rows = []
     for index, (name, clean) in enumerate(photos.items()):
         clean = clean.to(args.device)
-        generator = torch.Generator().manual_seed(RAIN_SEED + index)
-        rainy = rcflane(clean, sample_preset(args.rain, 1, *clean.shape[-2:], generator=generator))
+        rainy = render_rain(clean, args.generator, args.rain, RAIN_SEED + index)
         base = psnr(rainy, clean)
         cells, row = [], [rainy]
         for model_name, model in models.items():
