@@ -16,6 +16,7 @@ from benchmarks_common import best_ms, depth_training_step
 
 from depth import create_model
 from depth.data import LaneScenes
+from kpn.engine import parse_size
 from rainaug import RCFLaneAug
 
 
@@ -33,7 +34,7 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=4)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    height, width = (int(v) for v in args.size.split("x"))
+    height, width = parse_size(args.size)
     scenes = LaneScenes(1000, size=(height, width))
     indices = list(range(args.batch))
     images, depths = scenes.batch(indices, args.device)

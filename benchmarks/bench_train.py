@@ -19,6 +19,7 @@ from benchmarks_common import best_ms, depth_training_step
 
 from depth import create_model
 from depth.data import LaneScenes
+from kpn.engine import parse_size
 from kpn.engine.precision import AMP_MODES, Precision, prepare_model
 from rainaug import RCFLaneAug
 
@@ -34,7 +35,7 @@ def main() -> None:
     parser.add_argument("--channels-last", action="store_true")
     parser.add_argument("--compile", action="store_true")
     args = parser.parse_args()
-    height, width = (int(v) for v in args.size.split("x"))
+    height, width = parse_size(args.size)
     clean, depth = LaneScenes(args.batch, (height, width)).batch(range(args.batch), args.device)
     rain = RCFLaneAug.from_preset("rainkitti").to(args.device)
     pre_rained = rain(clean)

@@ -2,23 +2,15 @@
 
 from __future__ import annotations
 
-import time
-
 import torch
+
+import kpn.evaluation
 
 
 def best_ms(run, repeats: int, device: str) -> float:
     """Best of ``repeats`` wall-clock times of ``run()`` in ms, after one warm-up, synchronised."""
     sync = torch.cuda.synchronize if str(device).startswith("cuda") else (lambda: None)
-    run()
-    sync()
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        sync()
-        best = min(best, time.perf_counter() - start)
-    return 1e3 * best
+    return kpn.evaluation.best_ms(lambda: (run(), sync()), repeats)
 
 
 def depth_training_step(model, optimizer, images, depths):

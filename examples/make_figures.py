@@ -11,6 +11,7 @@ from kornia.io import write_image
 
 from depth.data import LaneScenes
 from depth.viz import colorize, depth_figure
+from kpn.engine import parse_size
 from rainaug import functional as RF
 from rainaug import sample_preset
 
@@ -21,7 +22,7 @@ def main() -> None:
     parser.add_argument("--size", default="188x621", help="HxW (half of KITTI's 375x1242)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    height, width = (int(v) for v in args.size.split("x"))
+    height, width = parse_size(args.size)
     out = Path(args.out)
 
     images, depths = LaneScenes(4, size=(height, width), seed=args.seed).batch(range(4))
