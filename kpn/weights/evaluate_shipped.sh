@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Export the shipped weights from two checkpoints (train_shipped.sh, finetune_shipped.sh,
-# finetune_round3.sh) and make every figure the README gives for them.
+# finetune_round3.sh, finetune_round4.sh) and make every figure the README gives for them.
 # Usage: kpn/weights/evaluate_shipped.sh KPN_CHECKPOINT DLKPN_CHECKPOINT
-#   today: runs/ft_kpn_t/checkpoints/ckpt_00001200.pt runs/r3_dlkpn_t/checkpoints/ckpt_00001400.pt
+#   today: runs/r4_kpn_t/checkpoints/ckpt_00000800.pt runs/r4_dlkpn_t/checkpoints/ckpt_00000800.pt
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 kpn_ckpt=$1
@@ -27,15 +27,23 @@ python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t --adaptive 
 python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t --rain mixed --no-timing \
     --json "$out/shipped_mixed.json" | tee "$out/shipped_mixed.md"
 
-# 3. Real photographs (scikit-image's samples), never seen in training.
+# 3. Real photographs (scikit-image's samples), never seen in training; RCFLane's rain, then
+#    rain by kornia's and albumentations' generators (the previous weights beside them).
 python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t \
     --figure docs/real_photos.png | tee "$out/real_photos.md"
+for generator in rcflane kornia albumentations; do
+    python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t \
+        runs/r3_dlkpn_t/checkpoints/ckpt_00001400.pt --generator $generator \
+        | tee "$out/real_photos_$generator.md"
+done
 
 # 4. Step scaling and the ablation (same held-out set; checkpoints every 250 or 200 steps).
 python examples/eval_restorer.py runs/ship_kpn_t/checkpoints/ckpt_*.pt \
     runs/ship_dlkpn_t/checkpoints/ckpt_*.pt runs/abl_*/checkpoints/ckpt_*.pt \
     runs/ft_kpn_t/checkpoints/ckpt_*.pt runs/ft_dlkpn_t/checkpoints/ckpt_*.pt \
-    runs/r3_dlkpn_t/checkpoints/ckpt_0000{0200,0400,0600,0800,1000,1200,1400}.pt --no-timing \
+    runs/r3_dlkpn_t/checkpoints/ckpt_0000{0200,0400,0600,0800,1000,1200,1400}.pt \
+    runs/r3_kpn_t/checkpoints/ckpt_0000{0200,0400,0600,0800,1000,1200,1400}.pt \
+    runs/r4_{kpn_t,dlkpn_t}/checkpoints/ckpt_0000{0200,0400,0600,0800}.pt --no-timing \
     --json "$out/steps.json" | tee "$out/steps.md"
 
 # 5. The cards get the held-out and real-photo figures.
