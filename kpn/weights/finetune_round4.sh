@@ -7,6 +7,7 @@
 #     photos), dlkpn_t from round 3 (4600 steps), kpn_t from step 1 (4600 steps).
 # One core each, about 50 (dlkpn_t) and 110 (kpn_t) minutes on the 2-core CPU.
 cd "$(dirname "$0")/../.."
+set -f  # $common holds 3*scenes+deadleaves: no globbing
 common="--crop 160x512 --batch 4 --lr 1.5e-4 --rain mixed --data 3*scenes+deadleaves
     --clean-fraction 0.3 --eval-every 200 --ckpt-every 100 --keep 20 --resume auto"
 train() { OMP_NUM_THREADS=1 python examples/train_restorer.py $common "$@"; }
