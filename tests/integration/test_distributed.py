@@ -160,12 +160,16 @@ def test_ctrl_c_on_one_rank_stops_both_at_the_same_step(tmp_path):
         processes.append(
             subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=PIPE)
         )
-    deadline = time.time() + 300
-    while not (tmp_path / "checkpoints" / "ckpt_00000003.pt").exists():
-        assert all(p.poll() is None for p in processes), processes[0].stderr.read()[-3000:]
-        assert time.time() < deadline, "training never reached its first checkpoint"
-        time.sleep(0.05)
-    processes[1].send_signal(signal.SIGINT)
-    assert [p.wait(timeout=120) for p in processes] == [0, 0]
+    try:
+        deadline = time.time() + 300
+        while not (tmp_path / "checkpoints" / "ckpt_00000003.pt").exists():
+            assert all(p.poll() is None for p in processes), processes[0].stderr.read()[-3000:]
+            assert time.time() < deadline, "training never reached its first checkpoint"
+            time.sleep(0.05)
+        processes[1].send_signal(signal.SIGINT)
+        assert [p.wait(timeout=120) for p in processes] == [0, 0]  # a hang times out here
+    finally:
+        for process in processes:
+            process.kill()  # no-op for an exited process; a hung rank must not outlive the test
     saved = sorted((tmp_path / "checkpoints").glob("ckpt_*.pt"))[-1]
     assert 3 < load_checkpoint(saved)["step"] < 400
