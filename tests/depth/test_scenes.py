@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+import torch.nn.functional as F
 
 from depth.data import LaneScenes
 from depth.data.scenes import (
@@ -88,3 +89,13 @@ def test_bad_arguments():
         LaneScenes(3, size=(8, 8))
     with pytest.raises(IndexError, match="index"):
         LaneScenes(3, size=(32, 64))[3]
+
+
+def test_lane_scenes_are_textured():
+    images, _ = LaneScenes(8, size=(188, 621)).batch(range(8))
+    grey = images.mean(1, keepdim=True)
+    detail = (grey - F.avg_pool2d(grey, 3, 1, 1, count_include_pad=False)).abs()
+    # Fine detail on the near road (grain, worn paint): 0.0116 here, 0.0087 for last round's
+    # untextured scenes; exposure spread across scenes: 0.065 here, 0.028 before.
+    assert detail[..., 150:186, :].mean() > 0.0105
+    assert images.mean(dim=(1, 2, 3)).std() > 0.045

@@ -1,12 +1,11 @@
-"""Procedural textures: lattice noise, fractal sums, bricks, dead leaves; textured LaneScenes."""
+"""Procedural textures: lattice noise, fractal sums, bricks, dead leaves."""
 
 import pytest
 import torch
-import torch.nn.functional as F
 
-from depth.data import DeadLeaves, LaneScenes
 from kpn.textures import (
     LATTICE,
+    DeadLeaves,
     brick_mortar,
     fractal_noise,
     value_noise,
@@ -64,13 +63,3 @@ def test_dead_leaves_have_edges_at_every_scale():
     fine = (grey[:, :, 1:] - grey[:, :, :-1]).abs().mean()
     coarse = (grey[:, :, 8:] - grey[:, :, :-8]).abs().mean()
     assert fine > 0.01 and coarse > 2 * fine
-
-
-def test_lane_scenes_are_textured():
-    images, _ = LaneScenes(8, size=(188, 621)).batch(range(8))
-    grey = images.mean(1, keepdim=True)
-    detail = (grey - F.avg_pool2d(grey, 3, 1, 1, count_include_pad=False)).abs()
-    # Fine detail on the near road (grain, worn paint): 0.0116 here, 0.0087 for last round's
-    # untextured scenes; exposure spread across scenes: 0.065 here, 0.028 before.
-    assert detail[..., 150:186, :].mean() > 0.0105
-    assert images.mean(dim=(1, 2, 3)).std() > 0.045
