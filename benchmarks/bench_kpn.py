@@ -181,7 +181,7 @@ def training_steps(repeats: int, device: str, size=(96, 320), batch: int = 4) ->
             def step(call=call, optimizer=optimizer, precision=precision, recipe=recipe, x=x):
                 with precision.autocast():
                     stages = forward_stages(call.train(), x)
-                loss = recipe.loss({k: v.float() for k, v in stages.items()}, clean, None)
+                loss = recipe.loss({k: v.float() for k, v in stages.items()}, clean, None, None)
                 optimizer.zero_grad(set_to_none=True)
                 precision.backward_and_step(loss, optimizer)
 

@@ -46,6 +46,9 @@ def main() -> None:
     parser.add_argument(
         "--color-jitter", type=float, help="colour jitter of clean images, strength 0-1 (0)"
     )
+    parser.add_argument(
+        "--streak-weight", type=float, help="extra L1 weight of streak pixels, 1 + w * R (0)"
+    )
     args = vars(parser.parse_args())
     quick = args.pop("quick")
     config = config_from_args(RestorerTrainConfig, args, quick)

@@ -37,7 +37,7 @@ class KernelUNet(nn.Module):
     """U-Net predicting ``out_channels`` maps at full resolution (EfDeRain's layout).
 
     Encoder levels at 1, 1/2, ... 1/2^(n-1) (average-pool down); the decoder climbs back to 1/2
-    with skips, and the last level is upsampled to full resolution and mixed by a 1x1 conv.
+    with skips, and the last level is mixed by a 1x1 conv and upsampled to full resolution.
     """
 
     def __init__(
@@ -77,7 +77,9 @@ class KernelUNet(nn.Module):
         smooth = None if self.smooth_head is None else _up(self.smooth_head(y), x)
         for block, skip in zip(self.decoder, reversed(features[1:-1]), strict=True):
             y = block(torch.cat([skip, _up(y, skip)], dim=1))
-        out = self.head(_up(y, x))
+        # The 1x1 head commutes with bilinear upsampling (whose weights sum to 1), so it runs at
+        # half resolution: the same maps up to rounding, a quarter of the head's cost.
+        out = _up(self.head(y), x)
         return out if smooth is None else torch.cat([out, smooth], dim=1)
 
 
@@ -304,7 +306,9 @@ class DLKPN(nn.Module):
         mode = self.mode if mode is None else _checked_mode(mode)
         _check_image(x, self.channels)
         padded, (height, width) = _pad(x)
-        om = self.layer1.layer(padded, padded)
+        # Layer 1 through KPN's public forward: in eval mode layer 2 refines exactly the clamped
+        # image that mode "single" returns (the input is padded already: no second pad).
+        om = self.layer1(padded)
         severity = (om - padded).abs().mean(dim=(1, 2, 3)).detach()
         if mode == "adaptive":
             use = severity >= self.threshold

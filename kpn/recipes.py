@@ -15,11 +15,12 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from kpn.losses import dlkpn_loss, restoration_loss
+from kpn.losses import dlkpn_loss, restoration_loss, weighted_l1
 from kpn.metrics import ssim
 
-# (stages, clean, layer-1 target or None) -> scalar loss; stages holds "of" and maybe "om".
-StageLoss = Callable[[dict[str, Tensor], Tensor, Tensor | None], Tensor]
+# (stages, clean, layer-1 target or None, per-pixel weight or None) -> scalar loss; stages holds
+# "of" and maybe "om".
+StageLoss = Callable[[dict[str, Tensor], Tensor, Tensor | None, Tensor | None], Tensor]
 
 
 @dataclass(frozen=True)
@@ -38,16 +39,18 @@ class Recipe:
         return self.optimizer(params, lr=self.lr if lr is None else lr, **self.options, **extra)
 
 
-def _efderain(stages, clean, _target) -> Tensor:
-    return restoration_loss(stages["of"], clean)
+def _efderain(stages, clean, _target, weight) -> Tensor:
+    return restoration_loss(stages["of"], clean, weight)
 
 
-def _negative_ssim(stages, clean, _target) -> Tensor:
+def _negative_ssim(stages, clean, _target, weight) -> Tensor:
+    if weight is not None:
+        raise ValueError("streak_weight: PReNet's loss (-SSIM) has no per-pixel weight")
     return -ssim(stages["of"], clean)  # PReNet: negative SSIM of the final stage
 
 
-def _l1(stages, clean, _target) -> Tensor:
-    return (stages["of"] - clean).abs().mean()
+def _l1(stages, clean, _target, weight) -> Tensor:
+    return weighted_l1(stages["of"], clean, weight)
 
 
 # EfDeRain: Adam (0.5, 0.999), lr 2e-4, L1 + 0.2 (1 - SSIM); DLKPN adds the stage term.

@@ -68,6 +68,11 @@ class RestorerTrainConfig(TrainConfig):
     # warmer, flatter or greyer than the scenes: without it, layer 1 takes such clean photos for
     # fog and "dehazes" them.
     color_jitter: float = 0.0
+    # Extra weight of rain-streak pixels in the final stage's L1: each pixel counts
+    # 1 + streak_weight * R, with R RCFLane's streak matte in [0, 1]. Streak pixels are a small
+    # share of the image; without the weight, the error that remains is mostly elsewhere and the
+    # streaks stay visible.
+    streak_weight: float = 0.0
     out: str = "runs/restorer"
 
     @classmethod
@@ -247,6 +252,8 @@ class RestorerTask(Task):
     """Clean batches -> rain on the device -> the restorer -> its recipe's loss."""
 
     def __init__(self, config: RestorerTrainConfig, sources: Sources = None) -> None:
+        if config.streak_weight < 0:
+            raise ValueError(f"streak_weight: expected >= 0, got {config.streak_weight}")
         self.config, self.sources = config, sources
         self.recipe = kpn.recipe(config.model)
         self.label = f"train {config.model}"
@@ -279,10 +286,13 @@ class RestorerTask(Task):
         if self.jitter is not None:
             with torch.no_grad():
                 clean = self.jitter(clean)
-        rainy, layer1_target = _rain(self.rain, clean, self.config.stage_targets)
+        config = self.config
+        rainy, layers = _rain(self.rain, clean, config.stage_targets or config.streak_weight > 0)
         stages = forward_stages(forward, rainy, dual=self.dual)
         stages = {k: v for k, v in stages.items() if k in ("om", "of")}
-        return self.recipe.loss(stages, clean, layer1_target)
+        layer1_target = layers["o1"] if config.stage_targets else None
+        weight = 1 + config.streak_weight * layers["rain"] if config.streak_weight > 0 else None
+        return self.recipe.loss(stages, clean, layer1_target, weight)
 
     def evaluate(self, step: int, model: nn.Module) -> dict[str, float]:
         """Held-out PSNR/SSIM of every stage; the figure of the first scenes."""
@@ -308,18 +318,25 @@ def clean_jitter(strength: float) -> nn.Module | None:
     return ColorJitter(**ranges, p=1.0)
 
 
-def _rain(rain: RCFLaneAug, clean: Tensor, stage_targets: bool) -> tuple[Tensor, Tensor | None]:
-    """Rainy batch, and RCFLane's ``o1`` (rain only) when layer 1 gets a stage target."""
+def _rain(
+    rain: RCFLaneAug, clean: Tensor, with_layers: bool
+) -> tuple[Tensor, dict[str, Tensor] | None]:
+    """Rainy batch; with ``with_layers`` also RCFLane's ``o1`` and streak matte ``rain``.
+
+    ``o1`` (rain only: layer 1's stage target) is the clean image and the matte is 0 for the
+    samples that RCFLaneAug's ``p`` leaves clean.
+    """
     with torch.no_grad():
-        if not stage_targets:
+        if not with_layers:
             return rain(clean), None
         drawn = rain.forward_parameters(clean.shape)
         params = RCFLaneParams.from_dict(drawn)
         layers = rcflane(clean, params, return_layers=True, validate=False)
         rained = (drawn["batch_prob"] > 0.5).to(clean.device).view(-1, 1, 1, 1)  # RCFLaneAug's p
-        return torch.where(rained, layers["output"], clean), torch.where(
-            rained, layers["o1"].clamp(0, 1), clean
-        )
+        return torch.where(rained, layers["output"], clean), {
+            "o1": torch.where(rained, layers["o1"].clamp(0, 1), clean),
+            "rain": torch.where(rained, layers["rain"], 0.0),
+        }
 
 
 def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:

@@ -1,11 +1,13 @@
 """PSNR and SSIM against scikit-image; the losses against their formulas."""
 
+import itertools
+
 import numpy as np
 import pytest
 import torch
 from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
-from kpn.losses import dlkpn_loss, restoration_loss
+from kpn.losses import dlkpn_loss, restoration_loss, weighted_l1
 from kpn.metrics import psnr, ssim
 
 
@@ -57,3 +59,19 @@ def test_losses_follow_their_formulas():
 def test_shape_mismatch():
     with pytest.raises(ValueError, match="target"):
         psnr(torch.rand(1, 3, 16, 16), torch.rand(1, 3, 16, 17))
+
+
+def test_weighted_l1_is_the_weighted_mean_and_weights_only_the_final_stage():
+    noisy, clean = pair(seed=2, batch=2)
+    weight = 1 + 4 * torch.rand(2, 1, *clean.shape[-2:], dtype=torch.float64)
+    error = (noisy - clean).abs()
+    total = sum(
+        float(weight[b, 0, i, j]) * float(error[b, c, i, j])
+        for b, c, i, j in itertools.product(*map(range, error.shape))
+    )
+    expected = total / (float(weight.sum()) * clean.shape[1])
+    assert float(weighted_l1(noisy, clean, weight)) == pytest.approx(expected, rel=1e-5)
+    uniform = torch.ones(1, dtype=torch.float64)
+    torch.testing.assert_close(weighted_l1(noisy, clean, uniform), (noisy - clean).abs().mean())
+    stages = {"om": noisy, "of": clean}  # of is perfect: the weight must change nothing
+    torch.testing.assert_close(dlkpn_loss(stages, clean, weight=weight), dlkpn_loss(stages, clean))

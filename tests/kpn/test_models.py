@@ -4,9 +4,12 @@ import math
 
 import pytest
 import torch
+import torch.nn.functional as F
+from torch import nn
 
 import kpn
 from kpn import DLKPN, KPN
+from kpn.models import KernelUNet
 
 
 @pytest.mark.parametrize("name", kpn.list_models())
@@ -105,3 +108,33 @@ def test_plain_kpn_is_efderain_exactly():
     assert not plain.layer.affine
     dlkpn = kpn.create_model("dlkpn_t")
     assert dlkpn.layer1.layer.affine and not dlkpn.layer2.affine
+
+
+def test_head_at_half_resolution_equals_the_full_resolution_head():
+    """The 1x1 head commutes with bilinear upsampling: running it first changes only rounding."""
+    torch.manual_seed(0)
+    unet = KernelUNet(3, (8, 16, 16, 32), out_channels=12).double()
+    nn.init.normal_(unet.head.weight)
+    nn.init.normal_(unet.head.bias)
+    x = torch.rand(2, 3, 48, 80, dtype=torch.float64)
+    features = [unet.encoder[0](x)]
+    for block in unet.encoder[1:]:
+        features.append(block(F.avg_pool2d(features[-1], 2)))
+    y = features[-1]
+    for block, skip in zip(unet.decoder, reversed(features[1:-1]), strict=True):
+        y = block(torch.cat([skip, F.interpolate(y, size=skip.shape[-2:], mode="bilinear")], 1))
+    reference = unet.head(F.interpolate(y, size=x.shape[-2:], mode="bilinear"))  # head last
+    torch.testing.assert_close(unet(x), reference, rtol=1e-12, atol=1e-12)
+
+
+def test_dlkpn_layer2_refines_what_single_mode_returns():
+    """In eval mode layer 2 gets layer 1's public (clamped) output, not its raw overshoot."""
+    torch.manual_seed(0)
+    model = DLKPN(widths=(8, 8, 16, 16, 16), light_widths=(8, 8, 8, 16, 16)).eval()
+    with torch.no_grad():
+        model.layer1.layer.predictor.smooth_head.bias[1:] = 0.3  # offset: bright pixels pass 1
+        x = torch.rand(2, 3, 32, 48)
+        single = model(x, mode="single")
+        assert (model.layer1.layer(x, x) > 1).any()  # the raw layer-1 output overshoots
+        expected = model.layer2(torch.cat([x, single], dim=1), single).clamp(0, 1)
+        torch.testing.assert_close(model(x, mode="full"), expected)

@@ -6,7 +6,8 @@ from kornia.io import write_image
 
 from depth.data import DeadLeaves, LaneScenes
 from kpn.engine import Distributed, JsonlLogger, load_checkpoint
-from kpn.train import RestorerTrainConfig, clean_batches, held_out_set, train
+from kpn.train import RestorerTrainConfig, _rain, clean_batches, held_out_set, train
+from rainaug import RCFLaneAug
 
 
 def tiny(tmp_path, **overrides):
@@ -148,3 +149,29 @@ def test_init_starts_from_the_given_weights_with_a_fresh_schedule(tmp_path, monk
         train(tiny(tmp_path / "bad", model="kpn_t", init=str(source)), scene_factory=LaneScenes)
     with pytest.raises(ValueError, match="pretrained:kpn_t"):
         train(tiny(tmp_path / "bad2", init="pretrained:kpn_t"), scene_factory=LaneScenes)
+
+
+def test_rain_layers_follow_rcflaneaugs_draw_and_p():
+    """The trainer's layered rain is RCFLaneAug's draw; samples p leaves clean get no matte."""
+    clean = LaneScenes(6, (32, 48)).batch(range(6))[0]
+    rain = RCFLaneAug.from_preset("rainkitti", p=0.5, validate=False)
+    torch.manual_seed(1)  # this draw rains three of the six
+    expected = rain(clean)
+    torch.manual_seed(1)
+    rainy, layers = _rain(rain, clean, with_layers=True)
+    torch.testing.assert_close(rainy, expected)
+    kept = (rainy == clean).flatten(1).all(dim=1)
+    assert 0 < int(kept.sum()) < 6  # p = 0.5 left some clean and rained others
+    assert torch.equal(layers["o1"][kept], clean[kept])
+    assert not layers["rain"][kept].any() and layers["rain"][~kept].amax() == 1.0
+
+
+def test_streak_weight_trains_and_is_checked(tmp_path):
+    metrics = train(tiny(tmp_path, steps=2, eval_every=2, ckpt_every=2, streak_weight=4.0),
+                    scene_factory=LaneScenes)  # fmt: skip
+    assert {"psnr_rainy", "psnr_of"} <= set(metrics)
+    with pytest.raises(ValueError, match="streak_weight"):
+        train(tiny(tmp_path / "bad", streak_weight=-1.0), scene_factory=LaneScenes)
+    prenet = tiny(tmp_path / "prenet", model="prenet", steps=1, streak_weight=1.0)
+    with pytest.raises(ValueError, match="streak_weight"):
+        train(prenet, scene_factory=LaneScenes)
