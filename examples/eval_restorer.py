@@ -5,7 +5,9 @@
     python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t   # the shipped weights
 
 Quality is measured on held-out LaneScenes (seed 1000 family) with fixed rain (seed 12345),
-scaled to the image size; "clean -> restored" is the restorer on the same scenes without rain.
+scaled to the image size; "on streaks" / "elsewhere" split the PSNR into the pixels RCFLane's
+streak matte covers (R >= 0.1) and the rest (fog and darkening); "clean -> restored" is the
+restorer on the same scenes without rain.
 Timing on one 1238x374 image on the chosen device.
 """
 
@@ -22,6 +24,7 @@ from kpn.evaluation import (
     load_restorer,
     ms_per_image,
     quality,
+    streak_mask,
 )
 from kpn.models import DLKPN
 from rainaug import preset_names
@@ -42,8 +45,9 @@ def main() -> None:
     parser.add_argument("--json", help="also write the rows (with the settings) to this file")
     args = parser.parse_args()
     clean = held_out_scenes(LaneScenes, args.images, args.size, args.seed, args.device)[0]
-    rainy = held_out_rain(clean, args.rain)
-    rows = [{"method": "rainy input"} | quality(None, rainy, clean)]
+    layers = held_out_rain(clean, args.rain, return_layers=True)
+    rainy, streaks = layers["output"], streak_mask(layers["rain"])
+    rows = [{"method": "rainy input"} | quality(None, rainy, clean, streaks=streaks)]
     for path in args.checkpoints:
         model = load_restorer(path, args.device)
         modes = ["full", "adaptive"] if isinstance(model, DLKPN) and args.adaptive else [None]
@@ -53,7 +57,7 @@ def main() -> None:
             name = getattr(model, "registry_name", type(model).__name__) + (
                 f" ({mode})" if mode else ""
             )
-            row = {"method": f"{name} [{path}]"} | quality(model, rainy, clean)
+            row = {"method": f"{name} [{path}]"} | quality(model, rainy, clean, streaks=streaks)
             row["clean_psnr"] = quality(model, clean, clean)["psnr"]
             if not args.no_timing:
                 row["ms"] = ms_per_image(model, device=args.device)

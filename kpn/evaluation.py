@@ -17,6 +17,9 @@ from rainaug.functional import rcflane
 KITTI_EVAL_SIZE = (374, 1238)  # the paper times restorers on 1238 x 374 images
 HELD_OUT_SEED_OFFSET = 1000  # held-out scenes: another seed family than the training scenes
 HELD_OUT_RAIN_SEED = 12345  # fixed rain on the held-out set, so numbers compare across runs
+# A pixel is a streak pixel where RCFLane's streak matte R reaches this (R is min-max normalised
+# per image; at 0.1 a streak of brightness beta >= 0.6 changes the pixel by >= 0.06 before fog).
+STREAK_LEVEL = 0.1
 
 
 def held_out_scenes(factory, count: int, size: tuple[int, int], seed: int, device, **kwargs):
@@ -92,36 +95,64 @@ def best_ms(run, repeats: int = 3) -> float:
 
 @torch.no_grad()
 def quality(
-    model: nn.Module | None, rainy: Tensor, clean: Tensor, batch: int = 4
+    model: nn.Module | None,
+    rainy: Tensor,
+    clean: Tensor,
+    batch: int = 4,
+    streaks: Tensor | None = None,
 ) -> dict[str, float]:
-    """SSIM and PSNR of ``model(rainy)`` against ``clean`` (of ``rainy`` itself for None)."""
+    """SSIM and PSNR of ``model(rainy)`` against ``clean`` (of ``rainy`` itself for None).
+
+    With ``streaks`` (boolean ``(B, 1, H, W)``, e.g. :func:`streak_mask`) also the PSNR on the
+    streak pixels (``psnr_streaks``) and on the rest (``psnr_rest``): whether what is left is
+    the streaks or the fog and darkening around them.
+    """
     if model is None:
         restored = rainy
     else:
         restored = torch.cat([model(rainy[i : i + batch]) for i in range(0, rainy.shape[0], batch)])
-    return {"ssim": float(ssim(restored, clean)), "psnr": float(psnr(restored, clean))}
+    scores = {"ssim": float(ssim(restored, clean)), "psnr": float(psnr(restored, clean))}
+    if streaks is not None:
+        scores["psnr_streaks"] = float(psnr(restored, clean, mask=streaks))
+        scores["psnr_rest"] = float(psnr(restored, clean, mask=~streaks))
+    return scores
+
+
+def streak_mask(rain_layer: Tensor, level: float = STREAK_LEVEL) -> Tensor:
+    """The pixels RCFLane's streak matte ``R`` covers by at least ``level``.
+
+    Shape:
+        - rain_layer: ``(B, 1, H, W)`` in [0, 1]; Output: boolean, the same shape.
+
+    Example:
+        >>> streak_mask(torch.tensor([[[[0.0, 0.05, 0.5]]]])).tolist()
+        [[[[False, False, True]]]]
+    """
+    return rain_layer >= level
 
 
 TABLE_HEADER = "| method | SSIM | PSNR (dB) | ms / 1238×374 image |\n|---|---:|---:|---:|"
-CLEAN_HEADER = (
-    "| method | SSIM | PSNR (dB) | clean → restored PSNR (dB) | ms / 1238×374 image |\n"
-    "|---|---:|---:|---:|---:|"
-)
 
 
 def format_table(rows: list[dict[str, object]]) -> str:
-    """A markdown table: method | SSIM | PSNR | [clean PSNR] | ms (``–`` where a row has none).
+    """A markdown table: method | SSIM | PSNR | [streaks | rest] | [clean PSNR] | ms.
 
-    The clean column appears when any row has ``clean_psnr``: what the restorer does to clean
-    input, which a restorer in front of a depth network must leave alone.
+    ``–`` where a row has no value. The clean column appears when any row has ``clean_psnr``:
+    what the restorer does to clean input, which a restorer in front of a depth network must
+    leave alone; the streak columns when any row has ``psnr_streaks`` (see :func:`quality`).
     """
-    with_clean = any("clean_psnr" in row for row in rows)
-    lines = [CLEAN_HEADER if with_clean else TABLE_HEADER]
+    columns = [("SSIM", "ssim", 3), ("PSNR (dB)", "psnr", 2)]
+    if any("psnr_streaks" in row for row in rows):
+        columns += [("on streaks (dB)", "psnr_streaks", 2), ("elsewhere (dB)", "psnr_rest", 2)]
+    if any("clean_psnr" in row for row in rows):
+        columns.append(("clean → restored PSNR (dB)", "clean_psnr", 2))
+    columns.append(("ms / 1238×374 image", "ms", 1))
+    lines = [
+        "| method | " + " | ".join(title for title, _, _ in columns) + " |",
+        "|---|" + "---:|" * len(columns),
+    ]
     for row in rows:
-        cells = [str(row["method"]), f"{row['ssim']:.3f}", f"{row['psnr']:.2f}"]
-        if with_clean:
-            cells.append(_number(row.get("clean_psnr"), 2))
-        cells.append(_number(row.get("ms"), 1))
+        cells = [str(row["method"])] + [_number(row.get(key), n) for _, key, n in columns]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

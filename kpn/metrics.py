@@ -17,7 +17,13 @@ def _check(pred: Tensor, target: Tensor) -> None:
         )
 
 
-def psnr(pred: Tensor, target: Tensor, max_val: float = 1.0, reduction: str = "mean") -> Tensor:
+def psnr(
+    pred: Tensor,
+    target: Tensor,
+    max_val: float = 1.0,
+    reduction: str = "mean",
+    mask: Tensor | None = None,
+) -> Tensor:
     """Peak signal-to-noise ratio in dB, per image: ``10 log10(max^2 / mse)``.
 
     Args:
@@ -25,9 +31,11 @@ def psnr(pred: Tensor, target: Tensor, max_val: float = 1.0, reduction: str = "m
         target: clean images.
         max_val: the dynamic range (1 for [0, 1] images).
         reduction: ``"mean"`` over the batch or ``"none"`` for ``(B,)``.
+        mask: boolean pixels to score (e.g. where the rain streaks are), broadcastable to
+            ``pred``; the mse is their mean. Every image needs at least one.
 
     Shape:
-        - pred, target: ``(B, C, H, W)``.
+        - pred, target: ``(B, C, H, W)``; mask: e.g. ``(B, 1, H, W)``.
 
     Example:
         >>> x = torch.rand(2, 3, 16, 16)
@@ -36,7 +44,17 @@ def psnr(pred: Tensor, target: Tensor, max_val: float = 1.0, reduction: str = "m
     """
     _check(pred, target)
     dtype = torch.promote_types(pred.dtype, torch.float32)
-    mse = ((pred.to(dtype) - target.to(dtype)) ** 2).flatten(1).mean(1)
+    error = (pred.to(dtype) - target.to(dtype)) ** 2
+    if mask is None:
+        mse = error.flatten(1).mean(1)
+    else:
+        if mask.dtype != torch.bool:
+            raise TypeError(f"mask: expected a boolean tensor, got {mask.dtype}")
+        weight = mask.expand_as(error).flatten(1).to(dtype)
+        count = weight.sum(1)
+        if not bool((count > 0).all()):  # evaluation only: one host read
+            raise ValueError("mask: expected at least one pixel per image, got an empty mask")
+        mse = (error.flatten(1) * weight).sum(1) / count
     values = 10 * torch.log10(max_val**2 / mse.clamp_min(1e-12))
     return values.mean() if reduction == "mean" else values
 

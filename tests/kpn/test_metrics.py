@@ -29,6 +29,22 @@ def test_psnr_matches_skimage_per_image():
     assert float(psnr(noisy, clean)) == pytest.approx(np.mean(ref), rel=1e-5)
 
 
+def test_masked_psnr_scores_the_masked_pixels_only():
+    noisy, clean = pair(seed=4, batch=2)
+    mask = torch.rand(2, 1, *clean.shape[-2:], generator=torch.Generator().manual_seed(0)) < 0.3
+    ours = psnr(noisy, clean, reduction="none", mask=mask)
+    for b in range(2):
+        picked = mask[b, 0].numpy()  # the same pixels in every channel
+        ref = peak_signal_noise_ratio(
+            clean[b].numpy()[:, picked], noisy[b].numpy()[:, picked], data_range=1
+        )
+        assert float(ours[b]) == pytest.approx(ref, rel=1e-6)
+    with pytest.raises(ValueError, match="mask: expected at least one pixel"):
+        psnr(noisy, clean, mask=torch.zeros_like(mask))
+    with pytest.raises(TypeError, match="mask: expected a boolean"):
+        psnr(noisy, clean, mask=mask.double())
+
+
 def test_ssim_matches_skimage_per_image():
     noisy, clean = pair(1)
     ours = ssim(noisy, clean, reduction="none")
