@@ -120,36 +120,51 @@ def _preset_with(name: str, **changes: Range) -> dict[str, Range]:
 
 
 # Rain wider than one preset, for restorers that must meet other generators' rain: the paper's
-# setting, heavy multi-layer streaks, streaks without fog, and fog with little rain.
+# setting, heavy multi-layer streaks, streaks without fog, and fog with little rain ("wide"
+# adds thin streaks on a darkened frame).
+_MIXED = (
+    RainComponent(PRESETS["rainkitti"], layers=1, weight=0.3),
+    RainComponent(_preset_with("heavy", width=(1, 5), beta=(0.6, 1.0)), layers=3, weight=0.25),
+    RainComponent(
+        _preset_with(
+            "light",
+            density=(0.002, 0.01),
+            length=(10, 50),
+            angle=(-35.0, 35.0),
+            width=(1, 5),
+            beta=(0.5, 1.0),
+            fog_lambda=(0.0, 0.01),
+        ),
+        layers=2,
+        weight=0.25,
+    ),
+    RainComponent(
+        _preset_with("rainkitti", density=(0.0, 0.002), gamma=(0.5, 0.95), fog_lambda=(0.03, 0.08)),
+        layers=1,
+        weight=0.2,
+    ),
+)
+
+
+# "mixed" plus thin, unblurred streaks on a frame darkened without fog (what other generators,
+# e.g. albumentations' RandomRain, make: 1-px lines over a globally dimmed frame).
+THIN_STREAKS_ON_DARKENED = RainComponent(
+    _preset_with(
+        "light",
+        density=(0.0005, 0.003),
+        length=(20, 60),
+        angle=(-30.0, 30.0),
+        width=(1, 1),
+        beta=(0.7, 1.0),
+        gamma=(0.6, 0.9),
+        dark=(0.0, 0.05),
+        fog_lambda=(0.0, 0.005),
+    ),
+    layers=1,
+    weight=0.2,
+)
 MIXTURES: Mapping[str, tuple[RainComponent, ...]] = MappingProxyType(
-    {
-        "mixed": (
-            RainComponent(PRESETS["rainkitti"], layers=1, weight=0.3),
-            RainComponent(
-                _preset_with("heavy", width=(1, 5), beta=(0.6, 1.0)), layers=3, weight=0.25
-            ),
-            RainComponent(
-                _preset_with(
-                    "light",
-                    density=(0.002, 0.01),
-                    length=(10, 50),
-                    angle=(-35.0, 35.0),
-                    width=(1, 5),
-                    beta=(0.5, 1.0),
-                    fog_lambda=(0.0, 0.01),
-                ),
-                layers=2,
-                weight=0.25,
-            ),
-            RainComponent(
-                _preset_with(
-                    "rainkitti", density=(0.0, 0.002), gamma=(0.5, 0.95), fog_lambda=(0.03, 0.08)
-                ),
-                layers=1,
-                weight=0.2,
-            ),
-        )
-    }
+    {"mixed": _MIXED, "wide": (*_MIXED, THIN_STREAKS_ON_DARKENED)}
 )
 
 

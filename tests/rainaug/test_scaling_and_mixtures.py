@@ -92,6 +92,15 @@ def test_mixed_preset_draws_every_component_and_replays():
     assert len(aug.components) == len(MIXTURES["mixed"])
 
 
+def test_wide_mixture_adds_thin_unblurred_streaks_on_a_darkened_fogless_frame():
+    assert MIXTURES["wide"][:-1] == MIXTURES["mixed"]
+    generator = torch.Generator().manual_seed(0)
+    params = sample_preset("wide", 600, 188, 621, generator=generator)
+    thin = (params.width == 1).all(1) & (params.fog_lambda <= 0.005) & (params.gamma <= 0.9)
+    thin &= (params.density > 0).sum(1) == 1  # one streak layer
+    assert 0.08 < float(thin.float().mean()) < 0.3  # its weight: 0.2 of 1.2
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="layers"):
         sample_params(2, 32, 32, layers=0)
