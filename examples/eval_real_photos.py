@@ -93,7 +93,8 @@ def main() -> None:
     args = parser.parse_args()
     photos = folder_photos(args.folder) if args.folder else skimage_photos()
     models = {name: load_restorer(name, args.device) for name in args.restorers}
-    print("| photo | rainy PSNR | " + " | ".join(f"{m} rainy → / gain / clean →" for m in models))
+    columns = " | ".join(f"{m} rainy → / gain / clean →" for m in models)
+    print(f"| photo | rainy PSNR | {columns} |")
     print("|---|---:|" + "---:|" * len(models))
     totals: dict[str, list[torch.Tensor]] = {m: [] for m in models}
     rows = []
