@@ -69,9 +69,8 @@ class RestorerTrainConfig(TrainConfig):
     # fog and "dehazes" them.
     color_jitter: float = 0.0
     # Extra weight of rain-streak pixels in the final stage's L1: each pixel counts
-    # 1 + streak_weight * R, with R RCFLane's streak matte in [0, 1]. Streak pixels are a small
-    # share of the image; without the weight, the error that remains is mostly elsewhere and the
-    # streaks stay visible.
+    # 1 + streak_weight * R, with R RCFLane's streak matte in [0, 1] (0 on clean samples), so
+    # that the streaks, a small share of the image, carry more of the loss.
     streak_weight: float = 0.0
     out: str = "runs/restorer"
 
