@@ -127,21 +127,19 @@ class KernelLayer(nn.Module):
         dilations: tuple[int, ...] = DEFAULT_DILATIONS,
         affine: bool = False,
         global_context: bool = False,
-        shared_kernels: bool = False,
     ) -> None:
         super().__init__()
         self.dilations, self.affine = dilations, affine
-        # Shared: one K x K kernel per pixel for every channel (K*K maps instead of C*K*K).
-        self.kernel_channels = (1 if shared_kernels else channels) * kernel_size**2
+        self.kernel_channels = channels * kernel_size**2
         extra = 1 + channels if affine else 0  # log gain, offsets
         self.predictor = KernelUNet(
             guide_channels, widths, self.kernel_channels, global_context, smooth_channels=extra
         )
         self.fuse = nn.Conv2d(channels * len(dilations), channels, 3, padding=1)
-        self._start_as_identity(kernel_size, channels, self.kernel_channels // kernel_size**2)
+        self._start_as_identity(kernel_size, channels)
 
     @torch.no_grad()
-    def _start_as_identity(self, kernel_size: int, channels: int, kernel_sets: int) -> None:
+    def _start_as_identity(self, kernel_size: int, channels: int) -> None:
         """Initialise so the layer begins as the identity: centre-tap kernels, averaged dilations.
 
         Training then starts from "output = input" (the rainy image's PSNR) and learns the
@@ -152,7 +150,7 @@ class KernelLayer(nn.Module):
         head.weight.mul_(0.01)
         head.bias.zero_()
         centre = (kernel_size**2) // 2
-        head.bias.view(kernel_sets, kernel_size**2)[:, centre] = 1.0
+        head.bias.view(channels, kernel_size**2)[:, centre] = 1.0
         if self.predictor.smooth_head is not None:
             nn.init.zeros_(self.predictor.smooth_head.weight)
             nn.init.zeros_(self.predictor.smooth_head.bias)
@@ -249,8 +247,6 @@ class DLKPN(nn.Module):
         channels: image channels.
         affine: give layer 1 the gain, offset and global context (False: the first
             version, two plain kernel layers).
-        shared_layer2: layer 2 predicts one kernel per pixel for all channels (K*K maps, not
-            C*K*K): streaks are achromatic, and layer 2's full-resolution maps cost C times less.
 
     Shape:
         - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 3, H, W)``.
@@ -271,17 +267,10 @@ class DLKPN(nn.Module):
         threshold: float = 0.02,
         channels: int = 3,
         affine: bool = True,
-        shared_layer2: bool = False,
     ) -> None:
         super().__init__()
         self.layer1 = KPN(widths, kernel_size, channels, affine=affine, global_context=affine)
-        self.layer2 = KernelLayer(
-            2 * channels,
-            tuple(light_widths),
-            kernel_size,
-            channels,
-            shared_kernels=shared_layer2,
-        )
+        self.layer2 = KernelLayer(2 * channels, tuple(light_widths), kernel_size, channels)
         self.channels = channels
         self.threshold = threshold
         self.mode = mode
