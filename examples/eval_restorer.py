@@ -13,9 +13,11 @@ Timing on one 1238x374 image on the chosen device.
 
 import argparse
 import json
+from functools import partial
 from pathlib import Path
 
 from depth.data import LaneScenes
+from depth.data.scenes import EXPOSURE_RANGE
 from kpn.engine import parse_size
 from kpn.evaluation import (
     format_table,
@@ -38,13 +40,22 @@ def main() -> None:
         "--size", default=(188, 621), type=parse_size, help="HxW of the held-out scenes"
     )
     parser.add_argument("--rain", default="rainkitti", choices=preset_names())
+    parser.add_argument(
+        "--exposure",
+        nargs=2,
+        type=float,
+        default=EXPOSURE_RANGE,
+        metavar=("LOW", "HIGH"),
+        help="camera exposure range of the held-out scenes (1 1: all at exposure 1)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--adaptive", action="store_true", help="also DLKPN in adaptive mode")
     parser.add_argument("--no-timing", action="store_true", help="skip the ms / image column")
     parser.add_argument("--json", help="also write the rows (with the settings) to this file")
     args = parser.parse_args()
-    clean = held_out_scenes(LaneScenes, args.images, args.size, args.seed, args.device)[0]
+    scenes = partial(LaneScenes, exposure=tuple(args.exposure))
+    clean = held_out_scenes(scenes, args.images, args.size, args.seed, args.device)[0]
     layers = held_out_rain(clean, args.rain, return_layers=True)
     rainy, streaks = layers["output"], streak_mask(layers["rain"])
     rows = [{"method": "rainy input"} | quality(None, rainy, clean, streaks=streaks)]
@@ -65,6 +76,7 @@ def main() -> None:
     print(format_table(rows))
     if args.json:
         settings = {"images": args.images, "size": args.size, "rain": args.rain, "seed": args.seed}
+        settings["exposure"] = list(args.exposure)
         Path(args.json).write_text(json.dumps({"settings": settings, "rows": rows}, indent=2))
 
 

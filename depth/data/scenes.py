@@ -105,13 +105,16 @@ def sample_scene(seed: int, index: int) -> dict[str, Tensor]:
     }
 
 
+EXPOSURE_RANGE = (0.7, 1.3)  # camera exposure factors the scenes are drawn with
+
+
 def _sample_looks(g: torch.Generator, n_boxes: int) -> dict[str, Tensor]:
     """Texture seeds, facade styles, cloud cover and camera exposure of one scene."""
     return {
         "surface_seed": torch.randint(0, 2**30, (n_boxes + 1,), generator=g),  # last: ground
         "facade_style": torch.randint(0, len(FACADE_STYLES), (n_boxes,), generator=g),
         "cloud_cover": _u(g, 0.0, 1.0)[0],
-        "exposure": _u(g, 0.7, 1.3)[0],
+        "exposure": _u(g, *EXPOSURE_RANGE)[0],
         "tint": 1 + 0.08 * (torch.rand(3, generator=g) - 0.5),  # white balance
     }
 
@@ -379,6 +382,10 @@ class LaneScenes(Dataset):
         size: ``(H, W)``; the camera is KITTI's scaled to it.
         seed: scene family; scene ``i`` of a seed is always the same.
         max_depth: farther ground counts as invalid (0), like missing LiDAR returns.
+        exposure: ``(low, high)`` camera exposure factors (default :data:`EXPOSURE_RANGE`);
+            each scene's draw is mapped into it, so the scenes are the same but for their
+            brightness. ``(1.0, 1.0)`` fixes it: RCFLane's darkening then is the only cause of a
+            dark frame, which makes it identifiable for a restorer.
 
     Shape:
         - ``dataset[i]``: image ``(3, H, W)`` in [0, 1], depth ``(1, H, W)`` in m (0 = invalid).
@@ -397,6 +404,7 @@ class LaneScenes(Dataset):
         size: tuple[int, int] = KITTI_SIZE,
         seed: int = 0,
         max_depth: float = 80.0,
+        exposure: tuple[float, float] = EXPOSURE_RANGE,
     ):
         if isinstance(length, bool) or not isinstance(length, int) or length < 1:
             raise ValueError(f"length: expected a positive int, got {length!r}")
@@ -404,6 +412,10 @@ class LaneScenes(Dataset):
             isinstance(size, tuple | list) and len(size) == 2 and all(int(s) >= 16 for s in size)
         ):
             raise ValueError(f"size: expected (H, W) with both >= 16, got {size!r}")
+        low, high = (float(v) for v in exposure)
+        if not 0 < low <= high:
+            raise ValueError(f"exposure: expected 0 < low <= high, got {exposure!r}")
+        self.exposure = (low, high)
         self.length, self.size, self.seed, self.max_depth = (
             length,
             tuple(int(s) for s in size),
@@ -425,4 +437,8 @@ class LaneScenes(Dataset):
             if not 0 <= i < self.length:
                 raise IndexError(f"index: expected 0 <= index < {self.length}, got {i}")
         scenes = stack_scenes([sample_scene(self.seed, i) for i in indices], device)
+        if self.exposure != EXPOSURE_RANGE:  # the same draw, mapped into the asked range
+            (low, high), (drawn_low, drawn_high) = self.exposure, EXPOSURE_RANGE
+            share = (scenes["exposure"] - drawn_low) / (drawn_high - drawn_low)
+            scenes["exposure"] = low + share * (high - low)
         return render_scenes(scenes, *self.size, max_depth=self.max_depth)

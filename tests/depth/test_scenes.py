@@ -89,6 +89,25 @@ def test_bad_arguments():
         LaneScenes(3, size=(8, 8))
     with pytest.raises(IndexError, match="index"):
         LaneScenes(3, size=(32, 64))[3]
+    with pytest.raises(ValueError, match="exposure"):
+        LaneScenes(3, exposure=(1.2, 0.8))
+
+
+def test_exposure_range_rescales_the_same_scenes():
+    """A fixed exposure renders the same scenes with every frame at exposure 1: their ratio to
+    the default rendering is the scene's own drawn exposure, wherever the image is unclipped."""
+    drawn = LaneScenes(6, (32, 96))
+    fixed = LaneScenes(6, (32, 96), exposure=(1.0, 1.0))
+    (images, depths), (unit, unit_depths) = drawn.batch(range(6)), fixed.batch(range(6))
+    torch.testing.assert_close(depths, unit_depths)
+    exposures = stack_scenes([sample_scene(0, i) for i in range(6)], "cpu")["exposure"]
+    assert exposures.min() < 0.95 and exposures.max() > 1.05  # the default draw varies
+    unclipped = (images < 0.99) & (unit < 0.99) & (unit > 0.05)
+    ratio = images / unit.clamp_min(1e-6)
+    for i in range(6):
+        torch.testing.assert_close(
+            ratio[i][unclipped[i]].median(), exposures[i], rtol=1e-3, atol=1e-3
+        )
 
 
 def test_lane_scenes_are_textured():
