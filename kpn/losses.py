@@ -20,7 +20,19 @@ def restoration_loss(pred: Tensor, target: Tensor, weight: Tensor | None = None)
 
 
 def weighted_l1(pred: Tensor, target: Tensor, weight: Tensor | None = None) -> Tensor:
-    """Mean ``|pred - target|``, weighted by ``weight`` (normalised by its mean) if given."""
+    """Mean ``|pred - target|``; with ``weight``, the weighted mean ``sum(w |d|) / sum(w)``.
+
+    Shape:
+        - pred, target: ``(B, C, H, W)``; weight: broadcastable to them, e.g. ``(B, 1, H, W)``.
+
+    Example:
+        >>> import torch
+        >>> pred, target = torch.zeros(1, 1, 1, 2), torch.tensor([[[[1.0, 3.0]]]])
+        >>> float(weighted_l1(pred, target))
+        2.0
+        >>> float(weighted_l1(pred, target, torch.tensor([3.0, 1.0])))  # (3 * 1 + 1 * 3) / 4
+        1.5
+    """
     error = (pred - target).abs()
     if weight is None:
         return error.mean()

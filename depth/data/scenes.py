@@ -412,6 +412,8 @@ class LaneScenes(Dataset):
             isinstance(size, tuple | list) and len(size) == 2 and all(int(s) >= 16 for s in size)
         ):
             raise ValueError(f"size: expected (H, W) with both >= 16, got {size!r}")
+        if not (isinstance(exposure, tuple | list) and len(exposure) == 2):
+            raise ValueError(f"exposure: expected a (low, high) pair, got {exposure!r}")
         low, high = (float(v) for v in exposure)
         if not 0 < low <= high:
             raise ValueError(f"exposure: expected 0 < low <= high, got {exposure!r}")
