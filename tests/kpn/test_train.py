@@ -6,7 +6,14 @@ from kornia.io import write_image
 
 from depth.data import DeadLeaves, LaneScenes
 from kpn.engine import Distributed, JsonlLogger, load_checkpoint
-from kpn.train import RestorerTrainConfig, _rain, clean_batches, held_out_set, train
+from kpn.train import (
+    RestorerTask,
+    RestorerTrainConfig,
+    _rain,
+    clean_batches,
+    held_out_set,
+    train,
+)
 from rainaug import RCFLaneAug
 
 
@@ -170,6 +177,15 @@ def test_streak_weight_trains_and_is_checked(tmp_path):
     metrics = train(tiny(tmp_path, steps=2, eval_every=2, ckpt_every=2, streak_weight=4.0),
                     scene_factory=LaneScenes)  # fmt: skip
     assert {"psnr_rainy", "psnr_of"} <= set(metrics)
+    dist = Distributed(rank=0, world_size=1, local_rank=0, device=torch.device("cpu"))
+    losses = []
+    for weight in (0.0, 4.0):  # the same batch and rain: only the weighting differs
+        task = RestorerTask(tiny(tmp_path, streak_weight=weight, clean_fraction=0.0), LaneScenes)
+        torch.manual_seed(0)  # the same initial weights
+        model = task.build(dist)
+        torch.manual_seed(1)  # the same rain
+        losses.append(float(task.loss(0, model).detach()))
+    assert losses[0] != pytest.approx(losses[1], rel=1e-3)
     with pytest.raises(ValueError, match="streak_weight"):
         train(tiny(tmp_path / "bad", streak_weight=-1.0), scene_factory=LaneScenes)
     prenet = tiny(tmp_path / "prenet", model="prenet", steps=1, streak_weight=1.0)
