@@ -14,22 +14,29 @@ from functools import partial
 from depth.data import LaneScenes
 from kpn.train import RestorerTrainConfig, train
 
-config = RestorerTrainConfig(
-    model="dlkpn_t",
-    stage_targets=True,
-    crop=(160, 512),
-    batch=4,
-    lr=1e-4,
-    rain="mixed",
-    data="3*scenes+deadleaves",
-    clean_fraction=0.3,
-    color_jitter=0.0,
-    steps=600,
-    eval_every=200,
-    ckpt_every=100,
-    keep=20,
-    resume="auto",
-    init="runs/r4_dlkpn_t/checkpoints/ckpt_00000800.pt",
-    out="runs/r5e_dlkpn_t",
-)
-train(config, scene_factory={"scenes": partial(LaneScenes, exposure=(1.0, 1.0))})
+
+def main() -> None:
+    """Train the one-exposure variant (a script: importing this module runs nothing)."""
+    config = RestorerTrainConfig(
+        model="dlkpn_t",
+        stage_targets=True,
+        crop=(160, 512),
+        batch=4,
+        lr=1e-4,
+        rain="mixed",
+        data="3*scenes+deadleaves",
+        clean_fraction=0.3,
+        color_jitter=0.0,
+        steps=600,
+        eval_every=200,
+        ckpt_every=100,
+        keep=20,
+        resume="auto",
+        init="runs/r4_dlkpn_t/checkpoints/ckpt_00000800.pt",
+        out="runs/r5e_dlkpn_t",
+    )
+    train(config, scene_factory={"scenes": partial(LaneScenes, exposure=(1.0, 1.0))})
+
+
+if __name__ == "__main__":
+    main()

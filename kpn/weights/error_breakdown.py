@@ -17,27 +17,40 @@ from kpn.metrics import psnr
 
 COUNT, SIZE, SEED = 32, (188, 621), 0
 
-clean = held_out_scenes(LaneScenes, COUNT, SIZE, SEED, "cpu")[0]
-layers = held_out_rain(clean, "rainkitti", return_layers=True)
-model = kpn.create_model("dlkpn_t", pretrained=True)
-with torch.no_grad():
-    restored = torch.cat([model(layers["output"][i : i + 4]) for i in range(0, COUNT, 4)])
-streaks = streak_mask(layers["rain"]).expand_as(clean)
-elsewhere = (~streaks).float()
-error = restored - clean
-bias = (error * elsewhere).sum((2, 3), keepdim=True) / elsewhere.sum((2, 3), keepdim=True)
-rows = {
-    "dlkpn_t": restored,
-    "oracle: per-image, per-channel offset removed": restored - bias,
-    "oracle: streak pixels from the truth": torch.where(streaks, clean, restored),
-    "oracle: fog and darkening undone exactly (RCFLane's o1)": layers["o1"].clamp(0, 1),
-}
-for name, image in rows.items():
-    print(f"{name}: {float(psnr(image, clean)):.2f} dB")
-exposure = stack_scenes(
-    [sample_scene(SEED + HELD_OUT_SEED_OFFSET, i) for i in range(COUNT)], "cpu"
-)["exposure"]
-brightness_error = bias.mean((1, 2, 3))
-print(f"mean |per-image brightness error|: {float(brightness_error.abs().mean()):.3f}")
-r = torch.corrcoef(torch.stack([exposure, brightness_error]))[0, 1]
-print(f"correlation with the scene's camera exposure: {float(r):.2f}")
+
+def oracles(clean: torch.Tensor, layers: dict, restored: torch.Tensor) -> dict:
+    """The restored images and each oracle's repair of them, by row name."""
+    streaks = streak_mask(layers["rain"]).expand_as(clean)
+    elsewhere = (~streaks).float()
+    error = restored - clean
+    bias = (error * elsewhere).sum((2, 3), keepdim=True) / elsewhere.sum((2, 3), keepdim=True)
+    return {
+        "dlkpn_t": restored,
+        "oracle: per-image, per-channel offset removed": restored - bias,
+        "oracle: streak pixels from the truth": torch.where(streaks, clean, restored),
+        "oracle: fog and darkening undone exactly (RCFLane's o1)": layers["o1"].clamp(0, 1),
+        "bias": bias,
+    }
+
+
+def main() -> None:
+    """Print the oracle PSNRs and the brightness error's correlation with exposure."""
+    clean = held_out_scenes(LaneScenes, COUNT, SIZE, SEED, "cpu")[0]
+    layers = held_out_rain(clean, "rainkitti", return_layers=True)
+    model = kpn.create_model("dlkpn_t", pretrained=True)
+    with torch.no_grad():
+        restored = torch.cat([model(layers["output"][i : i + 4]) for i in range(0, COUNT, 4)])
+    rows = oracles(clean, layers, restored)
+    bias = rows.pop("bias")
+    for name, image in rows.items():
+        print(f"{name}: {float(psnr(image, clean)):.2f} dB")
+    scenes = [sample_scene(SEED + HELD_OUT_SEED_OFFSET, i) for i in range(COUNT)]
+    exposure = stack_scenes(scenes, "cpu")["exposure"]
+    brightness_error = bias.mean((1, 2, 3))
+    print(f"mean |per-image brightness error|: {float(brightness_error.abs().mean()):.3f}")
+    r = torch.corrcoef(torch.stack([exposure, brightness_error]))[0, 1]
+    print(f"correlation with the scene's camera exposure: {float(r):.2f}")
+
+
+if __name__ == "__main__":
+    main()
