@@ -12,9 +12,11 @@
 
 import argparse
 import json
+from functools import partial
 
 import kpn
 from depth.data import LaneScenes
+from depth.data.scenes import EXPOSURE_RANGE
 from kpn.engine import add_training_arguments, config_from_args, parse_size
 from kpn.train import RestorerTrainConfig, train
 from rainaug import preset_names
@@ -47,12 +49,28 @@ def main() -> None:
         "--color-jitter", type=float, help="colour jitter of clean images, strength 0-1 (0)"
     )
     parser.add_argument(
+        "--jitter-kept-only",
+        action="store_true",
+        default=None,
+        help="jitter only the images left clean, never the rained ones",
+    )
+    parser.add_argument(
+        "--scene-exposure",
+        type=float,
+        nargs=2,
+        metavar=("LOW", "HIGH"),
+        default=EXPOSURE_RANGE,
+        help=f"camera exposure range of the scenes (default {EXPOSURE_RANGE}); pass it again "
+        "when resuming",
+    )
+    parser.add_argument(
         "--streak-weight", type=float, help="extra L1 weight of streak pixels, 1 + w * R (0)"
     )
     args = vars(parser.parse_args())
-    quick = args.pop("quick")
+    quick, exposure = args.pop("quick"), tuple(args.pop("scene_exposure"))
     config = config_from_args(RestorerTrainConfig, args, quick)
-    metrics = train(config, scene_factory={"scenes": LaneScenes})  # deadleaves: built in
+    scenes = partial(LaneScenes, exposure=exposure)
+    metrics = train(config, scene_factory={"scenes": scenes})  # deadleaves: built in
     print(json.dumps({"held_out": metrics}, indent=2))
 
 

@@ -68,6 +68,10 @@ class RestorerTrainConfig(TrainConfig):
     # warmer, flatter or greyer than the scenes: without it, layer 1 takes such clean photos for
     # fog and "dehazes" them.
     color_jitter: float = 0.0
+    # Jitter only the samples the rain leaves clean. A darker rainy frame is then always the
+    # rain's darkening, never a jittered exposure, so layer 1 can learn to undo it, while
+    # clean input of any colour still learns to pass unchanged.
+    jitter_kept_only: bool = False
     # Extra weight of rain-streak pixels in the final stage's L1: each pixel counts
     # 1 + streak_weight * R, with R RCFLane's streak matte in [0, 1] (0 on clean samples), so
     # that the streaks, a small share of the image, carry more of the loss.
@@ -282,11 +286,13 @@ class RestorerTask(Task):
     def loss(self, step: int, forward) -> Tensor:
         """The recipe's loss on this step's batch, rained on the device."""
         (clean,) = self.batches.get(step)
-        if self.jitter is not None:
+        config = self.config
+        jitter_kept = self.jitter if config.jitter_kept_only else None
+        if self.jitter is not None and jitter_kept is None:
             with torch.no_grad():
                 clean = self.jitter(clean)
-        config = self.config
-        rainy, layers = _rain(self.rain, clean, config.stage_targets or config.streak_weight > 0)
+        with_layers = config.stage_targets or config.streak_weight > 0
+        rainy, clean, layers = _rain(self.rain, clean, with_layers, jitter_kept)
         stages = forward_stages(forward, rainy, dual=self.dual)
         stages = {k: v for k, v in stages.items() if k in ("om", "of")}
         layer1_target = layers["o1"] if config.stage_targets else None
@@ -318,24 +324,33 @@ def clean_jitter(strength: float) -> nn.Module | None:
 
 
 def _rain(
-    rain: RCFLaneAug, clean: Tensor, with_layers: bool
-) -> tuple[Tensor, dict[str, Tensor] | None]:
-    """Rainy batch; with ``with_layers`` also RCFLane's ``o1`` and streak matte ``rain``.
+    rain: RCFLaneAug, clean: Tensor, with_layers: bool, jitter_kept: nn.Module | None = None
+) -> tuple[Tensor, Tensor, dict[str, Tensor] | None]:
+    """Rainy batch, its target and, with ``with_layers``, RCFLane's ``o1`` and streak matte.
 
-    ``o1`` (rain only: layer 1's stage target) is the clean image and the matte is 0 for the
-    samples that RCFLaneAug's ``p`` leaves clean.
+    ``jitter_kept`` recolours only the samples that RCFLaneAug's ``p`` leaves clean; the target
+    is the clean batch after it. ``o1`` (rain only: layer 1's stage target) is the target and
+    the matte ``rain`` is 0 for the samples left clean.
     """
     with torch.no_grad():
-        if not with_layers:
-            return rain(clean), None
+        if not with_layers and jitter_kept is None:
+            return rain(clean), clean, None
         drawn = rain.forward_parameters(clean.shape)
-        params = RCFLaneParams.from_dict(drawn)
-        layers = rcflane(clean, params, return_layers=True, validate=False)
         rained = (drawn["batch_prob"] > 0.5).to(clean.device).view(-1, 1, 1, 1)  # RCFLaneAug's p
-        return torch.where(rained, layers["output"], clean), {
-            "o1": torch.where(rained, layers["o1"].clamp(0, 1), clean),
-            "rain": torch.where(rained, layers["rain"], 0.0),
-        }
+        if jitter_kept is not None:
+            clean = torch.where(rained, clean, jitter_kept(clean))
+        layers = rcflane(clean, RCFLaneParams.from_dict(drawn), return_layers=True, validate=False)
+        rainy = torch.where(rained, layers["output"], clean)
+        if not with_layers:
+            return rainy, clean, None
+        return (
+            rainy,
+            clean,
+            {
+                "o1": torch.where(rained, layers["o1"].clamp(0, 1), clean),
+                "rain": torch.where(rained, layers["rain"], 0.0),
+            },
+        )
 
 
 def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:

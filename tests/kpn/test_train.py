@@ -165,12 +165,33 @@ def test_rain_layers_follow_rcflaneaugs_draw_and_p():
     torch.manual_seed(1)  # this draw rains three of the six
     expected = rain(clean)
     torch.manual_seed(1)
-    rainy, layers = _rain(rain, clean, with_layers=True)
+    rainy, target, layers = _rain(rain, clean, with_layers=True)
     torch.testing.assert_close(rainy, expected)
+    assert target is clean
     kept = (rainy == clean).flatten(1).all(dim=1)
     assert 0 < int(kept.sum()) < 6  # p = 0.5 left some clean and rained others
     assert torch.equal(layers["o1"][kept], clean[kept])
     assert not layers["rain"][kept].any() and layers["rain"][~kept].amax() == 1.0
+
+
+def test_jitter_kept_only_recolours_only_the_samples_left_clean():
+    clean = LaneScenes(6, (32, 48)).batch(range(6))[0]
+    rain = RCFLaneAug.from_preset("rainkitti", p=0.5, validate=False)
+    torch.manual_seed(1)  # rains three of the six, as above
+    expected = rain(clean)
+    rained = ~(expected == clean).flatten(1).all(dim=1)
+    torch.manual_seed(1)
+    rainy, target, _ = _rain(rain, clean, False, jitter_kept=lambda x: 1 - x)
+    torch.testing.assert_close(rainy[rained], expected[rained])  # the same rain, unjittered
+    assert torch.equal(target[rained], clean[rained])
+    assert torch.equal(target[~rained], 1 - clean[~rained])  # kept: recoloured, input = target
+    assert torch.equal(rainy[~rained], target[~rained])
+
+
+def test_jitter_kept_only_trains(tmp_path):
+    config = tiny(tmp_path, steps=2, eval_every=2, ckpt_every=2, color_jitter=0.5,
+                  jitter_kept_only=True, clean_fraction=0.5)  # fmt: skip
+    assert "psnr_of" in train(config, scene_factory=LaneScenes)
 
 
 def test_streak_weight_trains_and_is_checked(tmp_path):
