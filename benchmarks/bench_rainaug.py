@@ -1,5 +1,8 @@
 """Rain synthesis speed: RCFLaneAug vs albumentations RandomRain+RandomFog vs kornia RandomRain.
 
+``rcflane_compiled`` is ``torch.compile(rcflane, fullgraph=True)`` with static streak bounds
+(``StreakBounds``), a fresh draw each call: one graph for every draw.
+
     pip install -e ".[bench]"
     python benchmarks/bench_rainaug.py [--device cuda] [--batch 8] [--repeats 5]
 
@@ -21,7 +24,7 @@ import numpy as np
 import torch
 
 HEIGHT, WIDTH = 374, 1238
-METHODS = ("rcflane_batch", "rcflane_numpy", "albumentations", "kornia_rain")
+METHODS = ("rcflane_batch", "rcflane_compiled", "rcflane_numpy", "albumentations", "kornia_rain")
 
 
 def make_images(batch: int) -> np.ndarray:
@@ -31,6 +34,17 @@ def make_images(batch: int) -> np.ndarray:
 
 def build(method: str, images: np.ndarray, device: str):
     """A zero-argument callable that rains the whole batch once."""
+    if method == "rcflane_compiled":  # one graph for every draw: static streak bounds
+        from functools import partial
+
+        from rainaug import StreakBounds, sample_preset
+        from rainaug.functional import rcflane
+
+        bounds = StreakBounds.for_preset("rainkitti", WIDTH)
+        fn = torch.compile(partial(rcflane, bounds=bounds), fullgraph=True, dynamic=False)
+        batch = torch.from_numpy(images).permute(0, 3, 1, 2).float().div(255).to(device)
+        draw = partial(sample_preset, "rainkitti", len(images), HEIGHT, WIDTH)
+        return lambda: fn(batch, draw().to(device))
     if method in ("rcflane_batch", "rcflane_numpy"):
         from rainaug import RCFLaneAug
 

@@ -2,7 +2,8 @@
 
     python benchmarks/gpu_sync_check.py            # needs a CUDA device
 
-RCFLaneAug (rainkitti and the mixed preset, central and depth-guided fog), DLKPN in full and
+RCFLaneAug (rainkitti and the mixed preset, central and depth-guided fog), rcflane with its
+parameters on the device and static ``StreakBounds``, DLKPN in full and
 single mode, KPNDepth(D) forward and a training forward + backward, each after one warm-up
 call (the first call may allocate and synchronise).
 """
@@ -13,7 +14,8 @@ import torch
 
 import depth
 import kpn
-from rainaug import RCFLaneAug
+from rainaug import RCFLaneAug, StreakBounds, sample_preset
+from rainaug.functional import rcflane
 
 
 def checks(device: torch.device) -> dict:
@@ -21,7 +23,12 @@ def checks(device: torch.device) -> dict:
     distance = torch.rand(4, 1, 192, 640, device=device) * 60 + 1
     dlkpn = kpn.create_model("dlkpn_t").to(device).eval()
     pipeline = depth.KPNDepth(depth.create_model("lapdepth_r18"), dlkpn).to(device)
+    on_device = sample_preset("mixed", 4, 192, 640).to(device)  # bounds: nothing read back
+    bounds = StreakBounds.for_preset("mixed", 640)
     return {
+        "rcflane, params on the device, static bounds": lambda: rcflane(
+            images, on_device, bounds=bounds
+        ),
         "RCFLaneAug rainkitti": lambda: RCFLaneAug.from_preset("rainkitti", p=0.8).to(device)(
             images
         ),

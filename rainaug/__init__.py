@@ -13,6 +13,7 @@ from rainaug.params import (
     REFERENCE_WIDTH,
     RainComponent,
     RCFLaneParams,
+    StreakBounds,
     preset_names,
     sample_preset,
 )
@@ -24,6 +25,7 @@ __all__ = [
     "RCFLaneAug",
     "RCFLaneParams",
     "RainComponent",
+    "StreakBounds",
     "functional",
     "preset_names",
     "sample_preset",

@@ -49,8 +49,13 @@ UNIT_RANGE_SLACK = 0.5
 
 
 def should_validate(validate: bool | None, img: Tensor) -> bool:
-    """``validate``, or for None: check CPU input (no device to wait for), not accelerator input."""
-    return img.device.type == "cpu" if validate is None else bool(validate)
+    """``validate``, or for None: check CPU input (no device to wait for), not accelerator input.
+
+    None is also False while ``torch.compile`` traces: a graph cannot branch on pixel values.
+    """
+    if validate is None:
+        return img.device.type == "cpu" and not torch.compiler.is_compiling()
+    return bool(validate)
 
 
 def check_unit_range(img: Tensor, name: str = "img") -> None:

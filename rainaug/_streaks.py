@@ -81,6 +81,7 @@ def drop_noise(
     density: Scalar,
     seed: Tensor | int,
     *,
+    max_drops: int | None = None,
     dtype: torch.dtype = torch.float32,
     device: torch.device | str | None = None,
 ) -> Tensor:
@@ -96,6 +97,9 @@ def drop_noise(
         width: image width W.
         density: fraction of pixels that are drops, in [0, 1], float or ``(B,)``.
         seed: integer seed, int or ``(B,)`` integer tensor.
+        max_drops: a static bound on any sample's drop count (see :class:`StreakBounds`): the
+            counts are then computed on the device, so nothing reads the density on the host
+            and the shapes do not depend on it (what ``torch.compile(fullgraph=True)`` needs).
         dtype: output dtype.
         device: output device (default: ``seed``'s). ``density`` and ``seed`` on the host cost no
             device sync: the drop counts are sized there.
@@ -115,12 +119,14 @@ def drop_noise(
     batch = max(batch_size_of(density, seeds), seeds.numel())
     device = seeds.device if device is None else torch.device(device)
     seeds = seeds.expand(batch).to(device)
-    dens = host_floats(density, "density", batch)  # sizes come from the host: no device sync
-    if not np.all((dens >= 0) & (dens <= 1)):
-        raise ValueError(f"density: expected values in [0, 1], got {dens.tolist()}")
-    counts_host = np.round(dens * height * width).astype(np.int64)
-    counts = torch.from_numpy(counts_host).to(device)
-    index = torch.arange(int(counts_host.max()) if batch else 0, device=device)
+    if max_drops is None:
+        counts_host = _drop_counts_on_host(density, batch, height * width)
+        counts = torch.from_numpy(counts_host).to(device)
+        longest = int(counts_host.max()) if batch else 0
+    else:
+        counts = _drop_counts_on_device(density, batch, height * width, max_drops, device)
+        longest = max_drops
+    index = torch.arange(longest, device=device)
     key = _hash32(seeds & _MASK32)
     position = _hash32((key[:, None] + _mul32(index, _GOLDEN32)[None]) & _MASK32) % (height * width)
     is_drop = (index[None] < counts[:, None]).to(dtype)  # the batch's longest index list, masked
@@ -129,9 +135,45 @@ def drop_noise(
     return noise.view(batch, 1, height, width)
 
 
+def _drop_counts_on_host(density: Scalar, batch: int, pixels: int) -> np.ndarray:
+    """``round(density * pixels)`` per sample, checked and sized on the host (no device sync)."""
+    dens = host_floats(density, "density", batch)
+    if not np.all((dens >= 0) & (dens <= 1)):
+        raise ValueError(f"density: expected values in [0, 1], got {dens.tolist()}")
+    return np.round(dens * pixels).astype(np.int64)
+
+
+def _drop_counts_on_device(
+    density: Scalar, batch: int, pixels: int, max_drops: int, device: torch.device
+) -> Tensor:
+    """The same counts computed where the drops are; host values are checked against the bound."""
+    if isinstance(max_drops, bool) or not isinstance(max_drops, int) or max_drops < 0:
+        raise ValueError(f"max_drops: expected an int >= 0, got {max_drops!r}")
+    if _on_host(density):
+        counts = _drop_counts_on_host(density, batch, pixels)
+        if counts.size and counts.max() > max_drops:
+            raise ValueError(
+                f"density: {counts.max()} drops exceed the bound max_drops={max_drops}"
+            )
+    dens = torch.as_tensor(density, dtype=torch.float64, device=device).reshape(-1)
+    return torch.round(dens.expand(batch) * pixels).long()  # float64, as on the host
+
+
+def _on_host(value: object) -> bool:
+    """Whether ``value`` can be read without a device sync or a graph break."""
+    if torch.compiler.is_compiling():
+        return False
+    return not isinstance(value, Tensor) or value.device.type == "cpu"
+
+
 def _gaussian_taps(widths: np.ndarray, dtype: torch.dtype, device: torch.device | None) -> Tensor:
     """OpenCV ``getGaussianKernel(w, sigma=0)`` taps per sample, zero-padded to the widest."""
-    longest = int(widths.max())
+    rows = torch.from_numpy((widths - 1) // 2).to(device)
+    return _taps_table(int(widths.max()), dtype, device)[rows]
+
+
+def _taps_table(longest: int, dtype: torch.dtype, device: torch.device | None) -> Tensor:
+    """One row of OpenCV Gaussian taps per odd width up to ``longest``, zero-padded to it."""
     table = []
     for w in range(1, longest + 1, 2):  # one row per odd width, not per sample
         if w in _OPENCV_SMALL_GAUSSIAN:
@@ -141,8 +183,7 @@ def _gaussian_taps(widths: np.ndarray, dtype: torch.dtype, device: torch.device 
             taps = taps.flatten()
         pad = (longest - w) // 2
         table.append(F.pad(taps, (pad, pad)))
-    rows = torch.from_numpy((widths - 1) // 2).to(device)
-    return torch.stack(table).to(device=device, dtype=dtype)[rows]
+    return torch.stack(table).to(device=device, dtype=dtype)
 
 
 def _blur_last_axis_in_window(kernel: Tensor, taps: Tensor, start: Tensor, size: Tensor) -> Tensor:
@@ -167,6 +208,8 @@ def streak_kernel(
     angle: Scalar,
     width: Scalar = 3,
     size: int | None = None,
+    *,
+    max_width: int | None = None,
 ) -> Tensor:
     """Motion-blur streak kernels of the OpenCV rain recipe, one per sample, on a common canvas.
 
@@ -183,6 +226,9 @@ def streak_kernel(
         angle: streak angle in degrees from vertical, float or ``(B,)`` tensor.
         width: Gaussian blur size, odd integer >= 1, int or ``(B,)`` tensor.
         size: canvas size S (default: the largest L). Must be >= every L.
+        max_width: a static bound on the blur sizes. With it and ``size``, lengths and widths
+            are not read on the host (only checked there when they live on the CPU), so the
+            shapes are static: what ``torch.compile(fullgraph=True)`` needs.
 
     Returns:
         Kernels of shape ``(B, S, S)``, dtype of ``angle`` (float32 for Python numbers).
@@ -199,15 +245,13 @@ def streak_kernel(
     like = angle if isinstance(angle, Tensor) and angle.is_floating_point() else None
     device = like.device if like is not None else None
     dtype = _compute_dtype(like.dtype) if like is not None else torch.float32
-    lengths_host = integer_param(length, "length", batch, 1, _MAX_LENGTH)  # sized on the host
-    widths_host = integer_param(width, "width", batch, 1)
-    if np.any(widths_host % 2 == 0):
-        raise ValueError(f"width: expected odd blur sizes, got {widths_host.tolist()}")
-    longest = int(lengths_host.max(initial=1))
-    canvas = longest if size is None else size
-    if not isinstance(canvas, int) or canvas < longest:
-        raise ValueError(f"size: expected an int >= the longest length {longest}, got {size}")
-    lengths = torch.from_numpy(lengths_host).to(device)
+    if max_width is None:
+        lengths_host, widths_host = _host_lengths_and_widths(length, width, batch)
+        canvas = _checked_canvas(size, int(lengths_host.max(initial=1)))
+        lengths = torch.from_numpy(lengths_host).to(device)
+        taps = _gaussian_taps(widths_host, dtype, device)
+    else:
+        canvas, lengths, taps = _static_sizes(length, width, batch, size, max_width, dtype, device)
 
     start = canvas // 2 - lengths // 2
     pixels = torch.arange(canvas, device=device)
@@ -223,10 +267,45 @@ def streak_kernel(
     window = (inside[:, :, None] & inside[:, None, :]).to(dtype)
     kernel = rotated[:, 0] * window  # OpenCV's output is L x L: nothing outside survives
 
-    taps = _gaussian_taps(widths_host, dtype, device)
     kernel = _blur_last_axis_in_window(kernel, taps, start, lengths)
     kernel = _blur_last_axis_in_window(kernel.transpose(1, 2), taps, start, lengths).transpose(1, 2)
     return kernel * window
+
+
+def _host_lengths_and_widths(length: Scalar, width: Scalar, batch: int):
+    """Streak lengths and odd blur widths as checked ``(B,)`` host arrays."""
+    lengths = integer_param(length, "length", batch, 1, _MAX_LENGTH)
+    widths = integer_param(width, "width", batch, 1)
+    if np.any(widths % 2 == 0):
+        raise ValueError(f"width: expected odd blur sizes, got {widths.tolist()}")
+    return lengths, widths
+
+
+def _checked_canvas(size: object, longest: int) -> int:
+    canvas = longest if size is None else size
+    if isinstance(canvas, bool) or not isinstance(canvas, int) or canvas < longest:
+        raise ValueError(f"size: expected an int >= the longest length {longest}, got {size}")
+    return canvas
+
+
+def _static_sizes(length, width, batch, size, max_width, dtype, device):
+    """Canvas, lengths and taps from static bounds: nothing read on the device or traced."""
+    if isinstance(max_width, bool) or not isinstance(max_width, int) or max_width < 1:
+        raise ValueError(f"max_width: expected an int >= 1, got {max_width!r}")
+    if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+        raise ValueError(
+            f"size: expected the static canvas size (an int) with max_width, got {size!r}"
+        )
+    if _on_host(length) and _on_host(width):  # free to check here: no sync, nothing traced
+        lengths_host, widths_host = _host_lengths_and_widths(length, width, batch)
+        if lengths_host.size and lengths_host.max() > size:
+            raise ValueError(f"length: {lengths_host.max()} exceeds the canvas size={size}")
+        if widths_host.size and widths_host.max() > max_width:
+            raise ValueError(f"width: {widths_host.max()} exceeds the bound max_width={max_width}")
+    lengths = torch.as_tensor(length, device=device).long().reshape(-1).expand(batch)
+    widths = torch.as_tensor(width, device=device).long().reshape(-1).expand(batch)
+    taps = _taps_table(max_width, dtype, device)[(widths - 1) // 2]
+    return size, lengths, taps
 
 
 def _fast_len(n: int) -> int:

@@ -37,9 +37,10 @@ from rainaug._streaks import (
     rain_layer,
     streak_kernel,
 )
-from rainaug.params import RCFLaneParams, sample_params
+from rainaug.params import RCFLaneParams, StreakBounds, sample_params
 
 __all__ = [
+    "StreakBounds",
     "add_rain",
     "central_fog",
     "darken",
@@ -61,6 +62,7 @@ def rcflane(
     return_layers: bool = False,
     depth: Tensor | None = None,
     validate: bool | None = None,
+    bounds: StreakBounds | None = None,
 ) -> Tensor | dict[str, Tensor]:
     """The whole RCFLane pipeline: rain streaks, darkening, fog, clamp to [0, 1].
 
@@ -77,7 +79,12 @@ def rcflane(
         return_layers: also return the intermediates.
         depth: optional metric depth; when given, fog follows depth (:func:`depth_fog`)
             instead of the image centre.
-        validate: check that ``img`` is finite and on a [0, 1] scale; None: on CPU input only.
+        validate: check that ``img`` is finite and on a [0, 1] scale; None: on CPU input only
+            (and never while ``torch.compile`` traces).
+        bounds: static bounds on the streak sizes (:class:`~rainaug.params.StreakBounds`):
+            nothing is then sized from the parameters' values, which is what
+            ``torch.compile(rcflane, fullgraph=True)`` needs; the output is the same up to
+            float rounding (a larger FFT canvas).
 
     Returns:
         The rainy images, or with ``return_layers`` a dict with ``rain`` (R), ``o1``, ``o2``,
@@ -101,13 +108,13 @@ def rcflane(
     if params.batch_size != img.shape[0]:
         raise ValueError(f"params: expected batch size {img.shape[0]}, got {params.batch_size}")
     with torch.autocast(img.device.type, enabled=False):  # float32 inside autocast too
-        return _rcflane(img, params, return_layers, depth)
+        return _rcflane(img, params, return_layers, depth, bounds)
 
 
-def _rcflane(img: Tensor, params: RCFLaneParams, return_layers: bool, depth: Tensor | None):
+def _rcflane(img: Tensor, params: RCFLaneParams, return_layers: bool, depth, bounds):
     height, width = img.shape[-2:]
     x = img.to(_compute_dtype(img.dtype))
-    rain = streak_layers(params, height, width, device=x.device, dtype=x.dtype)
+    rain = streak_layers(params, height, width, device=x.device, dtype=x.dtype, bounds=bounds)
     p = params.to(x.device, x.dtype)
     if depth is None:
         td = fog_transmission(
@@ -131,6 +138,7 @@ def streak_layers(
     *,
     device: torch.device | str | None = None,
     dtype: torch.dtype | None = None,
+    bounds: StreakBounds | None = None,
 ) -> Tensor:
     """The rain layer R of a draw: one streak layer, or several screen-blended.
 
@@ -144,6 +152,7 @@ def streak_layers(
         width: image width W.
         device: output device (default: the params').
         dtype: output float dtype (default: the params').
+        bounds: static streak-size bounds (see :func:`rcflane`).
 
     Returns:
         Rain layer in [0, 1].
@@ -159,9 +168,12 @@ def streak_layers(
     device = params.angle.device if device is None else device
     dtype = params.beta.dtype if dtype is None else dtype
     density, seed = params.density.reshape(-1), params.noise_seed.reshape(-1)
-    noise = drop_noise(height, width, density, seed, dtype=dtype, device=device)
+    static = bounds is not None
+    drops = {"max_drops": bounds.drops(height, width)} if static else {}
+    noise = drop_noise(height, width, density, seed, dtype=dtype, device=device, **drops)
     angle = params.angle.reshape(-1).to(device=device, dtype=dtype, non_blocking=True)
-    kernel = streak_kernel(params.length.reshape(-1), angle, params.width.reshape(-1))
+    sizes = {"size": bounds.length, "max_width": bounds.width} if static else {}
+    kernel = streak_kernel(params.length.reshape(-1), angle, params.width.reshape(-1), **sizes)
     rain = rain_layer(noise, kernel)
     if params.layers == 1:
         return rain

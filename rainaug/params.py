@@ -31,6 +31,7 @@ __all__ = [
     "REFERENCE_WIDTH",
     "RCFLaneParams",
     "RainComponent",
+    "StreakBounds",
     "check_ranges",
     "preset_names",
     "sample_mixture",
@@ -132,6 +133,76 @@ class RCFLaneParams:
                 for f in fields(cls)
             }
         )
+
+
+@dataclass(frozen=True)
+class StreakBounds:
+    """Static upper bounds on a draw's streak sizes, for code whose shapes must not depend on it.
+
+    ``rcflane(..., bounds=b)`` sizes the drop list and the kernel canvas from these Python
+    numbers instead of the parameters' values: nothing is read on the host, and under
+    ``torch.compile(fullgraph=True)`` the graph is the same for every draw. Values beyond the
+    bounds raise where they can be read for free (parameters on the CPU, not traced).
+
+    Args:
+        length: the longest streak (the canvas size), 1-99.
+        width: the widest Gaussian blur.
+        density: the largest drop density.
+
+    Example:
+        >>> StreakBounds.for_preset("rainkitti", width=621)  # streaks scaled to half of 1242 px
+        StreakBounds(length=20, width=1, density=0.016)
+    """
+
+    length: int
+    width: int
+    density: float
+
+    def __post_init__(self) -> None:
+        for name, low in (("length", 1), ("width", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ValueError(f"StreakBounds.{name}: expected an int >= {low}, got {value!r}")
+        if not 0 <= self.density <= 1:
+            raise ValueError(f"StreakBounds.density: expected [0, 1], got {self.density!r}")
+
+    def drops(self, height: int, width: int) -> int:
+        """The most drops a ``height`` x ``width`` image can get (one spare for float rounding)."""
+        return min(math.ceil(self.density * height * width) + 1, height * width)
+
+    @classmethod
+    def from_ranges(
+        cls,
+        ranges: Mapping[str, object] | None,
+        width: int | None = None,
+        reference_width: float | None = None,
+    ) -> StreakBounds:
+        """The bounds of :func:`sample_params`' draws from ``ranges`` for images ``width`` wide."""
+        r = check_ranges(ranges)
+        low, high = (int(v) for v in r["width"])
+        widest = high if high % 2 else max(low, high - 1)  # draws are odd
+        top = {
+            "length": torch.tensor([int(r["length"][1])]),
+            "width": torch.tensor([widest]),
+            "density": torch.tensor([float(r["density"][1])], dtype=torch.float64),
+        }
+        if reference_width is not None:
+            if width is None:
+                raise ValueError("width: required with reference_width (the image width)")
+            top = _scale_streaks(top, width / reference_width)  # monotone: maxima stay maxima
+        return cls(int(top["length"]), int(top["width"]), float(top["density"]))
+
+    @classmethod
+    def for_preset(
+        cls, name: str, width: int, reference_width: float | None = REFERENCE_WIDTH
+    ) -> StreakBounds:
+        """The bounds of :func:`sample_preset`'s draws (a preset or every mixture component)."""
+        if name in MIXTURES:
+            each = [cls.from_ranges(c.ranges, width, reference_width) for c in MIXTURES[name]]
+            return cls(*(max(getattr(b, f) for b in each) for f in ("length", "width", "density")))
+        if name not in PRESETS:
+            raise ValueError(f"name: expected a preset in {preset_names()}, got {name!r}")
+        return cls.from_ranges(PRESETS[name], width, reference_width)
 
 
 def sample_params(
