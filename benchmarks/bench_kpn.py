@@ -3,6 +3,7 @@
     python benchmarks/bench_kpn.py [--device cuda] [--repeats 3] [--skip-models] [--only-training]
     python benchmarks/bench_kpn.py --only-models [--models prn_r drsformer_t ...]
     python benchmarks/bench_kpn.py --only-deploy   # needs the [export] extra
+    python benchmarks/bench_kpn.py --only-roofline  # the filter vs its memory roofline
 
 1. ms per training step (batch 4 x 96x320) of the restorer ablation's variants, in float32,
    bf16 autocast and channels-last: the basis of the ablation's equal-wall-clock comparison.
@@ -12,7 +13,10 @@
    the memory autograd keeps for backward (saved tensors, counted exactly).
 3. parameters and ms per 1238x374 image (inference) of every registered restorer (the KPNs,
    the PReNet family, DRSformer), and the DLKPN / KPN ratios (target <= 1.3).
-4. deployment: eager torch vs ONNX Runtime (CPU, the same number of threads) per 1238x374
+4. (``--only-roofline``) the filter at B=1, eager and under ``torch.compile(fullgraph=True)``,
+   forward and forward + backward, against the time its minimum memory traffic takes at the
+   measured copy bandwidth.
+5. deployment: eager torch vs ONNX Runtime (CPU, the same number of threads) per 1238x374
    image, and a 3000x4000 photo restored whole vs in 512-px tiles (overlap 32): time and the
    process's peak resident memory (each case in a fresh process, so peaks do not mix).
 """
@@ -82,6 +86,47 @@ def filtering(batch: int, repeats: int, device: str, image_grad: bool) -> None:
         f"shift speed-up: fwd {uf / sf:.1f}x, fwd+bwd {ub / sb:.1f}x; "
         f"saved memory {sm / um:.2f} of unfold\n"
     )
+
+
+def copy_bandwidth(repeats: int, device: str) -> float:
+    """Bytes per second of a 50 MB copy into a preallocated buffer (read + write)."""
+    source = torch.rand(13_000_000, device=device)
+    target = torch.empty_like(source)
+    ms = best_ms(lambda: target.copy_(source), repeats, device)
+    return 2 * source.nbytes / (ms / 1e3)
+
+
+def roofline(repeats: int, device: str) -> None:
+    """``pixel_filter_dilations`` eager and compiled against the time its minimum traffic takes.
+
+    Minimum traffic, float32: forward reads the image and kernels and writes the output once;
+    backward reads the output gradient, image and kernels and writes both gradients once.
+    """
+    x = torch.rand(1, 3, HEIGHT, WIDTH, device=device, requires_grad=True)
+    kernels = torch.randn(1, 27, HEIGHT, WIDTH, device=device, requires_grad=True)
+    weight = torch.randn(1, 3 * len(DILATIONS), HEIGHT, WIDTH, device=device)
+    image, taps, out = x.nbytes, kernels.nbytes, weight.nbytes
+    traffic = {"fwd": image + taps + out, "fwd+bwd": 2 * (image + taps + out) + image + taps}
+    bandwidth = copy_bandwidth(repeats, device)
+    eager = lambda a, b: pixel_filter_dilations(a, b, DILATIONS)  # noqa: E731
+    compiled = torch.compile(eager, fullgraph=True, dynamic=False)
+    print(f"pixel_filter_dilations B=1 C=3 K=3 dilations 1-4, {WIDTH}x{HEIGHT}, {device}")
+    print(
+        f"copy bandwidth {bandwidth / 1e9:.1f} GB/s; minimum traffic "
+        f"fwd {traffic['fwd'] / 1e6:.0f} MB, fwd+bwd {traffic['fwd+bwd'] / 1e6:.0f} MB"
+    )
+    print(f"{'':<10}{'roofline ms':>12}{'eager ms':>10}{'compiled ms':>12}{'compiled / roof':>16}")
+    for name in ("fwd", "fwd+bwd"):
+        times = []
+        for call in (eager, compiled):
+            if name == "fwd":
+                with torch.no_grad():
+                    times.append(best_ms(lambda call=call: call(x, kernels), repeats, device))
+            else:
+                step = lambda call=call: (call(x, kernels) * weight).sum().backward()  # noqa: E731
+                times.append(best_ms(step, repeats, device))
+        roof = 1e3 * traffic[name] / bandwidth
+        print(f"{name:<10}{roof:>12.1f}{times[0]:>10.1f}{times[1]:>12.1f}{times[1] / roof:>15.1f}x")
 
 
 def models(repeats: int, device: str, names: list[str]) -> None:
@@ -202,8 +247,13 @@ def main() -> None:
     )
     parser.add_argument("--only-models", action="store_true", help="just the restorer table")
     parser.add_argument("--only-deploy", action="store_true", help="ONNX Runtime and tiling")
+    parser.add_argument(
+        "--only-roofline", action="store_true", help="the filter, eager and compiled, vs memory"
+    )
     args = parser.parse_args()
     print(f"threads={torch.get_num_threads()}")
+    if args.only_roofline:
+        return roofline(args.repeats, args.device)
     if args.only_deploy:
         onnx_rows(args.repeats, ["kpn_t", "dlkpn_t", "dlkpn_s"])
         return tiled_rows()

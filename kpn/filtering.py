@@ -97,10 +97,11 @@ def _unfold(x: Tensor, kernels: Tensor, size: int, dilation: int, shared: bool) 
 class _ShiftFilter(torch.autograd.Function):
     """Sums of K*K shifted views times kernel slices, at one or more dilations, hand-differentiated.
 
-    The image is padded once (for the largest dilation); forward accumulates each dilation's
-    result in place into its slice of one output; backward accumulates the kernel gradient of
-    every tap and dilation in place into one buffer, and the image gradient into one padded
-    buffer. Only the inputs are saved: memory stays O(input), not O(K*K * input).
+    The image is padded once (for the largest dilation). Only the inputs are saved: memory stays
+    O(input), not O(K*K * input). Two formulations of the same sums: eager torch accumulates in
+    place (one output buffer, one kernel-gradient buffer: the fastest eager form), while under
+    ``torch.compile`` every sum is written as one expression of shifted reads, which inductor
+    fuses into a single loop per result (in place, the traced graph copied the buffer per tap).
     """
 
     @staticmethod
@@ -108,6 +109,8 @@ class _ShiftFilter(torch.autograd.Function):
         ctx.save_for_backward(x, weights)
         ctx.size, ctx.dilations = size, dilations
         padded = F.pad(x, (max(dilations) * (size // 2),) * 4)
+        if torch.compiler.is_compiling():
+            return _fused_forward(padded, weights, size, dilations)
         batch, channels, height, width = x.shape
         out = x.new_empty(batch, len(dilations), channels, height, width)
         for n, dilation in enumerate(dilations):
@@ -125,35 +128,77 @@ class _ShiftFilter(torch.autograd.Function):
         batch, channels, height, width = x.shape
         grad_out = grad_out.reshape(batch, len(dilations), channels, height, width)
         pad = max(dilations) * (size // 2)
-        shared = weights.shape[1] == 1 and channels > 1
         grad_x = grad_w = None
+        fused = torch.compiler.is_compiling()
         if ctx.needs_input_grad[0]:
-            grad_padded = grad_out.new_zeros(batch, channels, height + 2 * pad, width + 2 * pad)
-            for n, dilation in enumerate(dilations):
-                for k, view in enumerate(_views(grad_padded, size, dilation, max(dilations))):
-                    view.addcmul_(grad_out[:, n], weights[:, :, k])  # shared weights broadcast
-            grad_x = grad_padded[..., pad : pad + height, pad : pad + width]
+            backward_x = _fused_backward_x if fused else _inplace_backward_x
+            grad_x = backward_x(grad_out, weights, size, dilations, pad)
         if ctx.needs_input_grad[1]:
-            # Eager: the first dilation writes each slot, saving a memset (16 % of fwd+bwd here).
-            # torch.compile refuses ``out=`` into a strided slice, so traced code zero-fills.
-            writes = not torch.compiler.is_compiling()
-            grad_w = torch.empty_like(weights) if writes else torch.zeros_like(weights)
-            padded = F.pad(x, (pad,) * 4)
-            for n, dilation in enumerate(dilations):
-                for k, view in enumerate(_views(padded, size, dilation, max(dilations))):
-                    slot = grad_w[:, :, k]
-                    first = n == 0 and writes
-                    if shared:  # one kernel for all channels: its gradient sums over them
-                        term = (grad_out[:, n] * view).sum(1, keepdim=True)
-                        if first:
-                            slot.copy_(term)
-                        else:
-                            slot.add_(term)
-                    elif first:
-                        torch.mul(grad_out[:, n], view, out=slot)  # the first dilation writes
-                    else:
-                        slot.addcmul_(grad_out[:, n], view)  # the others accumulate in place
+            backward_w = _fused_backward_w if fused else _inplace_backward_w
+            grad_w = backward_w(grad_out, F.pad(x, (pad,) * 4), weights, size, dilations)
         return grad_x, grad_w, None, None
+
+
+def _fused_forward(padded: Tensor, weights: Tensor, size: int, dilations: tuple[int, ...]):
+    """The forward sums as expressions (no in-place): one fused loop each under compile."""
+    outs = []
+    for dilation in dilations:
+        views = _views(padded, size, dilation, max(dilations))
+        terms = [weights[:, :, k] * view for k, view in enumerate(views)]
+        outs.append(sum(terms[1:], terms[0]))
+    return torch.cat(outs, dim=1)
+
+
+def _inplace_backward_x(grad_out, weights, size, dilations, pad):
+    """Image gradient: every tap's ``grad * kernel`` added into its window of one padded buffer."""
+    batch, _, channels, height, width = grad_out.shape
+    grad_padded = grad_out.new_zeros(batch, channels, height + 2 * pad, width + 2 * pad)
+    for n, dilation in enumerate(dilations):
+        for k, view in enumerate(_views(grad_padded, size, dilation, max(dilations))):
+            view.addcmul_(grad_out[:, n], weights[:, :, k])  # shared weights broadcast
+    return grad_padded[..., pad : pad + height, pad : pad + width]
+
+
+def _fused_backward_x(grad_out, weights, size, dilations, pad):
+    """The same gradient as one sum of reads: ``sum grad[p - s] * kernel[p - s]`` over taps s."""
+    height, width = grad_out.shape[-2:]
+    grad_padded, weights_padded = F.pad(grad_out, (pad,) * 4), F.pad(weights, (pad,) * 4)
+    terms = []
+    for n, dilation in enumerate(dilations):
+        for k in range(size * size):
+            dy, dx = (dilation * (k // size - size // 2), dilation * (k % size - size // 2))
+            rows, cols = slice(pad - dy, pad - dy + height), slice(pad - dx, pad - dx + width)
+            terms.append(grad_padded[:, n, :, rows, cols] * weights_padded[:, :, k, rows, cols])
+    return sum(terms[1:], terms[0])
+
+
+def _inplace_backward_w(grad_out, padded, weights, size, dilations):
+    """Kernel gradient accumulated in place; the first dilation writes each slot (no memset)."""
+    shared = weights.shape[1] == 1 and grad_out.shape[2] > 1
+    grad_w = torch.empty_like(weights)
+    for n, dilation in enumerate(dilations):
+        for k, view in enumerate(_views(padded, size, dilation, max(dilations))):
+            slot = grad_w[:, :, k]
+            if shared and n == 0:  # one kernel for all channels: its gradient sums over them
+                torch.sum(grad_out[:, n] * view, 1, keepdim=True, out=slot)
+            elif shared:
+                slot.add_((grad_out[:, n] * view).sum(1, keepdim=True))
+            elif n == 0:
+                torch.mul(grad_out[:, n], view, out=slot)
+            else:
+                slot.addcmul_(grad_out[:, n], view)
+    return grad_w
+
+
+def _fused_backward_w(grad_out, padded, weights, size, dilations):
+    """The kernel gradient of each tap as one sum over the dilations."""
+    shared = weights.shape[1] == 1 and grad_out.shape[2] > 1
+    taps = [[] for _ in range(size * size)]
+    for n, dilation in enumerate(dilations):
+        for k, view in enumerate(_views(padded, size, dilation, max(dilations))):
+            term = grad_out[:, n] * view
+            taps[k].append(term.sum(1, keepdim=True) if shared else term)
+    return torch.stack([sum(terms[1:], terms[0]) for terms in taps], dim=2)
 
 
 def _views(padded: Tensor, size: int, dilation: int, padded_for: int):

@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+import torch.nn.functional as F
 
 from kpn import pixel_filter, pixel_filter_dilations
 
@@ -134,6 +135,26 @@ def test_bad_dilations():
 
 
 @pytest.mark.parametrize("shared", [False, True])
+def test_fused_sums_equal_the_in_place_ones(shared):
+    """The formulation traced under torch.compile, run eagerly against the eager one."""
+    from kpn import filtering as f
+
+    torch.manual_seed(0)
+    dilations, size, pad = (1, 2, 3), 3, 3
+    x = torch.rand(2, 3, 9, 11, dtype=torch.float64)
+    weights = torch.randn(2, 1 if shared else 3, 9, 9, 11, dtype=torch.float64)
+    grad_out = torch.randn(2, 3, 3, 9, 11, dtype=torch.float64)
+    padded = F.pad(x, (pad,) * 4)
+    reference = pixel_filter_dilations(x, weights.flatten(1, 2), dilations, "unfold")
+    torch.testing.assert_close(f._fused_forward(padded, weights, size, dilations), reference)
+    for fused, in_place, args in (
+        (f._fused_backward_x, f._inplace_backward_x, (grad_out, weights, size, dilations, pad)),
+        (f._fused_backward_w, f._inplace_backward_w, (grad_out, padded, weights, size, dilations)),
+    ):
+        torch.testing.assert_close(fused(*args), in_place(*args))
+
+
+@pytest.mark.parametrize("shared", [False, True])
 def test_shift_path_compiles_fullgraph_forward_and_backward(shared):
     # torch.compile traces the hand-written backward too (about 25 s per case on 2 cores);
     # static shapes, as in a training loop with a fixed crop
@@ -147,7 +168,9 @@ def test_shift_path_compiles_fullgraph_forward_and_backward(shared):
 
     compiled = torch.compile(run, fullgraph=True, dynamic=False)
     weight = torch.randn(1, 12, 24, 32)
-    (compiled(x, kernels) * weight).sum().backward()
+    out = compiled(x, kernels)
+    torch.testing.assert_close(out, run(x, kernels), rtol=1e-4, atol=1e-5)
+    (out * weight).sum().backward()
     traced = (x.grad.clone(), kernels.grad.clone())
     x.grad = kernels.grad = None
     (run(x, kernels) * weight).sum().backward()
