@@ -123,10 +123,18 @@ def roofline(repeats: int, device: str) -> None:
                 with torch.no_grad():
                     times.append(best_ms(lambda call=call: call(x, kernels), repeats, device))
             else:
-                step = lambda call=call: (call(x, kernels) * weight).sum().backward()  # noqa: E731
-                times.append(best_ms(step, repeats, device))
+                times.append(
+                    best_ms(lambda call=call: _backward(call, x, kernels, weight), repeats, device)
+                )
         roof = 1e3 * traffic[name] / bandwidth
         print(f"{name:<10}{roof:>12.1f}{times[0]:>10.1f}{times[1]:>12.1f}{times[1] / roof:>15.1f}x")
+
+
+def _backward(call, x, kernels, grad_out) -> None:
+    """Forward and backward with ``grad_out`` as the output gradient: no loss in the timing,
+    and fresh gradients (as after ``zero_grad(set_to_none=True)``), not accumulated ones."""
+    x.grad = kernels.grad = None
+    call(x, kernels).backward(grad_out)
 
 
 def models(repeats: int, device: str, names: list[str]) -> None:
