@@ -5,7 +5,8 @@ row-major order (``F.unfold``'s), zero padding ``dilation * (K // 2)``. Kernels 
 ``(B, C*K*K, H, W)`` are one per channel; ``(B, K*K, H, W)`` are shared by all channels.
 
 Three formulations: ``"unfold"`` (the reference), ``"shift"`` (hand-differentiated sums of shifted
-views: the fastest in eager torch and light in backward) and ``"conv"`` (each dilation's K*K
+views: the fastest in eager torch and light in backward; under ``torch.compile`` the same sums as
+fused expressions) and ``"conv"`` (each dilation's K*K
 windows gathered by one grouped convolution with one-hot weights, then multiplied and summed:
 a handful of standard ops, which is what ONNX Runtime runs fast; the shift formulation exports
 as 36 slices per call and runs at a third of eager speed there).
@@ -229,7 +230,8 @@ def pixel_filter(x: Tensor, kernels: Tensor, dilation: int = 1, impl: str = "aut
             or one shared by all channels; K odd, taps row-major like ``F.unfold``.
         dilation: spacing of the taps (>= 1).
         impl: ``"unfold"`` (the reference: materialises the K*K-fold patch stack), ``"shift"``
-            (accumulates shifted views: far faster on CPU and light in backward), ``"conv"``
+            (accumulates shifted views: far faster on CPU and light in backward; traced by
+            ``torch.compile``, fused sums of shifted reads), ``"conv"``
             (one-hot grouped convs: the fast one in ONNX Runtime) or ``"auto"`` (``"conv"``
             while exporting to ONNX, ``"shift"`` otherwise: the fastest measured in each).
 
