@@ -19,6 +19,7 @@ run cuda_tests python -m pytest -q --slow -k cuda tests
 run sync_check python benchmarks/gpu_sync_check.py
 run bench_rainaug python benchmarks/bench_rainaug.py --device cuda
 run bench_kpn python benchmarks/bench_kpn.py --device cuda
+run bench_roofline python benchmarks/bench_kpn.py --device cuda --only-roofline
 run bench_depth python benchmarks/bench_depth.py --device cuda
 run bench_train python benchmarks/bench_train.py --device cuda
 run bench_train_bf16 python benchmarks/bench_train.py --device cuda --amp bf16 --channels-last
@@ -30,7 +31,7 @@ run train_compiled python examples/train_restorer.py --quick --steps 100 --devic
   --compile --out "$out/runs/restorer_compiled"
 {
   echo; echo "== summary ($(cat "$out/gpu.txt" | tail -n 1))"
-  for name in cuda_tests sync_check bench_rainaug bench_kpn bench_depth bench_train \
+  for name in cuda_tests sync_check bench_rainaug bench_kpn bench_roofline bench_depth bench_train \
       bench_train_bf16 train_restorer train_depth train_compiled; do
     printf '%-16s %s\n' "$name" "${status[$name]}"
   done
