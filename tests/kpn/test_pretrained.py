@@ -1,6 +1,7 @@
 """Shipped weights: export, SHA-256-checked load, clear errors, and what the shipped ones do."""
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -68,6 +69,17 @@ def test_shipped_weights_load_and_leave_clean_input_nearly_alone(name):
     # The restorer issue's target is 35 dB; the shipped weights reach 31-34 dB (README), so
     # this guards what they do today against regressions.
     assert float(psnr(restored, clean)) >= 30.0
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_round7_candidate_is_committed_and_matches_its_card(name):
+    folder = Path(kpn.pretrained.__file__).parent / "weights" / "candidates" / "round7"
+    assert available(folder) == sorted(SHIPPED)
+    model = load_pretrained(kpn.create_model(name), name, folder)  # checks the SHA-256
+    assert card(name, folder)["step"] + card(name, folder)["steps_before"] == 6800
+    clean = LaneScenes(2, (96, 320), seed=4242).batch(range(2))[0]
+    with torch.no_grad():
+        assert float(psnr(model.eval()(clean), clean)) >= 30.0
 
 
 def test_shipped_dlkpn_gates_layer2_on_rain_only():
