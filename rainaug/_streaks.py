@@ -98,8 +98,8 @@ def drop_noise(
         density: fraction of pixels that are drops, in [0, 1], float or ``(B,)``.
         seed: integer seed, int or ``(B,)`` integer tensor.
         max_drops: a static bound on any sample's drop count (see :class:`StreakBounds`): the
-            counts are then computed on the device, so nothing reads the density on the host
-            and the shapes do not depend on it (what ``torch.compile(fullgraph=True)`` needs).
+            counts are then computed on the device and the shapes do not depend on the density
+            (what ``torch.compile(fullgraph=True)`` needs); CPU densities are still checked.
         dtype: output dtype.
         device: output device (default: ``seed``'s). ``density`` and ``seed`` on the host cost no
             device sync: the drop counts are sized there.

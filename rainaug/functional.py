@@ -111,7 +111,13 @@ def rcflane(
         return _rcflane(img, params, return_layers, depth, bounds)
 
 
-def _rcflane(img: Tensor, params: RCFLaneParams, return_layers: bool, depth, bounds):
+def _rcflane(
+    img: Tensor,
+    params: RCFLaneParams,
+    return_layers: bool,
+    depth: Tensor | None,
+    bounds: StreakBounds | None,
+):
     height, width = img.shape[-2:]
     x = img.to(_compute_dtype(img.dtype))
     rain = streak_layers(params, height, width, device=x.device, dtype=x.dtype, bounds=bounds)
@@ -168,12 +174,15 @@ def streak_layers(
     device = params.angle.device if device is None else device
     dtype = params.beta.dtype if dtype is None else dtype
     density, seed = params.density.reshape(-1), params.noise_seed.reshape(-1)
-    static = bounds is not None
-    drops = {"max_drops": bounds.drops(height, width)} if static else {}
-    noise = drop_noise(height, width, density, seed, dtype=dtype, device=device, **drops)
+    max_drops = None if bounds is None else bounds.drops(height, width)
+    noise = drop_noise(
+        height, width, density, seed, max_drops=max_drops, dtype=dtype, device=device
+    )
     angle = params.angle.reshape(-1).to(device=device, dtype=dtype, non_blocking=True)
-    sizes = {"size": bounds.length, "max_width": bounds.width} if static else {}
-    kernel = streak_kernel(params.length.reshape(-1), angle, params.width.reshape(-1), **sizes)
+    canvas, max_width = (None, None) if bounds is None else (bounds.length, bounds.width)
+    kernel = streak_kernel(
+        params.length.reshape(-1), angle, params.width.reshape(-1), canvas, max_width=max_width
+    )
     rain = rain_layer(noise, kernel)
     if params.layers == 1:
         return rain

@@ -140,12 +140,12 @@ class StreakBounds:
     """Static upper bounds on a draw's streak sizes, for code whose shapes must not depend on it.
 
     ``rcflane(..., bounds=b)`` sizes the drop list and the kernel canvas from these Python
-    numbers instead of the parameters' values: nothing is read on the host, and under
-    ``torch.compile(fullgraph=True)`` the graph is the same for every draw. Values beyond the
-    bounds raise where they can be read for free (parameters on the CPU, not traced).
+    numbers instead of the parameters' values: no shape depends on a draw, device parameters
+    are never read back, and under ``torch.compile(fullgraph=True)`` one graph serves every draw.
+    Values beyond the bounds raise where they can be read for free (CPU parameters, not traced).
 
     Args:
-        length: the longest streak (the canvas size), 1-99.
+        length: the longest streak, which is the kernel canvas size (>= 1).
         width: the widest Gaussian blur.
         density: the largest drop density.
 
