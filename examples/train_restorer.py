@@ -8,6 +8,8 @@
     torchrun --nproc_per_node 4 examples/train_restorer.py --device cuda ...  # DDP, unchanged
     python examples/train_restorer.py --quick --resume auto                  # continue a run
     python examples/train_restorer.py --model dlkpn_t --init pretrained:dlkpn_t ...  # fine-tune
+    python examples/train_restorer.py --model dlkpn_t --init pretrained:dlkpn_t \
+        --model-kwargs '{"gate": true}' --gate-only --gate-weight 1 ...   # fit a rain gate
 """
 
 import argparse
@@ -65,6 +67,15 @@ def main() -> None:
     )
     parser.add_argument(
         "--streak-weight", type=float, help="extra L1 weight of streak pixels, 1 + w * R (0)"
+    )
+    parser.add_argument(
+        "--gate-weight", type=float, help="weight of DLKPN's rain-gate classification loss (0)"
+    )
+    parser.add_argument(
+        "--gate-only",
+        action="store_true",
+        default=None,
+        help="train only the rain gate; the restorer keeps its --init weights",
     )
     args = vars(parser.parse_args())
     quick, exposure = args.pop("quick"), tuple(args.pop("scene_exposure"))

@@ -14,6 +14,7 @@ MODES = ("full", "single", "adaptive")
 # down to 0.05 (rainkitti's densest, at the centre of a KITTI frame: 0.12 x 0.6 ~ 0.07; the
 # heavy preset's thickest fog goes lower, and what it hides is lost to 8-bit input anyway).
 MAX_LOG_GAIN = 3.0
+GATE_START_LOGIT = 3.0
 
 
 class PlainBlock(nn.Sequential):
@@ -173,6 +174,43 @@ class KernelLayer(nn.Module):
         return torch.addcmul(offset, gain, filtered)  # gain * filtered + offset
 
 
+class RainGate(nn.Module):
+    """Does an image need restoring? A per-sample logit that it is rained or fogged.
+
+    The paper's "preliminary assessment of the lane environment before inference": strided
+    3x3 convs (each halves the resolution) and a mean over the image give one logit per sample,
+    ``sigmoid(logit)`` the probability that rain or fog degraded it. Trained as a classifier
+    (clean against rained samples), it lets a restorer leave clean input alone even where the
+    restoration itself would change it: photos unlike the training images are the common case.
+
+    Args:
+        widths: channels of the strided convs (each a 2x downsampling).
+        channels: image channels.
+
+    Shape:
+        - Input: ``(B, C, H, W)``; Output: ``(B,)`` logits.
+
+    Example:
+        >>> RainGate()(torch.rand(2, 3, 40, 64)).shape
+        torch.Size([2])
+    """
+
+    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 64, 64), channels: int = 3) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        for cin, cout in zip((channels, *widths[:-1]), widths, strict=True):
+            layers += [nn.Conv2d(cin, cout, 3, stride=2, padding=1), nn.ReLU(inplace=True)]
+        self.features = nn.Sequential(*layers)
+        self.head = nn.Linear(widths[-1], 1)
+        # An untrained gate lets the restoration through (p = sigmoid(3) ~ 0.95): adding a gate
+        # to trained weights starts from what they restore.
+        nn.init.constant_(self.head.bias, GATE_START_LOGIT)
+
+    def forward(self, x: Tensor) -> Tensor:
+        """Logits that each sample of ``x`` is degraded."""
+        return self.head(self.features(x).mean(dim=(2, 3))).squeeze(1)
+
+
 class KPN(nn.Module):
     """Single-layer kernel prediction network (EfDeRain).
 
@@ -235,8 +273,13 @@ class DLKPN(nn.Module):
     removes the streaks.
 
     Modes: ``"full"`` (both layers), ``"single"`` (layer 1 only) and ``"adaptive"``: a cheap
-    per-sample severity, the mean absolute change layer 1 made (``|Om - x|``), decides which
-    samples need layer 2; near-clean inputs (severity below ``threshold``) skip it.
+    per-sample severity decides which samples need layer 2; near-clean inputs (severity below
+    ``threshold``) skip it. The severity is the mean absolute change layer 1 made
+    (``|Om - x|``), or with ``gate=True`` the gate's probability.
+
+    With ``gate=True`` a :class:`RainGate` looks at the input first and every mode returns
+    ``x + p * (restored - x)``, ``p`` the probability that the input is rained or fogged: clean
+    input is left alone even where the restoration would have changed it.
 
     Args:
         widths: layer-1 U-Net widths.
@@ -247,6 +290,7 @@ class DLKPN(nn.Module):
         channels: image channels.
         affine: give layer 1 the gain, offset and global context (False: the first
             version, two plain kernel layers).
+        gate: add a :class:`RainGate` whose probability blends input and restoration.
 
     Shape:
         - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 3, H, W)``.
@@ -256,6 +300,8 @@ class DLKPN(nn.Module):
         >>> stages = model(torch.rand(2, 3, 32, 48), return_stages=True)
         >>> sorted(stages)
         ['of', 'om', 'severity', 'used_layer2']
+        >>> sorted(DLKPN(gate=True)(torch.rand(1, 3, 32, 48), return_stages=True))
+        ['gate_logit', 'of', 'om', 'severity', 'used_layer2']
     """
 
     def __init__(
@@ -267,10 +313,12 @@ class DLKPN(nn.Module):
         threshold: float = 0.02,
         channels: int = 3,
         affine: bool = True,
+        gate: bool = False,
     ) -> None:
         super().__init__()
         self.layer1 = KPN(widths, kernel_size, channels, affine=affine, global_context=affine)
         self.layer2 = KernelLayer(2 * channels, tuple(light_widths), kernel_size, channels)
+        self.gate = RainGate(channels=channels) if gate else None
         self.channels = channels
         self.threshold = threshold
         self.mode = mode
@@ -301,7 +349,8 @@ class DLKPN(nn.Module):
 
         ``mode`` overrides :attr:`mode` for this call. ``"full"`` and ``"single"`` never wait for
         the device; ``"adaptive"`` reads the per-sample decision once (one host sync), since
-        which samples go through layer 2 decides the work done.
+        which samples go through layer 2 decides the work done. A gated model also returns the
+        gate's ``gate_logit``; ``om`` is layer 1's image before the blend.
         """
         mode = self.mode if mode is None else _checked_mode(mode)
         _check_image(x, self.channels)
@@ -309,7 +358,11 @@ class DLKPN(nn.Module):
         # Layer 1 through KPN's public forward: in eval mode layer 2 refines exactly the clamped
         # image that mode "single" returns (the input is padded already: no second pad).
         om = self.layer1(padded)
-        severity = (om - padded).abs().mean(dim=(1, 2, 3)).detach()
+        gate_logit = None if self.gate is None else self.gate(x)
+        if gate_logit is None:
+            severity = (om - padded).abs().mean(dim=(1, 2, 3)).detach()
+        else:
+            severity = torch.sigmoid(gate_logit).detach()
         if mode == "adaptive":
             use = severity >= self.threshold
             of = self._refine_severe(padded, om, use)
@@ -319,9 +372,12 @@ class DLKPN(nn.Module):
         om, of = om[..., :height, :width], of[..., :height, :width]
         if not self.training:
             om, of = om.clamp(0, 1), of.clamp(0, 1)
-        if return_stages:
-            return {"om": om, "of": of, "severity": severity, "used_layer2": use}
-        return of
+        if gate_logit is not None:  # x + p (of - x): the restoration as far as the gate trusts it
+            of = torch.lerp(x, of, torch.sigmoid(gate_logit).view(-1, 1, 1, 1))
+        stages = {"om": om, "of": of, "severity": severity, "used_layer2": use}
+        if not return_stages:
+            return of
+        return stages if gate_logit is None else stages | {"gate_logit": gate_logit}
 
 
 def _checked_mode(value: str) -> str:

@@ -56,6 +56,17 @@ def load_pretrained(model: nn.Module, name: str, folder: Path = WEIGHTS_DIR) -> 
         ValueError: no weights are shipped for ``name``.
         CheckpointError: the file's hash differs from its card, or the weights do not fit.
     """
+    state = pretrained_state(name, folder)
+    reference = model.state_dict()
+    try:
+        model.load_state_dict({k: v.to(reference[k].dtype) for k, v in state.items()})
+    except (KeyError, RuntimeError) as error:
+        raise CheckpointError(f"pretrained: weights do not fit {name}: {error}") from error
+    return model
+
+
+def pretrained_state(name: str, folder: Path = WEIGHTS_DIR) -> dict[str, torch.Tensor]:
+    """``name``'s shipped state dict (fp16 on the CPU), after checking its SHA-256."""
     record = card(name, folder)
     path = Path(folder) / f"{name}.pt"
     if not path.is_file() or sha256(path) != record["sha256"]:
@@ -64,13 +75,7 @@ def load_pretrained(model: nn.Module, name: str, folder: Path = WEIGHTS_DIR) -> 
             f"pretrained: {path} does not match its card (SHA-256 expected {record['sha256']}, "
             f"got {got})"
         )
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    reference = model.state_dict()
-    try:
-        model.load_state_dict({k: v.to(reference[k].dtype) for k, v in state.items()})
-    except (KeyError, RuntimeError) as error:
-        raise CheckpointError(f"pretrained: weights do not fit {name}: {error}") from error
-    return model
+    return torch.load(path, map_location="cpu", weights_only=True)
 
 
 def export(
@@ -134,10 +139,12 @@ def total_steps(name: str, folder: Path = WEIGHTS_DIR) -> int:
     """All training steps behind ``name``'s shipped weights (fine-tunes count their start).
 
     A fine-tune whose starting checkpoint was gone at export (``steps_before`` -1) counts only
-    its own steps: a lower bound.
+    its own steps: a lower bound. A ``gate_only`` run trained DLKPN's rain gate alone and adds no
+    restorer steps.
     """
     record = card(name, folder)
-    return int(record["step"]) + max(int(record.get("steps_before", 0)), 0)
+    own = 0 if record.get("config", {}).get("gate_only") else int(record["step"])
+    return own + max(int(record.get("steps_before", 0)), 0)
 
 
 def _jsonl(path: Path) -> list[dict[str, Any]]:

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+import torch.nn.functional as F
 from kornia.augmentation import ColorJitter
 from kornia.io import ImageLoadType, load_image
 from torch import Tensor, nn
@@ -32,7 +33,7 @@ from kpn.engine.skeleton import Task, TrainConfig, fit
 from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
-from kpn.pretrained import load_pretrained
+from kpn.pretrained import pretrained_state
 from kpn.textures import DeadLeaves
 from kpn.viz import write_grid
 from rainaug import RCFLaneAug, RCFLaneParams
@@ -76,6 +77,12 @@ class RestorerTrainConfig(TrainConfig):
     # 1 + streak_weight * R, with R RCFLane's streak matte in [0, 1] (0 on clean samples), so
     # that the streaks, a small share of the image, carry more of the loss.
     streak_weight: float = 0.0
+    # Weight of the rain gate's classification loss (binary cross-entropy of DLKPN(gate=True)'s
+    # logit against "this sample was rained"), added to the recipe's loss; 0: no such term.
+    gate_weight: float = 0.0
+    # Train only the gate: the restorer keeps the weights it was built with (``init``), so a
+    # gate can be fitted to shipped weights without changing what they restore.
+    gate_only: bool = False
     out: str = "runs/restorer"
 
     @classmethod
@@ -227,10 +234,14 @@ def evaluate(model: nn.Module, held_out: dict[str, Tensor], batch: int) -> dict[
     outputs: dict[str, list[Tensor]] = {}
     for i in range(0, rainy.shape[0], batch):
         for name, value in forward_stages(model, rainy[i : i + batch]).items():
-            if name in ("om", "of"):
+            if name in ("om", "of", "gate_logit"):
                 outputs.setdefault(name, []).append(value)
-    model.train(was_training)
     results = {"psnr_rainy": float(psnr(rainy, clean)), "ssim_rainy": float(ssim(rainy, clean))}
+    if "gate_logit" in outputs:  # the gate's mean probability on rained and on clean input
+        gate = unwrapped(model).gate
+        results["gate_rainy"] = float(torch.sigmoid(torch.cat(outputs.pop("gate_logit"))).mean())
+        results["gate_clean"] = float(torch.sigmoid(gate(clean)).mean())
+    model.train(was_training)
     for name, chunks in outputs.items():
         restored = torch.cat(chunks)
         results |= {
@@ -257,6 +268,8 @@ class RestorerTask(Task):
     def __init__(self, config: RestorerTrainConfig, sources: Sources = None) -> None:
         if config.streak_weight < 0:
             raise ValueError(f"streak_weight: expected >= 0, got {config.streak_weight}")
+        if config.gate_weight < 0:
+            raise ValueError(f"gate_weight: expected >= 0, got {config.gate_weight}")
         self.config, self.sources = config, sources
         self.recipe = kpn.recipe(config.model)
         self.label = f"train {config.model}"
@@ -266,6 +279,15 @@ class RestorerTask(Task):
         config = self.config
         model = kpn.create_model(config.model, **config.model_kwargs)
         _initialise(model, config)
+        gated = getattr(model, "gate", None) is not None
+        if (config.gate_weight > 0 or config.gate_only) and not gated:
+            raise ValueError(
+                f"gate_weight/gate_only: {config.model} has no rain gate; pass "
+                'model_kwargs {"gate": true} (DLKPN only)'
+            )
+        if config.gate_only:
+            model.requires_grad_(False)
+            model.gate.requires_grad_(True)
         self.batches = clean_batches(config, dist, self.sources)
         # Our sources render in [0, 1]: no pixel check (on the CPU it would read every batch).
         rain = RCFLaneAug.from_preset(config.rain, p=1 - config.clean_fraction, validate=False)
@@ -279,7 +301,8 @@ class RestorerTask(Task):
         """The recipe's optimiser; cosine decay to 1 % of the learning rate."""
         lr = self.recipe.lr if self.config.lr is None else self.config.lr
         options = fused_optimizer_options(dist.device)
-        optimizer = self.recipe.build_optimizer(model.parameters(), lr, **options)
+        trained = [p for p in model.parameters() if p.requires_grad]  # gate_only: the gate's
+        optimizer = self.recipe.build_optimizer(trained, lr, **options)
         steps = self.config.steps
         return optimizer, CosineAnnealingLR(optimizer, steps, eta_min=lr / 100)
 
@@ -291,13 +314,18 @@ class RestorerTask(Task):
         if self.jitter is not None and jitter_kept is None:
             with torch.no_grad():
                 clean = self.jitter(clean)
-        with_layers = config.stage_targets or config.streak_weight > 0
+        with_layers = config.stage_targets or config.streak_weight > 0 or config.gate_weight > 0
         rainy, clean, layers = _rain(self.rain, clean, with_layers, jitter_kept)
         stages = forward_stages(forward, rainy, dual=self.dual)
-        stages = {k: v for k, v in stages.items() if k in ("om", "of")}
         layer1_target = layers["o1"] if config.stage_targets else None
         weight = 1 + config.streak_weight * layers["rain"] if config.streak_weight > 0 else None
-        return self.recipe.loss(stages, clean, layer1_target, weight)
+        images = {k: v for k, v in stages.items() if k in ("om", "of")}
+        loss = self.recipe.loss(images, clean, layer1_target, weight)
+        if config.gate_weight > 0:
+            label = layers["rained"].to(stages["gate_logit"].dtype)
+            gate_loss = F.binary_cross_entropy_with_logits(stages["gate_logit"], label)
+            loss = loss + config.gate_weight * gate_loss
+        return loss
 
     def evaluate(self, step: int, model: nn.Module) -> dict[str, float]:
         """Held-out PSNR/SSIM of every stage; the figure of the first scenes."""
@@ -330,7 +358,8 @@ def _rain(
 
     ``jitter_kept`` recolours only the samples that RCFLaneAug's ``p`` leaves clean; the target
     is the clean batch after it. ``o1`` (rain only: layer 1's stage target) is the target and
-    the matte ``rain`` is 0 for the samples left clean.
+    the matte ``rain`` is 0 for the samples left clean; ``rained`` ``(B,)`` says which were
+    rained.
     """
     with torch.no_grad():
         if not with_layers and jitter_kept is None:
@@ -349,26 +378,36 @@ def _rain(
             {
                 "o1": torch.where(rained, layers["o1"].clamp(0, 1), clean),
                 "rain": torch.where(rained, layers["rain"], 0.0),
+                "rained": rained.flatten(),
             },
         )
 
 
 def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:
-    """Load ``config.init``'s weights into ``model`` (same variant and kwargs required)."""
+    """Load ``config.init``'s weights into ``model`` (same variant and kwargs required).
+
+    A model with a rain gate may start from weights without one: its gate keeps its fresh
+    initialisation (``gate_only`` then fits a gate to shipped weights).
+    """
     if config.init is None:
         return
     if config.init.startswith("pretrained:"):
         name = config.init.removeprefix("pretrained:")
         if name != config.model:
             raise ValueError(f"init: {config.init!r} holds {name!r} weights, not {config.model!r}")
-        load_pretrained(model, name)
-        return
-    state = load_checkpoint(config.init)
-    if state.get("model") != config.model:
-        raise ValueError(
-            f"init: {config.init!r} holds a {state.get('model')!r} model, not {config.model!r}"
-        )
-    model.load_state_dict(state["state_dict"])
+        state = pretrained_state(name)
+    else:
+        loaded = load_checkpoint(config.init)
+        if loaded.get("model") != config.model:
+            raise ValueError(
+                f"init: {config.init!r} holds a {loaded.get('model')!r} model, not {config.model!r}"
+            )
+        state = loaded["state_dict"]
+    reference = model.state_dict()
+    state = {k: v.to(reference[k].dtype) if k in reference else v for k, v in state.items()}
+    missing, unexpected = model.load_state_dict(state, strict=False)
+    if unexpected or any(not key.startswith("gate.") for key in missing):
+        model.load_state_dict(state)  # raises, naming every key that does not fit
 
 
 @torch.no_grad()

@@ -21,21 +21,8 @@ EOF
 )
 python -m kpn.pretrained "$dlkpn_ckpt" dlkpn_t --threshold "$threshold"
 
-# 2. Held-out scenes at 188x621 (the issue's target), rainkitti and mixed rain.
-python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t --adaptive \
-    --json "$out/shipped_rainkitti.json" | tee "$out/shipped_rainkitti.md"
-python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t --rain mixed --no-timing \
-    --json "$out/shipped_mixed.json" | tee "$out/shipped_mixed.md"
-
-# 3. Real photographs (scikit-image's samples), never seen in training; RCFLane's rain, then
-#    rain by kornia's and albumentations' generators (the previous weights beside them).
-python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t \
-    --figure docs/real_photos.png | tee "$out/real_photos.md"
-for generator in rcflane kornia albumentations; do
-    python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t \
-        runs/r3_dlkpn_t/checkpoints/ckpt_00001400.pt --generator $generator \
-        | tee "$out/real_photos_$generator.md"
-done
+# 2-3. Held-out scenes, real photographs (the previous weights beside them) and the cards.
+bash kpn/weights/shipped_tables.sh runs/r3_dlkpn_t/checkpoints/ckpt_00001400.pt
 
 # 4. Step scaling and the ablation (same held-out set; checkpoints every 250 or 200 steps).
 python examples/eval_restorer.py runs/ship_kpn_t/checkpoints/ckpt_*.pt \
@@ -46,19 +33,3 @@ python examples/eval_restorer.py runs/ship_kpn_t/checkpoints/ckpt_*.pt \
     runs/r4_{kpn_t,dlkpn_t}/checkpoints/ckpt_0000{0200,0400,0600,0800}.pt --no-timing \
     --json "$out/steps.json" | tee "$out/steps.md"
 
-# 5. The cards get the held-out and real-photo figures.
-python - "$out" <<'EOF'
-import json, sys
-from pathlib import Path
-out = Path(sys.argv[1])
-rows = json.loads((out / "shipped_rainkitti.json").read_text())["rows"]
-for name in ("kpn_t", "dlkpn_t"):
-    card = Path(f"kpn/weights/{name}.json")
-    record = json.loads(card.read_text())
-    record["metrics"] = {
-        "held_out_188x621_rainkitti": [r for r in rows if r["method"].startswith(name)],
-        "rainy_input": rows[0],
-        "real_photos": "results/restorers/real_photos.md",
-    }
-    card.write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
-EOF

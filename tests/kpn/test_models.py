@@ -138,3 +138,57 @@ def test_dlkpn_layer2_refines_what_single_mode_returns():
         assert (model.layer1.layer(x, x) > 1).any()  # the raw layer-1 output overshoots
         expected = model.layer2(torch.cat([x, single], dim=1), single).clamp(0, 1)
         torch.testing.assert_close(model(x, mode="full"), expected)
+
+
+def _gated_twin(seed=0):
+    """A small DLKPN and the same weights with a rain gate."""
+    torch.manual_seed(seed)
+    small = dict(widths=(8, 8, 16, 16, 16), light_widths=(8, 8, 8, 16, 16))
+    plain, gated = DLKPN(**small).eval(), DLKPN(**small, gate=True).eval()
+    missing, unexpected = gated.load_state_dict(plain.state_dict(), strict=False)
+    assert not unexpected and missing and all(k.startswith("gate.") for k in missing)
+    return plain, gated
+
+
+def test_rain_gate_blends_input_and_restoration_by_its_probability():
+    plain, gated = _gated_twin()
+    x = torch.rand(3, 3, 30, 45)
+    with torch.no_grad():
+        stages = gated(x, return_stages=True)
+        restored = plain(x, return_stages=True)
+    p = torch.sigmoid(stages["gate_logit"])
+    assert stages["gate_logit"].shape == (3,)
+    torch.testing.assert_close(stages["severity"], p)
+    torch.testing.assert_close(stages["om"], restored["om"])  # layer 1 before the blend
+    expected = x + p.view(-1, 1, 1, 1) * (restored["of"] - x)  # the formula written out
+    torch.testing.assert_close(stages["of"], expected)
+    for logit, target in ((-100.0, x), (100.0, restored["of"])):  # sure clean, sure rained
+        nn.init.zeros_(gated.gate.head.weight)
+        nn.init.constant_(gated.gate.head.bias, logit)
+        with torch.no_grad():
+            torch.testing.assert_close(gated(x), target)
+
+
+def test_rain_gate_starts_open_and_learns_from_the_restoration_loss():
+    _, gated = _gated_twin()
+    assert float(gated.gate.head.bias) == 3.0  # sigmoid(3) ~ 0.95: the restoration passes
+    gated.train()
+    gated(torch.rand(2, 3, 32, 48)).mean().backward()
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in gated.gate.parameters())
+
+
+def test_gated_adaptive_mode_skips_layer2_where_the_gate_says_clean():
+    plain, gated = _gated_twin(seed=1)
+    x = torch.rand(4, 3, 32, 48)
+    with torch.no_grad():
+        full = gated(x, return_stages=True)
+        gated.mode, gated.threshold = "adaptive", float(full["severity"].median())
+        adaptive = gated(x, return_stages=True)
+        single = plain(x, mode="single")
+    chosen = adaptive["used_layer2"]
+    assert chosen.tolist() == (full["severity"] >= gated.threshold).tolist()
+    assert 0 < int(chosen.sum()) < 4
+    torch.testing.assert_close(adaptive["of"][chosen], full["of"][chosen])
+    p = full["severity"][~chosen].view(-1, 1, 1, 1)
+    expected = x[~chosen] + p * (single[~chosen] - x[~chosen])  # layer 1 only, blended
+    torch.testing.assert_close(adaptive["of"][~chosen], expected)

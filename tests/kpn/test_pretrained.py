@@ -103,3 +103,18 @@ def test_a_fine_tunes_card_counts_the_steps_it_started_from(tmp_path):
     tuned = model_state(model) | {"step": 50, "config": {"init": str(first)}}
     export(save_checkpoint(tmp_path / "b" / "checkpoints", tuned), "kpn_t", {}, tmp_path / "w")
     assert total_steps("kpn_t", tmp_path / "w") == 350
+
+
+def test_a_gate_only_run_adds_no_restorer_steps(tmp_path):
+    from kpn.pretrained import total_steps
+
+    model = kpn.create_model("dlkpn_t")
+    first = save_checkpoint(tmp_path / "a", model_state(model) | {"step": 300, "config": {}})
+    gated = kpn.create_model("dlkpn_t", gate=True)
+    config = {"init": str(first), "gate_only": True}
+    state = model_state(gated) | {"step": 80, "config": config}
+    export(save_checkpoint(tmp_path / "b" / "checkpoints", state), "dlkpn_t", {}, tmp_path / "w")
+    assert total_steps("dlkpn_t", tmp_path / "w") == 300
+    assert card("dlkpn_t", tmp_path / "w")["model_kwargs"]["gate"] is True
+    loaded = load_pretrained(kpn.create_model("dlkpn_t", gate=True), "dlkpn_t", tmp_path / "w")
+    assert loaded.gate is not None

@@ -212,3 +212,39 @@ def test_streak_weight_trains_and_is_checked(tmp_path):
     prenet = tiny(tmp_path / "prenet", model="prenet", steps=1, streak_weight=1.0)
     with pytest.raises(ValueError, match="streak_weight"):
         train(prenet, scene_factory=LaneScenes)
+
+
+def test_rain_labels_say_which_samples_were_rained():
+    clean = LaneScenes(6, (32, 48)).batch(range(6))[0]
+    rain = RCFLaneAug.from_preset("rainkitti", p=0.5, validate=False)
+    torch.manual_seed(1)  # rains three of the six, as above
+    rainy, _, layers = _rain(rain, clean, with_layers=True)
+    changed = ~(rainy == clean).flatten(1).all(dim=1)
+    assert layers["rained"].tolist() == changed.tolist()
+
+
+def test_gate_only_fits_the_gate_and_leaves_the_restorer_as_it_was(tmp_path):
+    first = tmp_path / "first"
+    train(tiny(first, steps=2, ckpt_every=2, eval_every=100), scene_factory=LaneScenes)
+    source = first / "checkpoints" / "ckpt_00000002.pt"
+    gated = tiny(tmp_path / "gate", init=str(source), model_kwargs={"gate": True},
+                 gate_only=True, gate_weight=1.0, steps=3, ckpt_every=3, eval_every=3,
+                 clean_fraction=0.5)  # fmt: skip
+    metrics = train(gated, scene_factory=LaneScenes)
+    assert 0 < metrics["gate_rainy"] < 1 and 0 < metrics["gate_clean"] < 1
+    before = load_checkpoint(source)["state_dict"]
+    after = load_checkpoint(tmp_path / "gate" / "checkpoints" / "ckpt_00000003.pt")["state_dict"]
+    assert set(after) - set(before) == {k for k in after if k.startswith("gate.")}
+    for name, value in before.items():
+        torch.testing.assert_close(after[name], value, msg=name)  # the restorer: untouched
+    assert float(after["gate.head.bias"]) != 3.0  # the gate: trained from its initial 3
+
+
+def test_gate_losses_are_checked(tmp_path):
+    with pytest.raises(ValueError, match="gate_weight"):
+        train(tiny(tmp_path / "a", gate_weight=-1.0), scene_factory=LaneScenes)
+    with pytest.raises(ValueError, match="no rain gate"):
+        train(tiny(tmp_path / "b", gate_weight=1.0, steps=1), scene_factory=LaneScenes)
+    with pytest.raises(ValueError, match="no rain gate"):
+        train(tiny(tmp_path / "c", model="kpn_t", gate_only=True, steps=1),
+              scene_factory=LaneScenes)  # fmt: skip
