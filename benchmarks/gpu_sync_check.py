@@ -22,6 +22,7 @@ def checks(device: torch.device) -> dict:
     images = torch.rand(4, 3, 192, 640, device=device)
     distance = torch.rand(4, 1, 192, 640, device=device) * 60 + 1
     dlkpn = kpn.create_model("dlkpn_t").to(device).eval()
+    gated = kpn.create_model("dlkpn_t", gate=True).to(device).eval()
     pipeline = depth.KPNDepth(depth.create_model("lapdepth_r18"), dlkpn).to(device)
     on_device = sample_preset("mixed", 4, 192, 640).to(device)  # bounds: nothing read back
     bounds = StreakBounds.for_preset("mixed", 640)
@@ -37,6 +38,7 @@ def checks(device: torch.device) -> dict:
         ),
         "DLKPN full": lambda: dlkpn(images, mode="full"),
         "DLKPN single": lambda: dlkpn(images, mode="single"),
+        "DLKPN full, rain gate": lambda: gated(images, mode="full"),
         "KPNDepth(D) eval": lambda: pipeline.eval()(images),
         "KPNDepth(D) train step": lambda: pipeline.train()(images).mean().backward(),
     }

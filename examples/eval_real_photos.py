@@ -97,6 +97,7 @@ def main() -> None:
     print(f"| photo | rainy PSNR | {columns} |")
     print("|---|---:|" + "---:|" * len(models))
     totals: dict[str, list[torch.Tensor]] = {m: [] for m in models}
+    gates: dict[str, list[torch.Tensor]] = {m: [] for m in models if _gate(models[m])}
     rows = []
     for index, (name, clean) in enumerate(photos.items()):
         clean = clean.to(args.device)
@@ -108,14 +109,27 @@ def main() -> None:
             score = psnr(restored, clean)
             scores = torch.stack([score, score - base, psnr(kept, clean)])
             totals[model_name].append(scores)
+            if model_name in gates:
+                gates[model_name].append(torch.sigmoid(_gate(model)(torch.cat([rainy, clean]))))
             cells.append(" / ".join(f"{float(v):.2f}" for v in scores))
             row.append(restored)
         rows.append([*row, clean])
         print(f"| {name} | {float(base):.2f} | " + " | ".join(cells) + " |")
     means = [" / ".join(f"{float(v):.2f}" for v in torch.stack(t).mean(0)) for t in totals.values()]
     print("| **mean** | – | " + " | ".join(means) + " |")
+    for model_name, probabilities in gates.items():  # what a gated DLKPN's gate made of them
+        rainy_p, clean_p = torch.stack(probabilities).unbind(1)
+        print(
+            f"\n{model_name}: gate probability on the rainy photos "
+            f"{', '.join(f'{float(v):.2f}' for v in rainy_p)}; "
+            f"on the clean ones {', '.join(f'{float(v):.2f}' for v in clean_p)}"
+        )
     if args.figure:
         _figure(args.figure, rows)
+
+
+def _gate(model: torch.nn.Module) -> torch.nn.Module | None:
+    return getattr(model, "gate", None)
 
 
 def _figure(path: str, rows: list[list[torch.Tensor]], height: int = 200) -> None:

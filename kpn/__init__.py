@@ -10,7 +10,7 @@ from kpn import recipes
 from kpn.baselines import DRSformer, PReNet
 from kpn.engine import Registry
 from kpn.filtering import pixel_filter, pixel_filter_dilations
-from kpn.models import DLKPN, KPN
+from kpn.models import DLKPN, KPN, RainGate
 from kpn.pretrained import card, load_pretrained
 from kpn.recipes import Recipe
 
@@ -99,6 +99,7 @@ __all__ = [
     "MODELS",
     "DRSformer",
     "PReNet",
+    "RainGate",
     "Recipe",
     "create_model",
     "list_models",
