@@ -119,7 +119,9 @@ def export(
 
 
 def _steps_before(config: dict) -> int:
-    """Steps behind a fine-tune's starting weights (``init``), recursively; 0 for a fresh run.
+    """Restorer steps behind a fine-tune's starting weights (``init``), recursively.
+
+    0 for a fresh run; gate-only runs along the way add none.
 
     Unknown (-1) when the starting checkpoint is no longer on disk.
     """
@@ -132,7 +134,8 @@ def _steps_before(config: dict) -> int:
         return -1
     parent = load_checkpoint(init)
     before = _steps_before(parent.get("config", {}))
-    return int(parent["step"]) + before if before >= 0 else -1
+    own = 0 if parent.get("config", {}).get("gate_only") else int(parent["step"])
+    return own + before if before >= 0 else -1
 
 
 def total_steps(name: str, folder: Path = WEIGHTS_DIR) -> int:

@@ -163,8 +163,30 @@ THIN_STREAKS_ON_DARKENED = RainComponent(
     layers=1,
     weight=0.2,
 )
+# Streaks alone on a clear frame: no fog, no darkening, sharp to blurred and bright. "streaky"
+# is "wide" plus a third of the images with such rain (for a rain gate, which must see streaks
+# as rain even where nothing veils the frame).
+CLEAR_STREAKS = RainComponent(
+    _preset_with(
+        "light",
+        density=(0.002, 0.01),
+        length=(10, 50),
+        angle=(-30.0, 30.0),
+        width=(1, 3),
+        beta=(0.6, 1.0),
+        gamma=(1.0, 1.0),
+        dark=(0.0, 0.0),
+        fog_lambda=(0.0, 0.0),
+    ),
+    layers=1,
+    weight=0.6,
+)
 MIXTURES: Mapping[str, tuple[RainComponent, ...]] = MappingProxyType(
-    {"mixed": _MIXED, "wide": (*_MIXED, THIN_STREAKS_ON_DARKENED)}
+    {
+        "mixed": _MIXED,
+        "wide": (*_MIXED, THIN_STREAKS_ON_DARKENED),
+        "streaky": (*_MIXED, THIN_STREAKS_ON_DARKENED, CLEAR_STREAKS),
+    }
 )
 
 

@@ -115,6 +115,10 @@ def test_a_gate_only_run_adds_no_restorer_steps(tmp_path):
     state = model_state(gated) | {"step": 80, "config": config}
     export(save_checkpoint(tmp_path / "b" / "checkpoints", state), "dlkpn_t", {}, tmp_path / "w")
     assert total_steps("dlkpn_t", tmp_path / "w") == 300
+    again = save_checkpoint(tmp_path / "c", state)  # a second gate-only run from the first
+    state2 = model_state(gated) | {"step": 40, "config": {"init": str(again), "gate_only": True}}
+    export(save_checkpoint(tmp_path / "d" / "checkpoints", state2), "dlkpn_t", {}, tmp_path / "w")
+    assert total_steps("dlkpn_t", tmp_path / "w") == 300
     assert card("dlkpn_t", tmp_path / "w")["model_kwargs"]["gate"] is True
     loaded = load_pretrained(kpn.create_model("dlkpn_t", gate=True), "dlkpn_t", tmp_path / "w")
     assert loaded.gate is not None
