@@ -1,7 +1,7 @@
 """Do the restorers transfer to real photographs they never saw? Rainy and clean, restored.
 
     python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t [CKPT ...] \
-        [--rain rainkitti] [--figure docs/real_photos.png] [--device cpu]
+        [--rain rainkitti] [--figure docs/real_photos.png] [--clean-figure F.png] [--device cpu]
     python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t --generator kornia
 
 The photographs are scikit-image's bundled samples (astronaut, coffee, chelsea, rocket, the left
@@ -89,6 +89,7 @@ def main() -> None:
     parser.add_argument("--rain", default="rainkitti", choices=preset_names())
     parser.add_argument("--generator", default="rcflane", choices=GENERATORS)
     parser.add_argument("--figure", help="write rainy | restored... | clean rows here")
+    parser.add_argument("--clean-figure", help="write clean | restored clean... rows here")
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args()
     photos = folder_photos(args.folder) if args.folder else skimage_photos()
@@ -98,12 +99,12 @@ def main() -> None:
     print("|---|---:|" + "---:|" * len(models))
     totals: dict[str, list[torch.Tensor]] = {m: [] for m in models}
     gates: dict[str, list[torch.Tensor]] = {m: [] for m in models if _gate(models[m])}
-    rows = []
+    rows, clean_rows = [], []
     for index, (name, clean) in enumerate(photos.items()):
         clean = clean.to(args.device)
         rainy = render_rain(clean, args.generator, args.rain, RAIN_SEED + index)
         base = psnr(rainy, clean)
-        cells, row = [], [rainy]
+        cells, row, clean_row = [], [rainy], [clean]
         for model_name, model in models.items():
             restored, kept = model(rainy), model(clean)
             score = psnr(restored, clean)
@@ -113,7 +114,9 @@ def main() -> None:
                 gates[model_name].append(torch.sigmoid(_gate(model)(torch.cat([rainy, clean]))))
             cells.append(" / ".join(f"{float(v):.2f}" for v in scores))
             row.append(restored)
+            clean_row.append(kept)
         rows.append([*row, clean])
+        clean_rows.append(clean_row)
         print(f"| {name} | {float(base):.2f} | " + " | ".join(cells) + " |")
     means = [" / ".join(f"{float(v):.2f}" for v in torch.stack(t).mean(0)) for t in totals.values()]
     print("| **mean** | – | " + " | ".join(means) + " |")
@@ -126,6 +129,8 @@ def main() -> None:
         )
     if args.figure:
         _figure(args.figure, rows)
+    if args.clean_figure:
+        _figure(args.clean_figure, clean_rows)
 
 
 def _gate(model: torch.nn.Module) -> torch.nn.Module | None:

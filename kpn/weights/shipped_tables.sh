@@ -15,7 +15,7 @@ python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t --rain mixe
 # 2. Real photographs (scikit-image's samples), never seen in training; RCFLane's rain, then
 #    rain by kornia's and albumentations' generators (any RESTORER given beside them).
 python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t \
-    --figure docs/real_photos.png | tee "$out/real_photos.md"
+    --figure docs/real_photos.png --clean-figure docs/clean_photos.png | tee "$out/real_photos.md"
 for generator in rcflane kornia albumentations; do
     python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t "$@" \
         --generator $generator | tee "$out/real_photos_$generator.md"
