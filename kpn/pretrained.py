@@ -55,9 +55,14 @@ def load_pretrained(model: nn.Module, name: str, folder: Path = WEIGHTS_DIR) -> 
     Raises:
         ValueError: no weights are shipped for ``name``.
         CheckpointError: the file's hash differs from its card, or the weights do not fit.
+
+    A model built without a rain gate (``gate=False``) takes shipped weights that have one and
+    leaves the gate out: the restorer alone, unblended.
     """
     state = pretrained_state(name, folder)
     reference = model.state_dict()
+    if getattr(model, "gate", None) is None:
+        state = {k: v for k, v in state.items() if not k.startswith("gate.")}
     try:
         model.load_state_dict({k: v.to(reference[k].dtype) for k, v in state.items()})
     except (KeyError, RuntimeError) as error:

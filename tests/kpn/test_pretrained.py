@@ -122,3 +122,14 @@ def test_a_gate_only_run_adds_no_restorer_steps(tmp_path):
     assert card("dlkpn_t", tmp_path / "w")["model_kwargs"]["gate"] is True
     loaded = load_pretrained(kpn.create_model("dlkpn_t", gate=True), "dlkpn_t", tmp_path / "w")
     assert loaded.gate is not None
+
+
+def test_the_shipped_gate_can_be_left_out():
+    gated = kpn.create_model("dlkpn_t", pretrained=True)
+    plain = kpn.create_model("dlkpn_t", pretrained=True, gate=False)
+    assert gated.gate is not None and plain.gate is None
+    x = LaneScenes(2, (64, 160), seed=4242).batch(range(2))[0]
+    with torch.no_grad():
+        stages, restored = gated(x, return_stages=True), plain(x)
+    p = torch.sigmoid(stages["gate_logit"]).view(-1, 1, 1, 1)
+    torch.testing.assert_close(stages["of"], x + p * (restored - x))
