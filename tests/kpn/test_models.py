@@ -171,7 +171,7 @@ def test_rain_gate_blends_input_and_restoration_by_its_probability():
 
 def test_rain_gate_starts_open_and_learns_from_the_restoration_loss():
     _, gated = _gated_twin()
-    assert float(gated.gate.head.bias) == 3.0  # sigmoid(3) ~ 0.95: the restoration passes
+    assert gated.gate.head.bias.item() == 3.0  # sigmoid(3) ~ 0.95: the restoration passes
     gated.train()
     gated(torch.rand(2, 3, 32, 48)).mean().backward()
     assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in gated.gate.parameters())

@@ -237,7 +237,7 @@ def test_gate_only_fits_the_gate_and_leaves_the_restorer_as_it_was(tmp_path):
     assert set(after) - set(before) == {k for k in after if k.startswith("gate.")}
     for name, value in before.items():
         torch.testing.assert_close(after[name], value, msg=name)  # the restorer: untouched
-    assert float(after["gate.head.bias"]) != 3.0  # the gate: trained from its initial 3
+    assert after["gate.head.bias"].item() != 3.0  # the gate: trained from its initial 3
 
 
 def test_gate_losses_are_checked(tmp_path):
