@@ -387,7 +387,8 @@ def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:
     """Load ``config.init``'s weights into ``model`` (same variant and kwargs required).
 
     A model with a rain gate may start from weights without one: its gate keeps its fresh
-    initialisation (``gate_only`` then fits a gate to shipped weights).
+    initialisation (``gate_only`` then fits a gate to shipped weights). A model without a gate
+    leaves out the gate of weights that have one (the shipped dlkpn_t's).
     """
     if config.init is None:
         return
@@ -404,6 +405,8 @@ def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:
             )
         state = loaded["state_dict"]
     reference = model.state_dict()
+    if getattr(model, "gate", None) is None:
+        state = {k: v for k, v in state.items() if not k.startswith("gate.")}
     state = {k: v.to(reference[k].dtype) if k in reference else v for k, v in state.items()}
     missing, unexpected = model.load_state_dict(state, strict=False)
     if unexpected or any(not key.startswith("gate.") for key in missing):

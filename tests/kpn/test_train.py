@@ -248,3 +248,16 @@ def test_gate_losses_are_checked(tmp_path):
     with pytest.raises(ValueError, match="no rain gate"):
         train(tiny(tmp_path / "c", model="kpn_t", gate_only=True, steps=1),
               scene_factory=LaneScenes)  # fmt: skip
+
+
+@pytest.mark.parametrize("gate", [False, True])
+def test_fine_tunes_start_from_the_shipped_dlkpn_with_or_without_its_gate(tmp_path, gate):
+    from kpn.pretrained import pretrained_state
+
+    dist = Distributed(rank=0, world_size=1, local_rank=0, device=torch.device("cpu"))
+    config = tiny(tmp_path, init="pretrained:dlkpn_t", model_kwargs={"gate": gate})
+    model = RestorerTask(config, LaneScenes).build(dist)
+    shipped = pretrained_state("dlkpn_t")
+    assert (model.gate is not None) == gate
+    for name, value in model.state_dict().items():
+        torch.testing.assert_close(value, shipped[name].float(), msg=name)  # the gate too

@@ -1,0 +1,93 @@
+"""Probe: does the rain gate see more with a max over the image than with the mean?
+
+    python kpn/weights/probe_gate_pooling.py mean wide 800
+    python kpn/weights/probe_gate_pooling.py max wide 800
+
+Trains a :class:`kpn.RainGate`-shaped classifier alone (binary cross-entropy, clean against
+rained, batch 8 of 160x512 scenes and dead leaves, colour-jittered, Adam 1e-3 cosine) with the
+given pooling, then prints its probability on scikit-image's photos, clean and rained by RCFLane,
+kornia and albumentations (``examples/eval_real_photos.py``'s draws). About 10 min on one core.
+"""
+
+import sys
+from pathlib import Path
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+POOLS = ("mean", "max")
+
+
+class PooledGate(nn.Module):
+    """RainGate's strided convs, then ``pool`` over the image and a linear head."""
+
+    def __init__(self, pool: str, widths: tuple[int, ...] = (16, 32, 64, 64, 64)) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        for cin, cout in zip((3, *widths[:-1]), widths, strict=True):
+            layers += [nn.Conv2d(cin, cout, 3, stride=2, padding=1), nn.ReLU(inplace=True)]
+        self.features, self.head, self.pool = nn.Sequential(*layers), nn.Linear(widths[-1], 1), pool
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits, one per sample."""
+        features = self.features(x)
+        pooled = features.mean((2, 3)) if self.pool == "mean" else features.amax((2, 3))
+        return self.head(pooled).squeeze(1)
+
+
+def train_gate(gate: nn.Module, rain_name: str, steps: int) -> None:
+    """BCE of ``gate`` on batches of 6 scenes and 2 dead-leaves images, half of them rained."""
+    from depth.data import LaneScenes
+    from kpn.textures import DeadLeaves
+    from kpn.train import clean_jitter
+    from rainaug import RCFLaneAug
+
+    crop = (160, 512)
+    scenes, leaves = LaneScenes(10**6, crop, 1), DeadLeaves(10**6, crop, 2)
+    rain, jitter = RCFLaneAug.from_preset(rain_name, validate=False), clean_jitter(0.8)
+    optimizer = torch.optim.Adam(gate.parameters(), 1e-3)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, steps, 1e-5)
+    for _ in range(steps):
+        index = torch.randint(0, 10**6, (8,)).tolist()
+        with torch.no_grad():
+            x = jitter(torch.cat([scenes.batch(index[:6])[0], leaves.batch(index[6:])[0]]))
+            label = (torch.rand(8) < 0.5).float()
+            x = torch.where(label.bool().view(-1, 1, 1, 1), rain(x), x)
+        loss = F.binary_cross_entropy_with_logits(gate(x), label)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        schedule.step()
+
+
+@torch.no_grad()
+def report(gate: nn.Module, pool: str) -> None:
+    """The gate's probability on each photo, clean and rained by each generator."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
+    from eval_real_photos import render_rain, skimage_photos
+
+    gate.eval()
+    photos = list(skimage_photos().values())
+    for generator in ("clean", "rcflane", "kornia", "albumentations"):
+        probabilities = []
+        for i, photo in enumerate(photos):
+            if generator != "clean":
+                photo = render_rain(photo, generator, "rainkitti", 2024 + i)
+            probabilities.append(f"{float(torch.sigmoid(gate(photo))):.2f}")
+        print(f"{pool} pooling, {generator}: {' / '.join(probabilities)}")
+
+
+def main() -> None:
+    """``POOL RAIN STEPS`` from the command line: train, then report."""
+    pool, rain_name, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    if pool not in POOLS:
+        raise SystemExit(f"pool: expected one of {POOLS}, got {pool!r}")
+    torch.manual_seed(0)
+    gate = PooledGate(pool)
+    train_gate(gate, rain_name, steps)
+    report(gate, pool)
+
+
+if __name__ == "__main__":
+    main()
