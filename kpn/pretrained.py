@@ -59,15 +59,20 @@ def load_pretrained(model: nn.Module, name: str, folder: Path = WEIGHTS_DIR) -> 
     A model built without a rain gate (``gate=False``) takes shipped weights that have one and
     leaves the gate out: the restorer alone, unblended.
     """
-    state = pretrained_state(name, folder)
+    state = without_absent_gate(model, pretrained_state(name, folder))
     reference = model.state_dict()
-    if getattr(model, "gate", None) is None:
-        state = {k: v for k, v in state.items() if not k.startswith("gate.")}
     try:
         model.load_state_dict({k: v.to(reference[k].dtype) for k, v in state.items()})
     except (KeyError, RuntimeError) as error:
         raise CheckpointError(f"pretrained: weights do not fit {name}: {error}") from error
     return model
+
+
+def without_absent_gate(model: nn.Module, state: dict[str, torch.Tensor]) -> dict:
+    """``state`` without its rain-gate weights when ``model`` has no gate (else unchanged)."""
+    if getattr(model, "gate", None) is not None:
+        return state
+    return {k: v for k, v in state.items() if not k.startswith("gate.")}
 
 
 def pretrained_state(name: str, folder: Path = WEIGHTS_DIR) -> dict[str, torch.Tensor]:

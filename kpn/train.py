@@ -33,7 +33,7 @@ from kpn.engine.skeleton import Task, TrainConfig, fit
 from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
-from kpn.pretrained import pretrained_state
+from kpn.pretrained import pretrained_state, without_absent_gate
 from kpn.textures import DeadLeaves
 from kpn.viz import write_grid
 from rainaug import RCFLaneAug, RCFLaneParams
@@ -404,9 +404,7 @@ def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:
                 f"init: {config.init!r} holds a {loaded.get('model')!r} model, not {config.model!r}"
             )
         state = loaded["state_dict"]
-    reference = model.state_dict()
-    if getattr(model, "gate", None) is None:
-        state = {k: v for k, v in state.items() if not k.startswith("gate.")}
+    state, reference = without_absent_gate(model, state), model.state_dict()
     state = {k: v.to(reference[k].dtype) if k in reference else v for k, v in state.items()}
     missing, unexpected = model.load_state_dict(state, strict=False)
     if unexpected or any(not key.startswith("gate.") for key in missing):
