@@ -44,7 +44,9 @@ def main() -> None:
         "--stage-targets", action="store_true", default=None, help="layer 1 learns o1"
     )
     parser.add_argument(
-        "--init", help="fine-tune from a checkpoint or 'pretrained:NAME' (fresh optimiser)"
+        "--init",
+        help="fine-tune from a checkpoint, 'pretrained:NAME' or a weight card FOLDER/NAME.json "
+        "(fresh optimiser)",
     )
     parser.add_argument("--clean-fraction", type=float, help="share of images left clean")
     parser.add_argument(

@@ -11,6 +11,7 @@ from torch import Tensor, nn
 import kpn
 from kpn.engine import load_checkpoint, load_model
 from kpn.metrics import psnr, ssim
+from kpn.pretrained import card, load_pretrained
 from rainaug import sample_preset
 from rainaug.functional import rcflane
 
@@ -58,9 +59,18 @@ def held_out_rain(
 
 
 def load_restorer(path: str | Path, device: torch.device | str = "cpu") -> nn.Module:
-    """A restorer from a trainer checkpoint (or ``pretrained:NAME``: shipped weights), eval mode."""
+    """A restorer in eval mode from a checkpoint, ``pretrained:NAME`` or a card.
+
+    ``pretrained:NAME`` is the shipped weights; a weight card ``FOLDER/NAME.json`` loads the
+    weights beside it (a candidate's), SHA-256 checked like the shipped ones.
+    """
     if str(path).startswith("pretrained:"):
         return kpn.create_model(str(path).removeprefix("pretrained:"), pretrained=True).to(device)
+    if str(path).endswith(".json"):
+        folder, name = Path(path).parent, Path(path).stem
+        record = card(name, folder)
+        model = kpn.MODELS.create(record["model"], **record.get("model_kwargs", {}))
+        return load_pretrained(model, name, folder).to(device).eval()
     return load_model(load_checkpoint(path), kpn.MODELS).to(device).eval()
 
 

@@ -15,6 +15,7 @@ MODES = ("full", "single", "adaptive")
 # heavy preset's thickest fog goes lower, and what it hides is lost to 8-bit input anyway).
 MAX_LOG_GAIN = 3.0
 GATE_START_LOGIT = 3.0
+GATE_POOLS = ("mean", "max")
 
 
 class PlainBlock(nn.Sequential):
@@ -178,7 +179,8 @@ class RainGate(nn.Module):
     """Does an image need restoring? A per-sample logit that it is rained or fogged.
 
     The paper's "preliminary assessment of the lane environment before inference": strided
-    3x3 convs (each halves the resolution) and a mean over the image give one logit per sample,
+    3x3 convs (each halves the resolution) and a pool over the image (the mean, or the maximum:
+    sparse streaks leave a strong response in few places) give one logit per sample,
     ``sigmoid(logit)`` the probability that rain or fog degraded it. Trained as a classifier
     (clean against rained samples), it lets a restorer leave clean input alone even where the
     restoration itself would change it: photos unlike the training images are the common case.
@@ -186,6 +188,7 @@ class RainGate(nn.Module):
     Args:
         widths: channels of the strided convs (each a 2x downsampling).
         channels: image channels.
+        pool: ``"mean"`` or ``"max"`` over the image of the last conv's features.
 
     Shape:
         - Input: ``(B, C, H, W)``; Output: ``(B,)`` logits.
@@ -195,8 +198,13 @@ class RainGate(nn.Module):
         torch.Size([2])
     """
 
-    def __init__(self, widths: tuple[int, ...] = (16, 32, 64, 64, 64), channels: int = 3) -> None:
+    def __init__(
+        self, widths: tuple[int, ...] = (16, 32, 64, 64, 64), channels: int = 3, pool: str = "mean"
+    ) -> None:
         super().__init__()
+        if pool not in GATE_POOLS:
+            raise ValueError(f"pool must be one of {GATE_POOLS}, got {pool!r}")
+        self.pool = pool
         layers: list[nn.Module] = []
         for cin, cout in zip((channels, *widths[:-1]), widths, strict=True):
             layers += [nn.Conv2d(cin, cout, 3, stride=2, padding=1), nn.ReLU(inplace=True)]
@@ -208,7 +216,9 @@ class RainGate(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         """Logits that each sample of ``x`` is degraded."""
-        return self.head(self.features(x).mean(dim=(2, 3))).squeeze(1)
+        features = self.features(x)
+        pooled = features.mean(dim=(2, 3)) if self.pool == "mean" else features.amax(dim=(2, 3))
+        return self.head(pooled).squeeze(1)
 
 
 class KPN(nn.Module):
@@ -291,6 +301,7 @@ class DLKPN(nn.Module):
         affine: give layer 1 the gain, offset and global context (False: the first
             version, two plain kernel layers).
         gate: add a :class:`RainGate` whose probability blends input and restoration.
+        gate_pool: the gate's pooling over the image, ``"mean"`` or ``"max"``.
 
     Shape:
         - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 3, H, W)``.
@@ -314,11 +325,14 @@ class DLKPN(nn.Module):
         channels: int = 3,
         affine: bool = True,
         gate: bool = False,
+        gate_pool: str = "mean",
     ) -> None:
         super().__init__()
+        if gate_pool != "mean" and not gate:
+            raise ValueError(f"gate_pool={gate_pool!r} needs gate=True")
         self.layer1 = KPN(widths, kernel_size, channels, affine=affine, global_context=affine)
         self.layer2 = KernelLayer(2 * channels, tuple(light_widths), kernel_size, channels)
-        self.gate = RainGate(channels=channels) if gate else None
+        self.gate = RainGate(channels=channels, pool=gate_pool) if gate else None
         self.channels = channels
         self.threshold = threshold
         self.mode = mode

@@ -131,7 +131,8 @@ def export(
 def _steps_before(config: dict) -> int:
     """Restorer steps behind a fine-tune's starting weights (``init``), recursively.
 
-    0 for a fresh run; gate-only runs along the way add none.
+    0 for a fresh run; gate-only runs along the way add none. ``init`` is a trainer checkpoint,
+    ``pretrained:NAME`` or a weight card (``FOLDER/NAME.json``).
 
     Unknown (-1) when the starting checkpoint is no longer on disk.
     """
@@ -142,6 +143,8 @@ def _steps_before(config: dict) -> int:
         return total_steps(str(init).removeprefix("pretrained:"))
     if not Path(init).is_file():
         return -1
+    if str(init).endswith(".json"):  # started from a weight card
+        return total_steps(Path(init).stem, Path(init).parent)
     parent = load_checkpoint(init)
     before = _steps_before(parent.get("config", {}))
     own = 0 if parent.get("config", {}).get("gate_only") else int(parent["step"])

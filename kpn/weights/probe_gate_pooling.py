@@ -3,7 +3,7 @@
     python kpn/weights/probe_gate_pooling.py mean wide 800
     python kpn/weights/probe_gate_pooling.py max wide 800
 
-Trains a :class:`kpn.RainGate`-shaped classifier alone (binary cross-entropy, clean against
+Trains a :class:`kpn.RainGate` alone (binary cross-entropy, clean against
 rained, batch 8 of 160x512 scenes and dead leaves, colour-jittered, Adam 1e-3 cosine) with the
 given pooling, then prints its probability on scikit-image's photos, clean and rained by RCFLane,
 kornia and albumentations (``examples/eval_real_photos.py``'s draws). About 10 min on one core.
@@ -16,24 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-POOLS = ("mean", "max")
-
-
-class PooledGate(nn.Module):
-    """RainGate's strided convs, then ``pool`` over the image and a linear head."""
-
-    def __init__(self, pool: str, widths: tuple[int, ...] = (16, 32, 64, 64, 64)) -> None:
-        super().__init__()
-        layers: list[nn.Module] = []
-        for cin, cout in zip((3, *widths[:-1]), widths, strict=True):
-            layers += [nn.Conv2d(cin, cout, 3, stride=2, padding=1), nn.ReLU(inplace=True)]
-        self.features, self.head, self.pool = nn.Sequential(*layers), nn.Linear(widths[-1], 1), pool
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """Logits, one per sample."""
-        features = self.features(x)
-        pooled = features.mean((2, 3)) if self.pool == "mean" else features.amax((2, 3))
-        return self.head(pooled).squeeze(1)
+from kpn import RainGate
 
 
 def train_gate(gate: nn.Module, rain_name: str, steps: int) -> None:
@@ -81,10 +64,8 @@ def report(gate: nn.Module, pool: str) -> None:
 def main() -> None:
     """``POOL RAIN STEPS`` from the command line: train, then report."""
     pool, rain_name, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
-    if pool not in POOLS:
-        raise SystemExit(f"pool: expected one of {POOLS}, got {pool!r}")
     torch.manual_seed(0)
-    gate = PooledGate(pool)
+    gate = RainGate(pool=pool)
     train_gate(gate, rain_name, steps)
     report(gate, pool)
 

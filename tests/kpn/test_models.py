@@ -8,7 +8,7 @@ import torch.nn.functional as F
 from torch import nn
 
 import kpn
-from kpn import DLKPN, KPN
+from kpn import DLKPN, KPN, RainGate
 from kpn.models import KernelUNet
 
 
@@ -175,6 +175,25 @@ def test_rain_gate_starts_open_and_learns_from_the_restoration_loss():
     gated.train()
     gated(torch.rand(2, 3, 32, 48)).mean().backward()
     assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in gated.gate.parameters())
+
+
+@pytest.mark.parametrize("pool", ["mean", "max"])
+def test_rain_gate_pools_its_features_over_the_image(pool):
+    torch.manual_seed(0)
+    gate = RainGate(pool=pool)
+    x = torch.rand(2, 3, 40, 64)
+    features = gate.features(x)  # (2, 64, 2, 2): five 2x downsamplings
+    pooled = features.flatten(2).mean(2) if pool == "mean" else features.flatten(2).max(2).values
+    expected = pooled @ gate.head.weight[0] + gate.head.bias
+    torch.testing.assert_close(gate(x), expected)
+    assert DLKPN(gate=True, gate_pool=pool).gate.pool == pool
+
+
+def test_rain_gate_pooling_is_checked():
+    with pytest.raises(ValueError, match="pool must be one of"):
+        RainGate(pool="median")
+    with pytest.raises(ValueError, match="needs gate=True"):
+        DLKPN(gate_pool="max")
 
 
 def test_gated_adaptive_mode_skips_layer2_where_the_gate_says_clean():

@@ -9,6 +9,7 @@ import torch
 import kpn
 from depth.data import LaneScenes
 from kpn.engine import CheckpointError, model_state, save_checkpoint
+from kpn.evaluation import load_restorer
 from kpn.metrics import psnr
 from kpn.pretrained import available, card, export, load_pretrained
 from rainaug import RCFLaneAug
@@ -33,6 +34,10 @@ def test_export_then_load_roundtrip(tmp_path):
     load_pretrained(fresh, "dlkpn_t", tmp_path / "weights")
     for (name, a), b in zip(model.state_dict().items(), fresh.state_dict().values(), strict=True):
         torch.testing.assert_close(b, a.half().float(), msg=name)  # fp16 on disk, float32 back
+    from_card = load_restorer(tmp_path / "weights" / "dlkpn_t.json")  # kwargs from the card
+    assert not from_card.training and not from_card.layer1.layer.affine
+    for name, value in fresh.state_dict().items():
+        torch.testing.assert_close(from_card.state_dict()[name], value, msg=name)
 
 
 def test_a_changed_file_fails_its_hash(tmp_path):

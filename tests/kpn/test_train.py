@@ -261,3 +261,24 @@ def test_fine_tunes_start_from_the_shipped_dlkpn_with_or_without_its_gate(tmp_pa
     assert (model.gate is not None) == gate
     for name, value in model.state_dict().items():
         torch.testing.assert_close(value, shipped[name].float(), msg=name)  # the gate too
+
+
+def test_fine_tunes_start_from_a_weight_card(tmp_path):
+    from kpn.pretrained import export, pretrained_state, total_steps
+
+    train(tiny(tmp_path / "first", steps=2, ckpt_every=2, eval_every=100), scene_factory=LaneScenes)
+    folder = tmp_path / "candidate"
+    export(tmp_path / "first" / "checkpoints" / "ckpt_00000002.pt", "dlkpn_t", {}, folder)
+    config = tiny(tmp_path / "tuned", init=str(folder / "dlkpn_t.json"), steps=1, ckpt_every=1)
+    dist = Distributed(rank=0, world_size=1, local_rank=0, device=torch.device("cpu"))
+    model, card_state = (
+        RestorerTask(config, LaneScenes).build(dist),
+        pretrained_state("dlkpn_t", folder),
+    )
+    for name, value in model.state_dict().items():
+        torch.testing.assert_close(value, card_state[name].float(), msg=name)
+    train(config, scene_factory=LaneScenes)
+    export(tmp_path / "tuned" / "checkpoints" / "ckpt_00000001.pt", "dlkpn_t", {}, tmp_path / "w")
+    assert total_steps("dlkpn_t", tmp_path / "w") == 3  # the card's 2 steps and its own 1
+    with pytest.raises(ValueError, match="not a card of 'kpn_t'"):
+        RestorerTask(tiny(tmp_path / "x", model="kpn_t", init=config.init), LaneScenes).build(dist)
