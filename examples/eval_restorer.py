@@ -8,7 +8,8 @@ Quality is measured on held-out LaneScenes (seed 1000 family) with fixed rain (s
 scaled to the image size; "on streaks" / "elsewhere" split the PSNR into the pixels RCFLane's
 streak matte covers (R >= 0.1) and the rest (fog and darkening); "clean -> restored" is the
 restorer on the same scenes without rain.
-Timing on one 1238x374 image on the chosen device.
+Timing on one clean 1238x374 held-out scene on the chosen device (adaptive DLKPN decides on the
+content: on a clean scene its gate skips layer 2; on a rainy one it costs what full mode does).
 """
 
 import argparse
@@ -20,6 +21,7 @@ from depth.data import LaneScenes
 from depth.data.scenes import EXPOSURE_RANGE
 from kpn.engine import parse_size
 from kpn.evaluation import (
+    KITTI_EVAL_SIZE,
     format_table,
     held_out_rain,
     held_out_scenes,
@@ -52,6 +54,9 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--adaptive", action="store_true", help="also DLKPN in adaptive mode")
     parser.add_argument("--no-timing", action="store_true", help="skip the ms / image column")
+    parser.add_argument(
+        "--repeats", type=int, default=3, help="timing: best of this many runs per model"
+    )
     parser.add_argument("--json", help="also write the rows (with the settings) to this file")
     args = parser.parse_args()
     scenes = partial(LaneScenes, exposure=tuple(args.exposure))
@@ -59,6 +64,7 @@ def main() -> None:
     layers = held_out_rain(clean, args.rain, return_layers=True)
     rainy, streaks = layers["output"], streak_mask(layers["rain"])
     rows = [{"method": "rainy input"} | quality(None, rainy, clean, streaks=streaks)]
+    timing_scene = held_out_scenes(scenes, 1, KITTI_EVAL_SIZE, args.seed, args.device)[0]
     for path in args.checkpoints:
         model = load_restorer(path, args.device)
         modes = ["full", "adaptive"] if isinstance(model, DLKPN) and args.adaptive else [None]
@@ -71,7 +77,9 @@ def main() -> None:
             row = {"method": f"{name} [{path}]"} | quality(model, rainy, clean, streaks=streaks)
             row["clean_psnr"] = quality(model, clean, clean)["psnr"]
             if not args.no_timing:
-                row["ms"] = ms_per_image(model, device=args.device)
+                row["ms"] = ms_per_image(
+                    model, device=args.device, repeats=args.repeats, image=timing_scene
+                )
             rows.append(row)
     print(format_table(rows))
     if args.json:

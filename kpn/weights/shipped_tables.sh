@@ -7,7 +7,7 @@ out=results/restorers
 mkdir -p "$out"
 
 # 1. Held-out scenes at 188x621 (the target), rainkitti and mixed rain.
-python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t --adaptive \
+python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t --adaptive --repeats 10 \
     --json "$out/shipped_rainkitti.json" | tee "$out/shipped_rainkitti.md"
 python examples/eval_restorer.py pretrained:kpn_t pretrained:dlkpn_t --rain mixed --no-timing \
     --json "$out/shipped_mixed.json" | tee "$out/shipped_mixed.md"

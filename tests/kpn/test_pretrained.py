@@ -87,6 +87,13 @@ def test_round7_candidate_is_committed_and_matches_its_card(name):
         assert float(psnr(model.eval()(clean), clean)) >= 30.0
 
 
+def test_the_shipped_restorers_trained_the_same_restorer_steps():
+    from kpn.pretrained import total_steps
+
+    assert total_steps("kpn_t") == total_steps("dlkpn_t") == 6800  # the gate's steps not counted
+    assert card("dlkpn_t")["config"]["gate_only"] and card("dlkpn_t")["model_kwargs"]["gate"]
+
+
 def test_shipped_dlkpn_gates_layer2_on_rain_only():
     model = kpn.create_model("dlkpn_t", pretrained=True)
     clean = LaneScenes(6, (188, 621), seed=4243).batch(range(6))[0]  # the calibration size
