@@ -301,7 +301,8 @@ class DLKPN(nn.Module):
         affine: give layer 1 the gain, offset and global context (False: the first
             version, two plain kernel layers).
         gate: add a :class:`RainGate` whose probability blends input and restoration.
-        gate_pool: the gate's pooling over the image, ``"mean"`` or ``"max"``.
+        gate_pool: the gate's pooling over the image, ``"mean"`` or ``"max"`` (unused without a
+            gate, so that ``gate=False`` on a gated card's kwargs gives the restorer alone).
 
     Shape:
         - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 3, H, W)``.
@@ -328,8 +329,8 @@ class DLKPN(nn.Module):
         gate_pool: str = "mean",
     ) -> None:
         super().__init__()
-        if gate_pool != "mean" and not gate:
-            raise ValueError(f"gate_pool={gate_pool!r} needs gate=True")
+        if gate_pool not in GATE_POOLS:
+            raise ValueError(f"gate_pool must be one of {GATE_POOLS}, got {gate_pool!r}")
         self.layer1 = KPN(widths, kernel_size, channels, affine=affine, global_context=affine)
         self.layer2 = KernelLayer(2 * channels, tuple(light_widths), kernel_size, channels)
         self.gate = RainGate(channels=channels, pool=gate_pool) if gate else None

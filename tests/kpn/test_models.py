@@ -192,8 +192,9 @@ def test_rain_gate_pools_its_features_over_the_image(pool):
 def test_rain_gate_pooling_is_checked():
     with pytest.raises(ValueError, match="pool must be one of"):
         RainGate(pool="median")
-    with pytest.raises(ValueError, match="needs gate=True"):
-        DLKPN(gate_pool="max")
+    for gate in (True, False):
+        with pytest.raises(ValueError, match="gate_pool must be one of"):
+            DLKPN(gate=gate, gate_pool="median")
 
 
 def test_gated_adaptive_mode_skips_layer2_where_the_gate_says_clean():
