@@ -107,8 +107,13 @@ class _Layer2Recorder(torch.nn.Module):
         super().__init__()
         self.model, self.used = model, False
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        stages = self.model(x, return_stages=True)
+    @property
+    def gate(self) -> torch.nn.Module | None:
+        """The model's rain gate: tiled restoration judges the whole image with it."""
+        return self.model.gate
+
+    def forward(self, x: torch.Tensor, **kwargs) -> torch.Tensor:
+        stages = self.model(x, return_stages=True, **kwargs)
         self.used = self.used or bool(stages["used_layer2"].any())  # adaptive syncs anyway
         return stages["of"]
 

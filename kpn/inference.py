@@ -1,5 +1,8 @@
 """Whole-image or tiled inference with any restorer, on tensors or numpy images.
 
+A restorer with a rain gate (DLKPN's ``gate``) is judged once on the whole image, and every
+tile gets that decision.
+
 Tiles overlap by ``overlap`` pixels; in each overlap the two tiles are cross-faded by a linear
 ramp over its central half, so every output pixel comes from tiles in which it lies at least
 ``overlap / 4`` from an inner tile edge. A model whose receptive radius is within that margin
@@ -68,10 +71,15 @@ def _tiled(model: nn.Module, image: Tensor, tile: int, overlap: int, batch: int)
     # missing on some devices); blend weights sum to at most 4, well within float32.
     out = torch.zeros(channels, height, width, dtype=image.dtype, device=image.device)
     total = torch.zeros(height, width, dtype=image.dtype, device=image.device)
+    # A rain gate judges the whole image once: a tile of clear sky must not go unrestored
+    # beside a restored tile of rainy road.
+    gate = getattr(model, "gate", None)
+    whole_logit = None if gate is None else gate(image)
     for i in range(0, len(boxes), batch):
         chunk = boxes[i : i + batch]
         tiles = torch.cat([image[..., r : r + th, c : c + tw] for r, c in chunk])
-        for (r, c), restored in zip(chunk, model(tiles), strict=True):
+        given = {} if whole_logit is None else {"gate_logit": whole_logit.expand(len(chunk))}
+        for (r, c), restored in zip(chunk, model(tiles, **given), strict=True):
             wy = _ramp(th, r > 0, r + th < height, overlap)
             wx = _ramp(tw, c > 0, c + tw < width, overlap)
             weight = (wy[:, None] * wx[None, :]).to(image.device, image.dtype)

@@ -358,22 +358,32 @@ class DLKPN(nn.Module):
         return om.index_copy(0, index, refined)
 
     def forward(
-        self, x: Tensor, *, mode: str | None = None, return_stages: bool = False
+        self,
+        x: Tensor,
+        *,
+        mode: str | None = None,
+        return_stages: bool = False,
+        gate_logit: Tensor | None = None,
     ) -> Tensor | dict[str, Tensor]:
         """Restore ``x``; with ``return_stages`` also ``om``, ``severity`` and ``used_layer2``.
 
         ``mode`` overrides :attr:`mode` for this call. ``"full"`` and ``"single"`` never wait for
         the device; ``"adaptive"`` reads the per-sample decision once (one host sync), since
         which samples go through layer 2 decides the work done. A gated model also returns the
-        gate's ``gate_logit``; ``om`` is layer 1's image before the blend.
+        gate's ``gate_logit``; ``om`` is layer 1's image before the blend. ``gate_logit``
+        ``(B,)`` gives a gated model its decision instead of running the gate on ``x``: the
+        whole image's, when it is restored in tiles (:func:`kpn.inference.restore`).
         """
         mode = self.mode if mode is None else _checked_mode(mode)
         _check_image(x, self.channels)
+        if gate_logit is not None:
+            _check_given_gate_logit(gate_logit, x, self.gate is not None)
         padded, (height, width) = _pad(x)
         # Layer 1 through KPN's public forward: in eval mode layer 2 refines exactly the clamped
         # image that mode "single" returns (the input is padded already: no second pad).
         om = self.layer1(padded)
-        gate_logit = None if self.gate is None else self.gate(x)
+        if gate_logit is None and self.gate is not None:
+            gate_logit = self.gate(x)
         if gate_logit is None:
             severity = (om - padded).abs().mean(dim=(1, 2, 3)).detach()
         else:
@@ -393,6 +403,17 @@ class DLKPN(nn.Module):
         if not return_stages:
             return of
         return stages if gate_logit is None else stages | {"gate_logit": gate_logit}
+
+
+def _check_given_gate_logit(gate_logit: Tensor, x: Tensor, gated: bool) -> None:
+    """A ``gate_logit`` passed to :meth:`DLKPN.forward` needs a gate and one logit per sample."""
+    if not gated:
+        raise ValueError("gate_logit: given to a DLKPN without a rain gate (gate=False)")
+    if gate_logit.shape != x.shape[:1]:
+        raise ValueError(
+            f"gate_logit: expected shape ({x.shape[0]},), one per sample, "
+            f"got {tuple(gate_logit.shape)}"
+        )
 
 
 def _checked_mode(value: str) -> str:

@@ -62,3 +62,21 @@ def test_bad_images_are_named():
         restore(local_model(), torch.rand(1, 4, 16, 16))
     with pytest.raises(TypeError, match="uint8 or float"):
         restore(local_model(), np.zeros((8, 8, 3), dtype=np.int32))
+
+
+def test_a_gated_restorer_judges_the_whole_image_once_for_all_tiles():
+    torch.manual_seed(0)
+    small = dict(widths=(8, 8, 16, 16, 16), light_widths=(8, 8, 8, 16, 16))
+    gated = kpn.DLKPN(**small, gate=True, gate_pool="max").eval()
+    plain = kpn.DLKPN(**small).eval()
+    plain.load_state_dict(gated.state_dict(), strict=False)  # the same restorer, no gate
+    torch.nn.init.normal_(gated.gate.head.weight, 0, 20.0)  # a gate whose decision varies
+    torch.nn.init.zeros_(gated.gate.head.bias)
+    x = torch.rand(1, 3, 70, 93)
+    with torch.no_grad():
+        p = torch.sigmoid(gated.gate(x))  # the whole image's decision
+        tiles_p = torch.sigmoid(gated.gate(x[..., :48, :48]))
+    assert abs(float(p) - float(tiles_p)) > 1e-3  # a tile alone would be judged otherwise
+    tiled = restore(gated, x, tile=48, overlap=16)
+    expected = x + p * (restore(plain, x, tile=48, overlap=16) - x)  # blend is linear in tiles
+    torch.testing.assert_close(tiled, expected, atol=1e-5, rtol=0)

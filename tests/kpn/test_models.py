@@ -169,6 +169,20 @@ def test_rain_gate_blends_input_and_restoration_by_its_probability():
             torch.testing.assert_close(gated(x), target)
 
 
+def test_a_given_gate_logit_replaces_the_gates_own_decision():
+    plain, gated = _gated_twin()
+    x, logit = torch.rand(2, 3, 30, 45), torch.tensor([-1.0, 2.0])
+    with torch.no_grad():
+        stages = gated(x, return_stages=True, gate_logit=logit)
+        expected = torch.lerp(x, plain(x), torch.sigmoid(logit).view(-1, 1, 1, 1))
+    torch.testing.assert_close(stages["of"], expected)
+    torch.testing.assert_close(stages["gate_logit"], logit)
+    with pytest.raises(ValueError, match="without a rain gate"):
+        plain(x, gate_logit=logit)
+    with pytest.raises(ValueError, match=r"expected shape \(2,\)"):
+        gated(x, gate_logit=torch.zeros(1))
+
+
 def test_rain_gate_starts_open_and_learns_from_the_restoration_loss():
     _, gated = _gated_twin()
     assert gated.gate.head.bias.item() == 3.0  # sigmoid(3) ~ 0.95: the restoration passes
