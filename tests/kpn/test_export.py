@@ -29,10 +29,11 @@ def test_fixed_size_export_matches_torch_and_has_one_input(tmp_path):
     assert session.get_inputs()[0].shape == [1, 3, *SIZE]
 
 
-@pytest.mark.parametrize("gate", [False, True])
-def test_dynamic_dlkpn_runs_any_batch_and_size(tmp_path, gate):
+@pytest.mark.parametrize(("gate", "pool"), [(False, "mean"), (True, "mean"), (True, "max")])
+def test_dynamic_dlkpn_runs_any_batch_and_size(tmp_path, gate, pool):
     torch.manual_seed(0)
-    model = kpn.create_model("dlkpn_t", widths=(8, 8, 16, 16, 16), gate=gate).eval()
+    small = kpn.create_model("dlkpn_t", widths=(8, 8, 16, 16, 16), gate=gate, gate_pool=pool)
+    model = small.eval()
     path = tmp_path / "dlkpn.onnx"
     export_onnx(model, path, size=SIZE, dynamic=True)
     x = torch.rand(3, 3, 21, 70)  # not a multiple of 16: the pad must be in the graph
