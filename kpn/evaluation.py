@@ -11,7 +11,7 @@ from torch import Tensor, nn
 import kpn
 from kpn.engine import load_checkpoint, load_model
 from kpn.metrics import psnr, ssim
-from kpn.pretrained import card, load_pretrained
+from kpn.pretrained import card, card_source, load_pretrained
 from rainaug import sample_preset
 from rainaug.functional import rcflane
 
@@ -64,10 +64,9 @@ def load_restorer(path: str | Path, device: torch.device | str = "cpu") -> nn.Mo
     ``pretrained:NAME`` is the shipped weights; a weight card ``FOLDER/NAME.json`` loads the
     weights beside it (a candidate's), SHA-256 checked like the shipped ones.
     """
-    if str(path).startswith("pretrained:"):
-        return kpn.create_model(str(path).removeprefix("pretrained:"), pretrained=True).to(device)
-    if str(path).endswith(".json"):
-        folder, name = Path(path).parent, Path(path).stem
+    source = card_source(path)
+    if source is not None:
+        name, folder = source
         record = card(name, folder)
         model = kpn.MODELS.create(record["model"], **record.get("model_kwargs", {}))
         return load_pretrained(model, name, folder).to(device).eval()

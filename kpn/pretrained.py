@@ -75,6 +75,19 @@ def without_absent_gate(model: nn.Module, state: dict[str, torch.Tensor]) -> dic
     return {k: v for k, v in state.items() if not k.startswith("gate.")}
 
 
+def card_source(spec: str | Path) -> tuple[str, Path] | None:
+    """``(name, folder)`` of weights named by their card, or None (a trainer checkpoint).
+
+    ``pretrained:NAME`` names the shipped weights, ``FOLDER/NAME.json`` any card (a candidate's).
+    """
+    spec = str(spec)
+    if spec.startswith("pretrained:"):
+        return spec.removeprefix("pretrained:"), WEIGHTS_DIR
+    if spec.endswith(".json"):
+        return Path(spec).stem, Path(spec).parent
+    return None
+
+
 def pretrained_state(name: str, folder: Path = WEIGHTS_DIR) -> dict[str, torch.Tensor]:
     """``name``'s shipped state dict (fp16 on the CPU), after checking its SHA-256."""
     record = card(name, folder)
@@ -139,12 +152,12 @@ def _steps_before(config: dict) -> int:
     init = config.get("init")
     if not init:
         return 0
-    if str(init).startswith("pretrained:"):
-        return total_steps(str(init).removeprefix("pretrained:"))
+    source = card_source(init)
+    if source is not None:  # started from shipped weights or another card
+        name, folder = source
+        return total_steps(name, folder) if (Path(folder) / f"{name}.json").is_file() else -1
     if not Path(init).is_file():
         return -1
-    if str(init).endswith(".json"):  # started from a weight card
-        return total_steps(Path(init).stem, Path(init).parent)
     parent = load_checkpoint(init)
     before = _steps_before(parent.get("config", {}))
     own = 0 if parent.get("config", {}).get("gate_only") else int(parent["step"])

@@ -33,7 +33,7 @@ from kpn.engine.skeleton import Task, TrainConfig, fit
 from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
-from kpn.pretrained import card, pretrained_state, without_absent_gate
+from kpn.pretrained import card, card_source, pretrained_state, without_absent_gate
 from kpn.textures import DeadLeaves
 from kpn.viz import write_grid
 from rainaug import RCFLaneAug, RCFLaneParams
@@ -392,16 +392,13 @@ def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:
     """
     if config.init is None:
         return
-    if config.init.startswith("pretrained:"):
-        name = config.init.removeprefix("pretrained:")
-        if name != config.model:
-            raise ValueError(f"init: {config.init!r} holds {name!r} weights, not {config.model!r}")
-        state = pretrained_state(name)
-    elif config.init.endswith(".json"):  # a weight card, e.g. a candidate beside the shipped
-        card_path = Path(config.init)
-        if card(card_path.stem, card_path.parent).get("model") != config.model:
-            raise ValueError(f"init: {config.init!r} is not a card of {config.model!r} weights")
-        state = pretrained_state(card_path.stem, card_path.parent)
+    source = card_source(config.init)
+    if source is not None:  # shipped weights or another card
+        name, folder = source
+        held = card(name, folder).get("model")
+        if held != config.model:
+            raise ValueError(f"init: {config.init!r} holds {held!r} weights, not {config.model!r}")
+        state = pretrained_state(name, folder)
     else:
         loaded = load_checkpoint(config.init)
         if loaded.get("model") != config.model:

@@ -280,5 +280,5 @@ def test_fine_tunes_start_from_a_weight_card(tmp_path):
     train(config, scene_factory=LaneScenes)
     export(tmp_path / "tuned" / "checkpoints" / "ckpt_00000001.pt", "dlkpn_t", {}, tmp_path / "w")
     assert total_steps("dlkpn_t", tmp_path / "w") == 3  # the card's 2 steps and its own 1
-    with pytest.raises(ValueError, match="not a card of 'kpn_t'"):
+    with pytest.raises(ValueError, match="holds 'dlkpn_t' weights, not 'kpn_t'"):
         RestorerTask(tiny(tmp_path / "x", model="kpn_t", init=config.init), LaneScenes).build(dist)
