@@ -101,6 +101,8 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         fog_lambda: fog thickness >= 0.
         fog_A: atmospheric light in [0, 1].
         fog_center_jitter: fog-centre jitter as a fraction of H and W, in [0, 0.5].
+        opacity: streak opacity gain >= 1, ``R' = min(1, opacity * R)`` (1: the paper's rain
+            layer, with faint streaks; 4 or more: solid drops).
         layers: streak layers per image, screen-blended (1: the paper's single layer).
         reference_width: image width the ranges are meant for; None: pixel units.
         p: probability of raining each sample.
@@ -133,6 +135,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         fog_lambda: RangeArg = None,
         fog_A: RangeArg = None,
         fog_center_jitter: RangeArg = None,
+        opacity: RangeArg = None,
         layers: int = 1,
         reference_width: float | None = REFERENCE_WIDTH,
         p: float = 1.0,

@@ -6,7 +6,8 @@ rains a whole batch whose samples have different streak lengths, angles and widt
 
 The pipeline (the paper's Eqs. 1-3, with alpha = 1 - R):
 
-* ``O1 = (1 - R) * O + beta * R`` (:func:`add_rain`), R from :func:`rain_layer`;
+* ``O1 = (1 - R) * O + beta * R`` (:func:`add_rain`), R from :func:`rain_layer` (times the
+  draw's ``opacity``, at most 1; opacity 1 is the paper's R);
 * ``O2 = gamma * O1 + (1 - gamma) * D`` (:func:`darken`);
 * ``Ohat = O2 * td + A * (1 - td)``, ``td = exp(-lam * d)`` (:func:`central_fog`).
 """
@@ -148,6 +149,8 @@ def streak_layers(
 ) -> Tensor:
     """The rain layer R of a draw: one streak layer, or several screen-blended.
 
+    Each layer is scaled by the draw's ``opacity`` and capped at 1 before the blend.
+
     Several layers (streak fields of shape ``(B, N)``) are rendered in one batched call of
     ``B * N`` rain layers and combined as ``R = 1 - prod_i(1 - R_i)``; an empty layer
     (density 0) is black and changes nothing.
@@ -183,10 +186,11 @@ def streak_layers(
     kernel = streak_kernel(
         params.length.reshape(-1), angle, params.width.reshape(-1), canvas, max_width=max_width
     )
-    rain = rain_layer(noise, kernel)
+    rain = rain_layer(noise, kernel).view(params.batch_size, params.layers, height, width)
+    opacity = params.opacity.to(device=device, dtype=dtype, non_blocking=True)
+    rain = (rain * opacity.view(-1, 1, 1, 1)).clamp(max=1)  # x1 and min(1, .) keep R exactly
     if params.layers == 1:
         return rain
-    rain = rain.view(params.batch_size, params.layers, height, width)
     return 1 - (1 - rain).prod(dim=1, keepdim=True)
 
 

@@ -64,8 +64,11 @@ class RCFLaneParams:
     fog_A: Tensor
     fog_center: Tensor  # (B, 2): (row, col) in pixels
     noise_seed: Tensor  # long
+    opacity: Tensor | None = None  # None: 1 (the paper's R), also for draws saved before it
 
     def __post_init__(self) -> None:
+        if self.opacity is None:
+            object.__setattr__(self, "opacity", torch.ones_like(self.beta))
         batch = self.density.shape[0] if self.density.ndim else -1
         layers = tuple(self.density.shape[1:2])  # () for one streak layer, (N,) for several
         for f in fields(self):
@@ -104,11 +107,15 @@ class RCFLaneParams:
 
     @classmethod
     def from_dict(cls, params: Mapping[str, Any]) -> RCFLaneParams:
-        """Build from a dict holding every field (extra keys, such as kornia's, are ignored)."""
-        missing = [f.name for f in fields(cls) if f.name not in params]
+        """Build from a dict holding every field (extra keys, such as kornia's, are ignored).
+
+        ``opacity`` may be missing (draws saved before it existed): it is then 1.
+        """
+        missing = [f.name for f in fields(cls) if f.name not in params and f.name != "opacity"]
         if missing:
             raise ValueError(f"params: missing RCFLane fields {missing}")
-        return cls(**{f.name: torch.as_tensor(params[f.name]) for f in fields(cls)})
+        given = [f.name for f in fields(cls) if f.name in params]
+        return cls(**{name: torch.as_tensor(params[name]) for name in given})
 
     @classmethod
     def cat(cls, draws: list[RCFLaneParams]) -> RCFLaneParams:
@@ -124,10 +131,11 @@ class RCFLaneParams:
     def from_records(cls, records: list[Mapping[str, Any]]) -> RCFLaneParams:
         """Inverse of :meth:`records`."""
         integer = {"length", "width", "noise_seed"}
+        defaults = {"opacity": 1.0}  # manifests written before the field existed
         return cls(
             **{
                 f.name: torch.tensor(
-                    [r[f.name] for r in records],
+                    [r.get(f.name, defaults.get(f.name)) for r in records],
                     dtype=torch.long if f.name in integer else torch.float64,
                 )
                 for f in fields(cls)
@@ -268,6 +276,11 @@ def sample_params(
     offset = jitter * (2 * torch.rand(n, 2, generator=generator, dtype=torch.float64) - 1)
     draw["fog_center"] = torch.tensor([height // 2, width // 2]) + offset * torch.tensor(
         [height, width]
+    )
+    # Drawn last, and only from a real range: every draw made before opacity existed replays.
+    low, high = r["opacity"]
+    draw["opacity"] = (
+        _uniform((n,), low, high, generator) if high > low else torch.full((n,), float(low))
     )
     draw = {k: v.expand(batch_size, *v.shape[1:]) for k, v in draw.items()}
     return RCFLaneParams(**draw).to(device, dtype)

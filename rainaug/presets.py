@@ -43,6 +43,10 @@ _RANGE_SPECS: dict[str, tuple[float, float, str]] = {
     "fog_lambda": (0.0, math.inf, "float"),  # fog thickness
     "fog_A": (0.0, 1.0, "float"),  # atmospheric light
     "fog_center_jitter": (0.0, 0.5, "float"),  # fog centre moves by up to this fraction of H and W
+    # Streak opacity gain: R' = min(1, opacity * R). 1 is the paper's R, whose min-max
+    # normalisation leaves most streaks faint; more turns them into opaque drops (other
+    # generators' rain: kornia and albumentations draw solid lines).
+    "opacity": (1.0, 50.0, "float"),
 }
 
 
@@ -59,6 +63,7 @@ PRESETS: Mapping[str, Mapping[str, Range]] = MappingProxyType(
             "fog_lambda": (0.0, 0.0),
             "fog_A": (0.0, 0.0),
             "fog_center_jitter": (0.0, 0.0),
+            "opacity": (1.0, 1.0),
         },
         "light": {
             "density": (0.001, 0.003),
@@ -71,6 +76,7 @@ PRESETS: Mapping[str, Mapping[str, Range]] = MappingProxyType(
             "fog_lambda": (0.0, 0.03),
             "fog_A": (0.6, 0.8),
             "fog_center_jitter": (0.0, 0.05),
+            "opacity": (1.0, 1.0),
         },
         # The paper's RainKITTI setting: moderate rain, darkening and central fog.
         "rainkitti": {
@@ -84,6 +90,7 @@ PRESETS: Mapping[str, Mapping[str, Range]] = MappingProxyType(
             "fog_lambda": (0.02, 0.06),
             "fog_A": (0.6, 0.9),
             "fog_center_jitter": (0.0, 0.05),
+            "opacity": (1.0, 1.0),
         },
         "heavy": {
             "density": (0.006, 0.012),
@@ -96,6 +103,7 @@ PRESETS: Mapping[str, Mapping[str, Range]] = MappingProxyType(
             "fog_lambda": (0.06, 0.1),
             "fog_A": (0.7, 0.9),
             "fog_center_jitter": (0.0, 0.1),
+            "opacity": (1.0, 1.0),
         },
     }
 )
@@ -181,11 +189,31 @@ CLEAR_STREAKS = RainComponent(
     layers=1,
     weight=0.6,
 )
+# Opaque 1-px streaks, mostly without fog, on clear to dimmed frames: solid drops like the ones
+# kornia's and albumentations' RandomRain draw, which RCFLane's faint streaks do not teach a
+# restorer to remove. "opaque" is "wide" plus a quarter of the images with such rain.
+OPAQUE_STREAKS = RainComponent(
+    _preset_with(
+        "light",
+        density=(0.001, 0.004),
+        length=(15, 50),
+        angle=(-30.0, 30.0),
+        width=(1, 1),
+        beta=(0.7, 0.95),
+        gamma=(0.6, 1.0),
+        dark=(0.0, 0.05),
+        fog_lambda=(0.0, 0.01),
+        opacity=(2.0, 8.0),
+    ),
+    layers=1,
+    weight=0.4,
+)
 MIXTURES: Mapping[str, tuple[RainComponent, ...]] = MappingProxyType(
     {
         "mixed": _MIXED,
         "wide": (*_MIXED, THIN_STREAKS_ON_DARKENED),
         "streaky": (*_MIXED, THIN_STREAKS_ON_DARKENED, CLEAR_STREAKS),
+        "opaque": (*_MIXED, THIN_STREAKS_ON_DARKENED, OPAQUE_STREAKS),
     }
 )
 
@@ -227,7 +255,7 @@ def check_ranges(
 
     Args:
         ranges: name -> number or (min, max). Names: ``density, length, angle, width, beta,
-            gamma, dark, fog_lambda, fog_A, fog_center_jitter``.
+            gamma, dark, fog_lambda, fog_A, fog_center_jitter, opacity``.
         base: the preset that fills missing names.
 
     Returns:
