@@ -296,9 +296,11 @@ def restoration_table(config, runs, data, restorer, device) -> list[dict[str, An
         label += " (adaptive)" if mode == "adaptive" else ""
         run = model if mode is None else _Mode(model, mode)
         row = {"method": f"{label} [{name}]"} | quality(run, data["rainy"], data["clean"])
-        if config.time_restorers:  # baselines: one timed call (slow on a CPU)
-            repeats = 1 if name in BASELINE_LABELS else 3
-            row["ms"] = ms_per_image(run, device=device, image=timing_image, repeats=repeats)
+        if config.time_restorers:  # baselines: one timed call, no warm-up (seconds on a CPU)
+            slow = name in BASELINE_LABELS
+            row["ms"] = ms_per_image(
+                run, device=device, image=timing_image, repeats=1 if slow else 3, warmup=not slow
+            )
         table.append(row)
     return table
 

@@ -1,9 +1,10 @@
 """Held-out evaluation: the streak / elsewhere split of the PSNR and the table it prints."""
 
+import pytest
 import torch
 from torch import nn
 
-from kpn.evaluation import format_table, held_out_rain, quality, streak_mask
+from kpn.evaluation import best_ms, format_table, held_out_rain, quality, streak_mask
 from kpn.metrics import psnr
 
 
@@ -37,3 +38,10 @@ def test_table_columns_follow_the_rows():
     assert "on streaks (dB) | elsewhere (dB) | clean → restored PSNR (dB)" in header
     assert first == "| rainy | 0.500 | 15.00 | 12.00 | 16.00 | – | – |"
     assert second == "| b | 0.800 | 24.00 | 21.00 | 25.00 | 36.00 | – |"
+
+
+@pytest.mark.parametrize(("warmup", "calls"), [(True, 3), (False, 2)])
+def test_best_ms_warm_up_call_is_optional(warmup, calls):
+    made = []
+    best = best_ms(lambda: made.append(1), repeats=2, warmup=warmup)
+    assert len(made) == calls and best >= 0
