@@ -50,7 +50,8 @@ class RCFLaneParams:
 
     ``noise_seed`` fixes the drop positions, so a draw replays exactly from its params alone.
     With several streak layers the streak fields (``density, length, angle, width,
-    noise_seed``) are ``(B, layers)``.
+    noise_seed``) are ``(B, layers)``. ``opacity`` ``(B,)`` scales every streak layer of a sample
+    (capped at 1); left out, it is 1, the paper's rain layer.
     """
 
     density: Tensor

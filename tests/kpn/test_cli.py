@@ -57,7 +57,9 @@ def test_adaptive_mode_records_whether_layer2_ran(tmp_path):
     import kpn
 
     model = kpn.create_model("dlkpn_t", pretrained=True)
-    clean = LaneScenes(1, (96, 160), 1000).batch([0])[0][0]  # a scene: layer 2 skipped
+    # A scene at least 320 px wide: the gate was fitted on 160x512 crops, and on much smaller
+    # images (96x160) it takes some clean scenes for rain (README, "rain gate").
+    clean = LaneScenes(1, (96, 320), 1000).batch([0])[0][0]  # a scene: layer 2 skipped
     torch.manual_seed(0)
     rainy = RCFLaneAug.from_preset("heavy")(clean[None])[0]  # heavy rain: layer 2 runs
     src = tmp_path / "src"

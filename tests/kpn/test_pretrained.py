@@ -90,7 +90,7 @@ def test_round7_candidate_is_committed_and_matches_its_card(name):
 def test_the_shipped_restorers_trained_the_same_restorer_steps():
     from kpn.pretrained import total_steps
 
-    assert total_steps("kpn_t") == total_steps("dlkpn_t") == 6800  # the gate's steps not counted
+    assert total_steps("kpn_t") == total_steps("dlkpn_t") == 7400  # the gate's steps not counted
     assert card("dlkpn_t")["config"]["gate_only"] and card("dlkpn_t")["model_kwargs"]["gate"]
 
 
