@@ -1,0 +1,68 @@
+"""Three probes of the shipped dlkpn_t behind README figures the tables do not give.
+
+1. Layer 2's worth: 8 held-out 188x621 scenes (``rainkitti``), ``mode="single"`` against full.
+2. The restorer without its gate on other generators' rain (photo gains, ``gate=False``).
+3. The gate's probability on clean held-out scenes at three sizes.
+
+Usage: python kpn/weights/probe_shipped.py   (about two minutes on the 2-core CPU)
+"""
+
+import sys
+from pathlib import Path
+
+import torch
+
+import kpn
+from depth.data import LaneScenes
+from kpn.evaluation import held_out_rain, held_out_scenes, quality, streak_mask
+from kpn.metrics import psnr
+
+
+def layer2_worth(model) -> None:
+    """Held-out PSNR with layer 1 alone and with both layers."""
+    clean = held_out_scenes(LaneScenes, 8, (188, 621), 0, "cpu")[0]
+    layers = held_out_rain(clean, "rainkitti", return_layers=True)
+    rainy, streaks = layers["output"], streak_mask(layers["rain"])
+    for mode in ("single", "full"):
+        model.mode = mode
+        scores = quality(model, rainy, clean, streaks=streaks)
+        print(
+            f"8 scenes, mode {mode}: PSNR {scores['psnr']:.2f}, on streaks "
+            f"{scores['psnr_streaks']:.2f}"
+        )
+    model.mode = "full"
+
+
+def ungated_photo_gains() -> None:
+    """Mean photo gain of the shipped restorer without its gate, per rain generator."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
+    from eval_real_photos import RAIN_SEED, render_rain, skimage_photos
+
+    ungated = kpn.create_model("dlkpn_t", pretrained=True, gate=False).eval()
+    for generator in ("rcflane", "kornia", "albumentations"):
+        gains = []
+        for clean in skimage_photos().values():
+            rainy = render_rain(clean, generator, "rainkitti", RAIN_SEED)
+            gains.append(float(psnr(ungated(rainy), clean) - psnr(rainy, clean)))
+        print(f"photos, {generator}, no gate: mean gain {sum(gains) / len(gains):+.2f} dB")
+
+
+def gate_on_clean_scenes(model) -> None:
+    """The gate's probability range on four clean held-out scenes per size."""
+    for size in ((96, 160), (96, 320), (188, 621)):
+        clean = LaneScenes(4, size, 1000).batch(range(4))[0]
+        p = torch.sigmoid(model.gate(clean))
+        print(f"gate p on clean {size[0]}x{size[1]} scenes: {p.min():.3f}-{p.max():.3f}")
+
+
+@torch.no_grad()
+def main() -> None:
+    """Run the three probes on the shipped dlkpn_t."""
+    model = kpn.create_model("dlkpn_t", pretrained=True).eval()
+    layer2_worth(model)
+    ungated_photo_gains()
+    gate_on_clean_scenes(model)
+
+
+if __name__ == "__main__":
+    main()
