@@ -2,9 +2,9 @@
 # Round 10 of both shipped restorers: 600 more steps of round 7's recipe (finetune_round7.sh)
 # from the shipped weights, on the "opaque" rain mixture ("wide" plus solid 1-px drops, the kind
 # kornia's and albumentations' generators draw and no earlier round showed the restorers).
-# dlkpn_t keeps its max-pooled gate and trains it with the restorer (--gate-weight 1), so the
-# gate learns to open on such drops. One core each, about 50 minutes on the 2-core CPU;
-# resumable.
+# dlkpn_t keeps its max-pooled gate and trains it with the restorer (--gate-weight 1; at this
+# lr it stayed half shut, hence train_gate_round10.sh). One core each, 22 (kpn_t) and 31
+# (dlkpn_t) minutes on the 2-core CPU; resumable.
 cd "$(dirname "$0")/../.."
 set -f  # $common holds 3*scenes+deadleaves: no globbing
 common="--crop 160x512 --batch 4 --lr 1e-4 --rain opaque --data 3*scenes+deadleaves

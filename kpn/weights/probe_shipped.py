@@ -1,10 +1,11 @@
 """Three probes of the shipped dlkpn_t behind README figures the tables do not give.
 
-1. Layer 2's worth: 8 held-out 188x621 scenes (``rainkitti``), ``mode="single"`` against full.
+1. Layer 2's worth: 8 held-out 188x621 scenes (``rainkitti``), ``mode="single"`` against full
+   (and full without the gate).
 2. The restorer without its gate on other generators' rain (photo gains, ``gate=False``).
 3. The gate's probability on clean held-out scenes at three sizes.
 
-Usage: python kpn/weights/probe_shipped.py   (about two minutes on the 2-core CPU)
+Usage: python kpn/weights/probe_shipped.py   (about 20 s on the 2-core CPU)
 """
 
 import sys
@@ -31,6 +32,8 @@ def layer2_worth(model) -> None:
             f"{scores['psnr_streaks']:.2f}"
         )
     model.mode = "full"
+    ungated = kpn.create_model("dlkpn_t", pretrained=True, gate=False).eval()
+    print(f"8 scenes, full, no gate: PSNR {quality(ungated, rainy, clean)['psnr']:.2f}")
 
 
 def ungated_photo_gains() -> None:

@@ -6,11 +6,14 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 ckpt=$1
-python -m kpn.pretrained "$ckpt" dlkpn_t
-threshold=$(python - <<'EOF'
-import kpn
+# Calibrated on the checkpoint itself, so the card is written once: a run started from
+# pretrained:dlkpn_t reads its steps from the card being replaced, and a second export would
+# count its own steps twice.
+threshold=$(python - "$ckpt" <<'EOF'
+import sys
 from depth.reproduce import calibrate_adaptive
-print(calibrate_adaptive(kpn.create_model("dlkpn_t", pretrained=True), (188, 621), 0, "cpu"))
+from kpn.evaluation import load_restorer
+print(calibrate_adaptive(load_restorer(sys.argv[1]), (188, 621), 0, "cpu"))
 EOF
 )
 python -m kpn.pretrained "$ckpt" dlkpn_t --threshold "$threshold"

@@ -91,7 +91,9 @@ def test_bad_opacity_raises_naming_it():
 
 def test_opaque_mixture_renders_solid_drops():
     assert "opaque" in MIXTURES
+    torch.manual_seed(0)  # the augmentation draws from the global RNG (kornia's convention)
     aug = RCFLaneAug.from_preset("opaque")
-    out = aug(torch.rand(8, 3, 64, 96))
-    assert out.shape == (8, 3, 64, 96)
-    assert (aug.last_params.opacity >= 1).all() and (aug.last_params.opacity > 1).any()
+    out = aug(torch.rand(32, 3, 64, 96))
+    assert out.shape == (32, 3, 64, 96)
+    opacity = aug.last_params.opacity
+    assert (opacity >= 1).all() and (opacity > 1).any()  # a quarter of the images: solid drops
