@@ -10,6 +10,8 @@
     python examples/train_restorer.py --model dlkpn_t --init pretrained:dlkpn_t ...  # fine-tune
     python examples/train_restorer.py --model dlkpn_t --init pretrained:dlkpn_t \
         --model-kwargs '{"gate": true}' --gate-only --gate-weight 1 ...   # fit a rain gate
+    python examples/train_restorer.py --model dlkpn_t --init pretrained:dlkpn_t --init-matching \
+        --model-kwargs '{"lean": true}' --train-only layer2 ...   # a new layer 2, layer 1 kept
 """
 
 import argparse
@@ -79,8 +81,22 @@ def main() -> None:
         default=None,
         help="train only the rain gate; the restorer keeps its --init weights",
     )
+    parser.add_argument(
+        "--train-only",
+        nargs="+",
+        metavar="PART",
+        help="train only these parts of the model (e.g. layer2); the rest keep --init's weights",
+    )
+    parser.add_argument(
+        "--init-matching",
+        action="store_true",
+        default=None,
+        help="load only the --init tensors that fit the model (e.g. a new layer 2)",
+    )
     args = vars(parser.parse_args())
     quick, exposure = args.pop("quick"), tuple(args.pop("scene_exposure"))
+    if args["train_only"] is not None:
+        args["train_only"] = tuple(args["train_only"])
     config = config_from_args(RestorerTrainConfig, args, quick)
     scenes = partial(LaneScenes, exposure=exposure)
     metrics = train(config, scene_factory={"scenes": scenes})  # deadleaves: built in

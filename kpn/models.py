@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -16,14 +18,17 @@ MODES = ("full", "single", "adaptive")
 MAX_LOG_GAIN = 3.0
 GATE_START_LOGIT = 3.0
 GATE_POOLS = ("mean", "max")
+# DLKPN's lean streak layer: most of a plain layer 2's time at full resolution goes to its three
+# full-resolution convs, its 27-channel last decoder block and its 3x3 fusion; these shrink them.
+LEAN_LAYER2 = MappingProxyType({"stem_convs": 1, "head_width": 12, "fuse_size": 1})
 
 
 class PlainBlock(nn.Sequential):
-    """Three 3x3 conv + ReLU (EfDeRain's ``Basic`` without attention)."""
+    """``convs`` 3x3 conv + ReLU (three: EfDeRain's ``Basic`` without attention)."""
 
-    def __init__(self, cin: int, cout: int) -> None:
+    def __init__(self, cin: int, cout: int, convs: int = 3) -> None:
         layers: list[nn.Module] = []
-        for i in range(3):
+        for i in range(convs):
             layers += [
                 nn.Conv2d(cin if i == 0 else cout, cout, 3, padding=1),
                 nn.ReLU(inplace=True),
@@ -40,6 +45,9 @@ class KernelUNet(nn.Module):
 
     Encoder levels at 1, 1/2, ... 1/2^(n-1) (average-pool down); the decoder climbs back to 1/2
     with skips, and the last level is mixed by a 1x1 conv and upsampled to full resolution.
+    Two knobs make a lean U-Net for DLKPN's streak layer (defaults: EfDeRain's layout):
+    ``stem_convs`` convs at full resolution, and ``head_width`` channels out of the last decoder
+    block (EfDeRain: ``out_channels``), which the 1x1 head then maps to ``out_channels``.
     """
 
     def __init__(
@@ -49,6 +57,8 @@ class KernelUNet(nn.Module):
         out_channels: int,
         global_context: bool = False,
         smooth_channels: int = 0,
+        stem_convs: int = 3,
+        head_width: int | None = None,
     ) -> None:
         super().__init__()
         # Smooth maps (e.g. fog transmission) straight from the bottleneck, upsampled: a strong
@@ -58,15 +68,17 @@ class KernelUNet(nn.Module):
         # daylight are properties of the whole image that a 3x3 receptive field cannot see.
         self.context = nn.Conv2d(widths[-1], widths[-1], 1) if global_context else None
         self.encoder = nn.ModuleList(
-            PlainBlock(a, b) for a, b in zip((cin, *widths[:-1]), widths, strict=True)
+            PlainBlock(a, b, stem_convs if level == 0 else 3)
+            for level, (a, b) in enumerate(zip((cin, *widths[:-1]), widths, strict=True))
         )
+        head_width = out_channels if head_width is None else head_width
         decoder, below = [], widths[-1]
         for level in range(len(widths) - 2, 0, -1):  # decode back to 1/2 resolution
-            width = widths[level] if level > 1 else out_channels
+            width = widths[level] if level > 1 else head_width
             decoder.append(PlainBlock(widths[level] + below, width))
             below = width
         self.decoder = nn.ModuleList(decoder)
-        self.head = nn.Conv2d(out_channels, out_channels, 1)
+        self.head = nn.Conv2d(head_width, out_channels, 1)
 
     def forward(self, x: Tensor) -> Tensor:
         """Run the module (see the class docstring for shapes)."""
@@ -118,6 +130,8 @@ class KernelLayer(nn.Module):
     compose to (``g = 1 / k``, ``b = -L (1 - k) / k``). A kernel sum alone is multiplicative
     and cannot remove an additive veil. Gain and offset start at 1 and 0, where both already get
     full gradients (a veil-colour form, ``L + g (x - L)``, gives the veil no gradient at g = 1).
+    ``stem_convs`` and ``head_width`` shape the U-Net (:class:`KernelUNet`); ``fuse_size`` is
+    the size of the conv that fuses the dilations (EfDeRain: 3).
     """
 
     def __init__(
@@ -129,15 +143,26 @@ class KernelLayer(nn.Module):
         dilations: tuple[int, ...] = DEFAULT_DILATIONS,
         affine: bool = False,
         global_context: bool = False,
+        stem_convs: int = 3,
+        head_width: int | None = None,
+        fuse_size: int = 3,
     ) -> None:
         super().__init__()
         self.dilations, self.affine = dilations, affine
         self.kernel_channels = channels * kernel_size**2
         extra = 1 + channels if affine else 0  # log gain, offsets
         self.predictor = KernelUNet(
-            guide_channels, widths, self.kernel_channels, global_context, smooth_channels=extra
+            guide_channels,
+            widths,
+            self.kernel_channels,
+            global_context,
+            smooth_channels=extra,
+            stem_convs=stem_convs,
+            head_width=head_width,
         )
-        self.fuse = nn.Conv2d(channels * len(dilations), channels, 3, padding=1)
+        self.fuse = nn.Conv2d(
+            channels * len(dilations), channels, fuse_size, padding=fuse_size // 2
+        )
         self._start_as_identity(kernel_size, channels)
 
     @torch.no_grad()
@@ -158,9 +183,10 @@ class KernelLayer(nn.Module):
             nn.init.zeros_(self.predictor.smooth_head.bias)
         self.fuse.weight.zero_()
         self.fuse.bias.zero_()
+        tap = self.fuse.kernel_size[0] // 2  # the fusion's centre tap
         for d in range(len(self.dilations)):
             for c in range(channels):
-                self.fuse.weight[c, d * channels + c, 1, 1] = 1.0 / len(self.dilations)
+                self.fuse.weight[c, d * channels + c, tap, tap] = 1.0 / len(self.dilations)
 
     def forward(self, guide: Tensor, source: Tensor) -> Tensor:
         """Filter ``source`` with the kernels predicted from ``guide`` (same size, padded)."""
@@ -294,6 +320,9 @@ class DLKPN(nn.Module):
     Args:
         widths: layer-1 U-Net widths.
         light_widths: layer-2 U-Net widths (small: layer 2 must stay cheap).
+        lean: build layer 2 lean (:data:`LEAN_LAYER2`): one conv at full resolution instead of
+            three, a 12-channel last decoder block and a 1x1 fusion of the dilations, about half
+            the cost of the plain layout.
         kernel_size: K for both layers.
         mode: ``"full"``, ``"single"`` or ``"adaptive"``.
         threshold: adaptive-mode severity below which layer 2 is skipped.
@@ -327,12 +356,16 @@ class DLKPN(nn.Module):
         affine: bool = True,
         gate: bool = False,
         gate_pool: str = "mean",
+        lean: bool = False,
     ) -> None:
         super().__init__()
         if gate_pool not in GATE_POOLS:
             raise ValueError(f"gate_pool must be one of {GATE_POOLS}, got {gate_pool!r}")
         self.layer1 = KPN(widths, kernel_size, channels, affine=affine, global_context=affine)
-        self.layer2 = KernelLayer(2 * channels, tuple(light_widths), kernel_size, channels)
+        layout = LEAN_LAYER2 if lean else {}
+        self.layer2 = KernelLayer(
+            2 * channels, tuple(light_widths), kernel_size, channels, **layout
+        )
         self.gate = RainGate(channels=channels, pool=gate_pool) if gate else None
         self.channels = channels
         self.threshold = threshold

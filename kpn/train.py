@@ -83,6 +83,13 @@ class RestorerTrainConfig(TrainConfig):
     # Train only the gate: the restorer keeps the weights it was built with (``init``), so a
     # gate can be fitted to shipped weights without changing what they restore.
     gate_only: bool = False
+    # Train only these parts (names of the model's top-level modules, e.g. ("layer2",)); the
+    # others keep ``init``'s weights and are frozen. Empty: everything (``gate_only``: the gate).
+    train_only: tuple[str, ...] = ()
+    # Load only the ``init`` tensors whose names and shapes fit the model, e.g. to give DLKPN a
+    # new layer 2 behind trained layer 1; the rest keep their fresh start (the log names them).
+    # Every frozen part (``train_only``) must still come from ``init`` in full.
+    init_matching: bool = False
     out: str = "runs/restorer"
 
     @classmethod
@@ -270,6 +277,8 @@ class RestorerTask(Task):
             raise ValueError(f"streak_weight: expected >= 0, got {config.streak_weight}")
         if config.gate_weight < 0:
             raise ValueError(f"gate_weight: expected >= 0, got {config.gate_weight}")
+        if config.gate_only and config.train_only:
+            raise ValueError(f"gate_only and train_only={config.train_only}: give one of them")
         self.config, self.sources = config, sources
         self.recipe = kpn.recipe(config.model)
         self.label = f"train {config.model}"
@@ -278,16 +287,14 @@ class RestorerTask(Task):
         """The restorer (``init``'s weights if given), its data, rain and held-out set."""
         config = self.config
         model = kpn.create_model(config.model, **config.model_kwargs)
-        _initialise(model, config)
+        fresh = _initialise(model, config)
         gated = getattr(model, "gate", None) is not None
         if (config.gate_weight > 0 or config.gate_only) and not gated:
             raise ValueError(
                 f"gate_weight/gate_only: {config.model} has no rain gate; pass "
                 'model_kwargs {"gate": true} (DLKPN only)'
             )
-        if config.gate_only:
-            model.requires_grad_(False)
-            model.gate.requires_grad_(True)
+        _freeze_all_but(model, ("gate",) if config.gate_only else config.train_only, fresh)
         self.batches = clean_batches(config, dist, self.sources)
         # Our sources render in [0, 1]: no pixel check (on the CPU it would read every batch).
         rain = RCFLaneAug.from_preset(config.rain, p=1 - config.clean_fraction, validate=False)
@@ -383,15 +390,17 @@ def _rain(
         )
 
 
-def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:
-    """Load ``config.init``'s weights into ``model`` (same variant and kwargs required).
+def _initialise(model: nn.Module, config: RestorerTrainConfig) -> list[str]:
+    """Load ``config.init``'s weights into ``model``; the names of the tensors left fresh.
+
+    The same variant and kwargs are required, unless ``init_matching`` (then whatever fits).
 
     A model with a rain gate may start from weights without one: its gate keeps its fresh
     initialisation (``gate_only`` then fits a gate to shipped weights). A model without a gate
     leaves out the gate of weights that have one (the shipped dlkpn_t's).
     """
     if config.init is None:
-        return
+        return list(model.state_dict())
     source = card_source(config.init)
     if source is not None:  # shipped weights or another card
         name, folder = source
@@ -407,10 +416,35 @@ def _initialise(model: nn.Module, config: RestorerTrainConfig) -> None:
             )
         state = loaded["state_dict"]
     state, reference = without_absent_gate(model, state), model.state_dict()
+    if config.init_matching:
+        fits = {k: v for k, v in state.items() if k in reference and v.shape == reference[k].shape}
+        fresh, unused = sorted(set(reference) - set(fits)), sorted(set(state) - set(fits))
+        print(f"init: {len(fits)} tensors loaded; fresh: {fresh}; not used: {unused}")
+        model.load_state_dict(fits | {k: reference[k] for k in fresh})
+        return fresh
     state = {k: v.to(reference[k].dtype) if k in reference else v for k, v in state.items()}
     missing, unexpected = model.load_state_dict(state, strict=False)
     if unexpected or any(not key.startswith("gate.") for key in missing):
         model.load_state_dict(state)  # raises, naming every key that does not fit
+    return missing
+
+
+def _freeze_all_but(model: nn.Module, parts: tuple[str, ...], fresh: list[str]) -> None:
+    """Train only the top-level modules ``parts`` (all if empty); frozen ones must be loaded."""
+    if not parts:
+        return
+    children = dict(model.named_children())
+    unknown = [part for part in parts if part not in children]
+    if unknown:
+        raise ValueError(
+            f"train_only: {unknown} are not parts of the model; it has {list(children)}"
+        )
+    model.requires_grad_(False)
+    for part in parts:
+        children[part].requires_grad_(True)
+    frozen_fresh = [k for k in fresh if k.split(".")[0] not in parts]
+    if frozen_fresh:
+        raise ValueError(f"train_only: frozen parts not loaded from init: {frozen_fresh}")
 
 
 @torch.no_grad()

@@ -208,12 +208,33 @@ OPAQUE_STREAKS = RainComponent(
     layers=1,
     weight=0.4,
 )
+# Solid 1-px drops on a clear frame (no fog, no darkening): a shower under an open sky, and the
+# rain kornia's RandomRain draws. Their frames in OPAQUE_STREAKS are mostly dimmed, and a gate
+# trained on those takes dimming for the sign of rain. "drops" is "opaque" plus a fifth of the
+# images with such rain.
+CLEAR_DROPS = RainComponent(
+    _preset_with(
+        "light",
+        density=(0.001, 0.004),
+        length=(15, 50),
+        angle=(-30.0, 30.0),
+        width=(1, 1),
+        beta=(0.8, 1.0),
+        gamma=(1.0, 1.0),
+        dark=(0.0, 0.0),
+        fog_lambda=(0.0, 0.0),
+        opacity=(2.0, 8.0),
+    ),
+    layers=1,
+    weight=0.4,
+)
 MIXTURES: Mapping[str, tuple[RainComponent, ...]] = MappingProxyType(
     {
         "mixed": _MIXED,
         "wide": (*_MIXED, THIN_STREAKS_ON_DARKENED),
         "streaky": (*_MIXED, THIN_STREAKS_ON_DARKENED, CLEAR_STREAKS),
         "opaque": (*_MIXED, THIN_STREAKS_ON_DARKENED, OPAQUE_STREAKS),
+        "drops": (*_MIXED, THIN_STREAKS_ON_DARKENED, OPAQUE_STREAKS, CLEAR_DROPS),
     }
 )
 

@@ -2,10 +2,12 @@
 
     python kpn/weights/probe_gate_pooling.py mean wide 800
     python kpn/weights/probe_gate_pooling.py max wide 800
+    python kpn/weights/probe_gate_pooling.py max drops 300 shipped   # from the shipped gate
 
 Trains a :class:`kpn.RainGate` alone (binary cross-entropy, clean against
 rained, batch 8 of 160x512 scenes and dead leaves, colour-jittered, Adam 1e-3 cosine) with the
-given pooling, then prints its probability on scikit-image's photos, clean and rained by RCFLane,
+given pooling (or, with ``shipped``, fine-tunes the shipped dlkpn_t's gate), then prints its
+probability on scikit-image's photos, clean and rained by RCFLane,
 kornia and albumentations (``examples/eval_real_photos.py``'s draws). About 10 min on one core.
 """
 
@@ -62,10 +64,18 @@ def report(gate: nn.Module, pool: str) -> None:
 
 
 def main() -> None:
-    """``POOL RAIN STEPS`` from the command line: train, then report."""
+    """``POOL RAIN STEPS [shipped]`` from the command line: train, then report."""
     pool, rain_name, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
     torch.manual_seed(0)
     gate = RainGate(pool=pool)
+    if sys.argv[4:] == ["shipped"]:
+        import kpn
+
+        gate = kpn.create_model("dlkpn_t", pretrained=True).gate.train().requires_grad_(True)
+        if gate.pool != pool:
+            raise ValueError(f"pool: the shipped gate pools by {gate.pool!r}, not {pool!r}")
+        report(gate, f"{pool} (shipped, before)")
+        gate.train()
     train_gate(gate, rain_name, steps)
     report(gate, pool)
 

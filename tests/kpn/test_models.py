@@ -226,3 +226,35 @@ def test_gated_adaptive_mode_skips_layer2_where_the_gate_says_clean():
     p = full["severity"][~chosen].view(-1, 1, 1, 1)
     expected = x[~chosen] + p * (single[~chosen] - x[~chosen])  # layer 1 only, blended
     torch.testing.assert_close(adaptive["of"][~chosen], expected)
+
+
+def _conv_macs(model: nn.Module, *inputs: torch.Tensor) -> int:
+    """Multiply-adds of every conv in one forward (output elements x fan-in)."""
+    total = 0
+
+    def count(conv, _, out):
+        nonlocal total
+        total += out.numel() * conv.in_channels // conv.groups * math.prod(conv.kernel_size)
+
+    hooks = [m.register_forward_hook(count) for m in model.modules() if isinstance(m, nn.Conv2d)]
+    with torch.no_grad():
+        model.eval()(*inputs)
+    for hook in hooks:
+        hook.remove()
+    return total
+
+
+def test_lean_layer2_has_its_layout_starts_as_identity_and_halves_the_convs():
+    torch.manual_seed(0)
+    plain, lean = kpn.create_model("dlkpn_t"), kpn.create_model("dlkpn_t", lean=True)
+    predictor = lean.layer2.predictor
+    assert len(predictor.encoder[0]) == 2 and len(plain.layer2.predictor.encoder[0]) == 6
+    assert predictor.decoder[-1][-2].out_channels == 12
+    assert (predictor.head.in_channels, predictor.head.out_channels) == (12, 27)
+    assert lean.layer2.fuse.kernel_size == (1, 1) and plain.layer2.fuse.kernel_size == (3, 3)
+    assert lean.layer1.state_dict().keys() == plain.layer1.state_dict().keys()
+    x = torch.rand(2, 3, 64, 96)
+    with torch.no_grad():
+        assert (lean.eval()(x) - lean(x, mode="single")).abs().max() < 0.02  # layer 2: identity
+    guide, source = torch.rand(1, 6, 128, 256), torch.rand(1, 3, 128, 256)
+    assert _conv_macs(lean.layer2, guide, source) < 0.5 * _conv_macs(plain.layer2, guide, source)

@@ -16,6 +16,8 @@ from kpn.train import (
 )
 from rainaug import RCFLaneAug
 
+CPU = Distributed(rank=0, world_size=1, local_rank=0, device=torch.device("cpu"))
+
 
 def tiny(tmp_path, **overrides):
     base = dict(
@@ -116,7 +118,7 @@ def test_bad_data_sources(tmp_path):
 def test_weighted_sources_share_each_batch(tmp_path):
     config = tiny(tmp_path, data="3*scenes+deadleaves", batch=4, crop=(32, 48))
     sources = {"scenes": LaneScenes}  # deadleaves: built in
-    dist = Distributed(rank=0, world_size=1, local_rank=0, device=torch.device("cpu"))
+    dist = CPU
     (batch,) = clean_batches(config, dist, sources).get(5)
     scenes = LaneScenes(10**6, (32, 48), config.seed).batch(range(15, 18))[0]
     leaves = DeadLeaves(10**6, (32, 48), config.seed + 1).batch([5])[0]
@@ -198,7 +200,7 @@ def test_streak_weight_trains_and_is_checked(tmp_path):
     metrics = train(tiny(tmp_path, steps=2, eval_every=2, ckpt_every=2, streak_weight=4.0),
                     scene_factory=LaneScenes)  # fmt: skip
     assert {"psnr_rainy", "psnr_of"} <= set(metrics)
-    dist = Distributed(rank=0, world_size=1, local_rank=0, device=torch.device("cpu"))
+    dist = CPU
     losses = []
     for weight in (0.0, 4.0):  # the same batch and rain: only the weighting differs
         task = RestorerTask(tiny(tmp_path, streak_weight=weight, clean_fraction=0.0), LaneScenes)
@@ -254,7 +256,7 @@ def test_gate_losses_are_checked(tmp_path):
 def test_fine_tunes_start_from_the_shipped_dlkpn_with_or_without_its_gate(tmp_path, gate):
     from kpn.pretrained import pretrained_state
 
-    dist = Distributed(rank=0, world_size=1, local_rank=0, device=torch.device("cpu"))
+    dist = CPU
     config = tiny(tmp_path, init="pretrained:dlkpn_t", model_kwargs={"gate": gate})
     model = RestorerTask(config, LaneScenes).build(dist)
     shipped = pretrained_state("dlkpn_t")
@@ -270,7 +272,7 @@ def test_fine_tunes_start_from_a_weight_card(tmp_path):
     folder = tmp_path / "candidate"
     export(tmp_path / "first" / "checkpoints" / "ckpt_00000002.pt", "dlkpn_t", {}, folder)
     config = tiny(tmp_path / "tuned", init=str(folder / "dlkpn_t.json"), steps=1, ckpt_every=1)
-    dist = Distributed(rank=0, world_size=1, local_rank=0, device=torch.device("cpu"))
+    dist = CPU
     model, card_state = (
         RestorerTask(config, LaneScenes).build(dist),
         pretrained_state("dlkpn_t", folder),
@@ -282,3 +284,35 @@ def test_fine_tunes_start_from_a_weight_card(tmp_path):
     assert total_steps("dlkpn_t", tmp_path / "w") == 3  # the card's 2 steps and its own 1
     with pytest.raises(ValueError, match="holds 'dlkpn_t' weights, not 'kpn_t'"):
         RestorerTask(tiny(tmp_path / "x", model="kpn_t", init=config.init), LaneScenes).build(dist)
+
+
+def test_train_only_layer2_behind_a_kept_layer1_with_a_new_layer2(tmp_path):
+    first = tmp_path / "first"
+    train(tiny(first, steps=2, ckpt_every=2, eval_every=100), scene_factory=LaneScenes)
+    source = first / "checkpoints" / "ckpt_00000002.pt"
+    lean = tiny(tmp_path / "lean", init=str(source), init_matching=True,
+                model_kwargs={"lean": True}, train_only=("layer2",),
+                steps=3, ckpt_every=3, eval_every=3)  # fmt: skip
+    train(lean, scene_factory=LaneScenes)
+    before = load_checkpoint(source)["state_dict"]
+    after = load_checkpoint(tmp_path / "lean" / "checkpoints" / "ckpt_00000003.pt")["state_dict"]
+    for name, value in after.items():
+        if name.startswith("layer1."):
+            torch.testing.assert_close(value, before[name], msg=name)  # frozen, from init
+        else:  # layer 2: trained, new tensors included (no old weights of that shape)
+            assert name.startswith("layer2.") and not torch.equal(value, before.get(name)), name
+    assert (
+        after["layer2.fuse.weight"].shape[-1] == 1 and before["layer2.fuse.weight"].shape[-1] == 3
+    )
+
+
+def test_train_only_names_the_part_and_needs_frozen_parts_from_init(tmp_path):
+    with pytest.raises(ValueError, match=r"train_only: \['layer3'\] are not parts"):
+        RestorerTask(tiny(tmp_path / "a", train_only=("layer3",)), LaneScenes).build(CPU)
+    with pytest.raises(ValueError, match="give one of them"):
+        RestorerTask(tiny(tmp_path / "d", train_only=("layer2",), gate_only=True), LaneScenes)
+    with pytest.raises(ValueError, match="frozen parts not loaded from init"):
+        RestorerTask(tiny(tmp_path / "b", train_only=("layer2",)), LaneScenes).build(CPU)
+    lean = tiny(tmp_path / "c", init="pretrained:dlkpn_t", model_kwargs={"lean": True})
+    with pytest.raises(RuntimeError, match="size mismatch"):  # a new layout needs init_matching
+        RestorerTask(lean, LaneScenes).build(CPU)

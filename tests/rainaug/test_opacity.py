@@ -97,3 +97,18 @@ def test_opaque_mixture_renders_solid_drops():
     assert out.shape == (32, 3, 64, 96)
     opacity = aug.last_params.opacity
     assert (opacity >= 1).all() and (opacity > 1).any()  # a quarter of the images: solid drops
+
+
+def test_drops_mixture_adds_solid_drops_on_a_clear_frame():
+    assert MIXTURES["drops"][:-1] == MIXTURES["opaque"]  # "opaque" plus one component
+    torch.manual_seed(0)
+    aug = RCFLaneAug.from_preset("drops")
+    aug(torch.rand(64, 3, 64, 96))
+    p = aug.last_params
+    clear = (p.gamma == 1) & (p.dark == 0) & (p.fog_lambda == 0)  # no veil, no dimming
+    assert (clear & (p.opacity > 1)).any()  # solid drops on such a frame: only the new part
+    old = RCFLaneAug.from_preset("opaque")
+    torch.manual_seed(0)
+    old(torch.rand(64, 3, 64, 96))
+    q = old.last_params
+    assert not ((q.gamma == 1) & (q.dark == 0) & (q.fog_lambda == 0) & (q.opacity > 1)).any()

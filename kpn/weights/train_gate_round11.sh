@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Round 11's rain gate: the shipped gate fine-tuned alone (--gate-only; layer 1 and the restorer
+# untouched) on the "drops" mixture ("opaque" plus solid drops on a clear frame, no fog and no
+# dimming), 600 steps at lr 5e-4, max pooling. The gate reads the input only, so the fitted gate
+# serves any layer 2 behind the same layer 1: ship_round11.sh puts it in front of the lean
+# layer 2 of train_lean_round11.sh. One core, about 3 s a step; resumable.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+OMP_NUM_THREADS=1 python examples/train_restorer.py --model dlkpn_t --init pretrained:dlkpn_t \
+    --model-kwargs '{"gate": true, "gate_pool": "max"}' --gate-only --gate-weight 1 \
+    --data '3*scenes+deadleaves' --rain drops --crop 160x512 --batch 8 --steps 600 \
+    --lr 5e-4 --color-jitter 0.8 --clean-fraction 0.5 \
+    --eval-every 200 --ckpt-every 100 --keep 20 --out runs/gate11_dlkpn_t --resume auto "$@"
