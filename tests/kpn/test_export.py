@@ -29,10 +29,15 @@ def test_fixed_size_export_matches_torch_and_has_one_input(tmp_path):
     assert session.get_inputs()[0].shape == [1, 3, *SIZE]
 
 
-@pytest.mark.parametrize(("gate", "pool"), [(False, "mean"), (True, "mean"), (True, "max")])
-def test_dynamic_dlkpn_runs_any_batch_and_size(tmp_path, gate, pool):
+@pytest.mark.parametrize(
+    ("gate", "pool", "lean"),
+    [(False, "mean", False), (True, "mean", False), (True, "max", False), (True, "max", True)],
+)
+def test_dynamic_dlkpn_runs_any_batch_and_size(tmp_path, gate, pool, lean):
     torch.manual_seed(0)
-    small = kpn.create_model("dlkpn_t", widths=(8, 8, 16, 16, 16), gate=gate, gate_pool=pool)
+    small = kpn.create_model(
+        "dlkpn_t", widths=(8, 8, 16, 16, 16), gate=gate, gate_pool=pool, lean=lean
+    )
     model = small.eval()
     path = tmp_path / "dlkpn.onnx"
     export_onnx(model, path, size=SIZE, dynamic=True)
