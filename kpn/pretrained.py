@@ -4,7 +4,7 @@ Beside each ``NAME.pt`` lies ``NAME.json``: the training config and command, the
 the held-out metrics and the file's SHA-256, which is checked on every load.
 
     python -m kpn.pretrained RUN/checkpoints/ckpt_00002500.pt dlkpn_t --metrics M.json \
-        [--threshold T] [--gate-from GATE_RUN/checkpoints/ckpt_00000600.pt]
+        [--threshold T]
 """
 
 from __future__ import annotations
@@ -107,25 +107,20 @@ def export(
     metrics: dict,
     folder: Path = WEIGHTS_DIR,
     model_kwargs: dict | None = None,
-    gate_from: str | Path | None = None,
 ) -> Path:
     """Write a trainer checkpoint's weights as fp16 ``folder/name.pt`` and its card ``name.json``.
 
     The card records the training config, the step, the run's held-out evaluations up to that
     step (``history``, from ``OUT/log.jsonl``), the given ``metrics`` and the SHA-256 of the
     weight file. ``model_kwargs`` are added to the checkpoint's (e.g. a calibrated adaptive
-    ``threshold``). ``gate_from`` takes DLKPN's rain gate from another run's checkpoint instead
-    (:func:`with_gate_from`; the card records that run). Both files are written atomically.
+    ``threshold``). Both files are written atomically.
     """
     state = load_checkpoint(checkpoint)
     if state.get("model") != name:
         raise ValueError(f"name: the checkpoint holds {state.get('model')!r}, not {name!r}")
-    weights, gate_run = state["state_dict"], None
-    if gate_from is not None:
-        weights, gate_run = with_gate_from(weights, gate_from)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    half = {k: v.half() if v.is_floating_point() else v for k, v in weights.items()}
+    half = {k: v.half() if v.is_floating_point() else v for k, v in state["state_dict"].items()}
     path = folder / f"{name}.pt"
     _atomic(path, lambda tmp: torch.save(half, tmp))
     log = Path(checkpoint).parent.parent / "log.jsonl"  # the trainer's layout: OUT/checkpoints/
@@ -140,34 +135,10 @@ def export(
         "metrics": metrics,
         "dtype": "float16",
         "sha256": sha256(path),
-    } | ({} if gate_run is None else {"gate_from": gate_run})
+    }
     text = json.dumps(record, indent=2, sort_keys=True) + "\n"
     _atomic(folder / f"{name}.json", lambda tmp: Path(tmp).write_text(text))
     return path
-
-
-def with_gate_from(weights: dict, gate_checkpoint: str | Path) -> tuple[dict, dict]:
-    """``weights`` with the rain gate of a gate-only run; that run's record for the card.
-
-    The gate reads only the input, so a gate fitted behind one layer 1 serves any layer 2 behind
-    that same layer 1. Both are checked: the run trained the gate alone, and its layer 1 equals
-    the one in ``weights``.
-
-    Raises:
-        ValueError: the run was not gate-only, has no gate, or sat behind another layer 1.
-    """
-    run = load_checkpoint(gate_checkpoint)
-    theirs = run["state_dict"]
-    if not run.get("config", {}).get("gate_only"):
-        raise ValueError(f"gate_from: {gate_checkpoint} is not a gate-only run")
-    gate = {k: v for k, v in theirs.items() if k.startswith("gate.")}
-    if not gate or not any(k.startswith("gate.") for k in weights):
-        raise ValueError(f"gate_from: {gate_checkpoint} and the exported weights need a gate")
-    layer1 = [k for k in weights if k.startswith("layer1.")]
-    if not layer1 or any(k not in theirs or not torch.equal(weights[k], theirs[k]) for k in layer1):
-        raise ValueError(f"gate_from: {gate_checkpoint} was fitted behind another layer 1")
-    record = {"checkpoint": str(gate_checkpoint), "step": int(run["step"]), "config": run["config"]}
-    return weights | gate, record
 
 
 def _steps_before(config: dict) -> int:
@@ -224,11 +195,10 @@ def main() -> None:
     parser.add_argument("name")
     parser.add_argument("--metrics", help="a JSON file of held-out metrics for the card")
     parser.add_argument("--threshold", type=float, help="DLKPN's calibrated adaptive threshold")
-    parser.add_argument("--gate-from", help="take the rain gate from this gate-only checkpoint")
     args = parser.parse_args()
     metrics = json.loads(Path(args.metrics).read_text()) if args.metrics else {}
     extra = {} if args.threshold is None else {"threshold": args.threshold}
-    print(export(args.checkpoint, args.name, metrics, model_kwargs=extra, gate_from=args.gate_from))
+    print(export(args.checkpoint, args.name, metrics, model_kwargs=extra))
 
 
 if __name__ == "__main__":

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Round 11's rain gate: the shipped gate fine-tuned alone (--gate-only; layer 1 and the restorer
 # untouched) on the "drops" mixture ("opaque" plus solid drops on a clear frame, no fog and no
-# dimming), 600 steps at lr 5e-4, max pooling. The gate reads the input only, so the fitted gate
-# serves any layer 2 behind the same layer 1: ship_round11.sh puts it in front of the lean
-# layer 2 of train_lean_round11.sh. One core, about 3 s a step; resumable.
+# dimming), 600 steps at lr 5e-4, max pooling. Measured, not shipped (README, round 11): it opened
+# a little wider on kornia's drops and less on RCFLane's rain. One core, about 3 s a step (31 min);
+# resumable. Evaluated by kpn/weights/evaluate_round.sh round11_gate CKPT.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 OMP_NUM_THREADS=1 python examples/train_restorer.py --model dlkpn_t --init pretrained:dlkpn_t \

@@ -147,28 +147,14 @@ def test_the_shipped_gate_can_be_left_out():
     torch.testing.assert_close(stages["of"], x + p * (restored - x))
 
 
-def test_export_takes_the_gate_of_a_gate_only_run_behind_the_same_layer1(tmp_path):
-    torch.manual_seed(0)
-    restorer = kpn.create_model("dlkpn_t", gate=True, gate_pool="max", lean=True)
-    state = model_state(restorer) | {"step": 90, "config": {"model": "dlkpn_t"}}
-    lean = save_checkpoint(tmp_path / "lean" / "checkpoints", state)
-    fitted = kpn.create_model("dlkpn_t", gate=True, gate_pool="max")  # plain layer 2: unused
-    fitted.layer1.load_state_dict(restorer.layer1.state_dict())
-    gate_run = model_state(fitted) | {"step": 30, "config": {"gate_only": True}}
-    gate = save_checkpoint(tmp_path / "gate", gate_run)
-    export(lean, "dlkpn_t", {}, tmp_path / "w", gate_from=gate)
-    record = card("dlkpn_t", tmp_path / "w")
-    assert record["gate_from"]["step"] == 30 and record["step"] == 90
-    shipped = load_restorer(tmp_path / "w" / "dlkpn_t.json")
-    for name, value in fitted.gate.state_dict().items():  # the gate run's gate
-        torch.testing.assert_close(shipped.gate.state_dict()[name], value.half().float())
-    for name, value in restorer.layer2.state_dict().items():  # the exported run's layer 2
-        torch.testing.assert_close(shipped.layer2.state_dict()[name], value.half().float())
+def test_round11_lean_candidate_loads_from_its_card_with_a_lean_layer2():
+    folder = Path(kpn.pretrained.__file__).parent / "weights" / "candidates" / "round11_lean"
+    model = load_restorer(folder / "dlkpn_t.json")  # kwargs (lean, gate) from the card; SHA-256
+    assert model.layer2.fuse.kernel_size == (1, 1) and model.gate is not None
+    assert card("dlkpn_t", folder)["config"]["train_only"] == ["layer2"]
+    for name, value in kpn.create_model("dlkpn_t", pretrained=True).state_dict().items():
+        if not name.startswith("layer2."):  # layer 1 and the gate: the shipped ones, frozen
+            torch.testing.assert_close(model.state_dict()[name], value, msg=name)
+    clean = LaneScenes(2, (188, 621), seed=4242).batch(range(2))[0]
     with torch.no_grad():
-        fitted.layer1.layer.fuse.bias.add_(0.1)  # another layer 1
-    other = save_checkpoint(tmp_path / "other", model_state(fitted) | gate_run)
-    with pytest.raises(ValueError, match="behind another layer 1"):
-        export(lean, "dlkpn_t", {}, tmp_path / "w2", gate_from=other)
-    restorer_run = save_checkpoint(tmp_path / "r", model_state(fitted) | {"step": 1, "config": {}})
-    with pytest.raises(ValueError, match="not a gate-only run"):
-        export(lean, "dlkpn_t", {}, tmp_path / "w2", gate_from=restorer_run)
+        assert float(psnr(model(clean), clean)) >= 30.0
