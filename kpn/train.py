@@ -444,7 +444,10 @@ def _freeze_all_but(model: nn.Module, parts: tuple[str, ...], fresh: list[str]) 
         children[part].requires_grad_(True)
     frozen_fresh = [k for k in fresh if k.split(".")[0] not in parts]
     if frozen_fresh:
-        raise ValueError(f"train_only: frozen parts not loaded from init: {frozen_fresh}")
+        raise ValueError(
+            f"train_only/gate_only: frozen parts not loaded from init (training only {parts}): "
+            f"{frozen_fresh}"
+        )
 
 
 @torch.no_grad()

@@ -3,10 +3,12 @@
     python kpn/weights/probe_gate_pooling.py mean wide 800
     python kpn/weights/probe_gate_pooling.py max wide 800
     python kpn/weights/probe_gate_pooling.py max drops 300 shipped   # from the shipped gate
+    python kpn/weights/probe_gate_pooling.py max drops 400 residual  # sees x and Om - x
 
 Trains a :class:`kpn.RainGate` alone (binary cross-entropy, clean against
 rained, batch 8 of 160x512 scenes and dead leaves, colour-jittered, Adam 1e-3 cosine) with the
-given pooling (or, with ``shipped``, fine-tunes the shipped dlkpn_t's gate), then prints its
+given pooling (or, with ``shipped``, fine-tunes the shipped dlkpn_t's gate; with ``residual``,
+a fresh gate that also sees what the shipped layer 1 changes, ``Om - x``), then prints its
 probability on scikit-image's photos, clean and rained by RCFLane,
 kornia and albumentations (``examples/eval_real_photos.py``'s draws). About 10 min on one core.
 """
@@ -19,6 +21,23 @@ import torch.nn.functional as F
 from torch import nn
 
 from kpn import RainGate
+
+
+class ResidualGate(nn.Module):
+    """A rain gate fed the image and the shipped dlkpn_t's layer-1 change ``Om - x`` (frozen)."""
+
+    def __init__(self, pool: str) -> None:
+        super().__init__()
+        import kpn
+
+        self.layer1 = kpn.create_model("dlkpn_t", pretrained=True).layer1.requires_grad_(False)
+        self.gate = RainGate(channels=6, pool=pool)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Logits that each sample of ``x`` is degraded."""
+        with torch.no_grad():
+            change = self.layer1.eval()(x) - x
+        return self.gate(torch.cat([x, change], dim=1))
 
 
 def train_gate(gate: nn.Module, rain_name: str, steps: int) -> None:
@@ -67,7 +86,7 @@ def main() -> None:
     """``POOL RAIN STEPS [shipped]`` from the command line: train, then report."""
     pool, rain_name, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
     torch.manual_seed(0)
-    gate = RainGate(pool=pool)
+    gate = ResidualGate(pool) if sys.argv[4:] == ["residual"] else RainGate(pool=pool)
     if sys.argv[4:] == ["shipped"]:
         import kpn
 
