@@ -2,7 +2,7 @@
 # Round 11's rain gate: the shipped gate fine-tuned alone (--gate-only; layer 1 and the restorer
 # untouched) on the "drops" mixture ("opaque" plus solid drops on a clear frame, no fog and no
 # dimming), 600 steps at lr 5e-4, max pooling. Measured, not shipped (README, round 11): it opened
-# a little wider on kornia's drops and less on RCFLane's rain. One core, about 3 s a step (31 min);
+# a little wider on kornia's drops and less on RCFLane's rain. One core, 3-4 s a step (about 35 min);
 # resumable. Evaluated by kpn/weights/evaluate_round.sh round11_gate CKPT.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
