@@ -213,18 +213,13 @@ OPAQUE_STREAKS = RainComponent(
 # trained on those takes dimming for the sign of rain. "drops" is "opaque" plus a fifth of the
 # images with such rain.
 CLEAR_DROPS = RainComponent(
-    _preset_with(
-        "light",
-        density=(0.001, 0.004),
-        length=(15, 50),
-        angle=(-30.0, 30.0),
-        width=(1, 1),
-        beta=(0.8, 1.0),
-        gamma=(1.0, 1.0),
-        dark=(0.0, 0.0),
-        fog_lambda=(0.0, 0.0),
-        opacity=(2.0, 8.0),
-    ),
+    {
+        **OPAQUE_STREAKS.ranges,
+        "beta": (0.8, 1.0),
+        "gamma": (1.0, 1.0),
+        "dark": (0.0, 0.0),
+        "fog_lambda": (0.0, 0.0),
+    },
     layers=1,
     weight=0.4,
 )
