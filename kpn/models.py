@@ -321,8 +321,8 @@ class DLKPN(nn.Module):
         widths: layer-1 U-Net widths.
         light_widths: layer-2 U-Net widths (small: layer 2 must stay cheap).
         lean: build layer 2 lean (:data:`LEAN_LAYER2`): one conv at full resolution instead of
-            three, a 12-channel last decoder block and a 1x1 fusion of the dilations, about half
-            the cost of the plain layout.
+            three, a 12-channel last decoder block and a 1x1 fusion of the dilations: under
+            half the plain layout's conv work.
         kernel_size: K for both layers.
         mode: ``"full"``, ``"single"`` or ``"adaptive"``.
         threshold: adaptive-mode severity below which layer 2 is skipped.

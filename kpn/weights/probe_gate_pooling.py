@@ -83,7 +83,7 @@ def report(gate: nn.Module, pool: str) -> None:
 
 
 def main() -> None:
-    """``POOL RAIN STEPS [shipped]`` from the command line: train, then report."""
+    """``POOL RAIN STEPS [shipped|residual]`` from the command line: train, then report."""
     pool, rain_name, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
     torch.manual_seed(0)
     gate = ResidualGate(pool) if sys.argv[4:] == ["residual"] else RainGate(pool=pool)

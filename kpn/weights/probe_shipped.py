@@ -1,11 +1,13 @@
-"""Three probes of the shipped dlkpn_t behind README figures the tables do not give.
+"""Four probes of the shipped dlkpn_t behind README figures the tables do not give.
 
 1. Layer 2's worth: 8 held-out 188x621 scenes (``rainkitti``), ``mode="single"`` against full
    (and full without the gate).
 2. The restorer without its gate on other generators' rain (photo gains, ``gate=False``).
 3. The gate's probability on clean held-out scenes at three sizes.
+4. What each part costs at 1238x374 (best of 8): kpn_t, dlkpn_t's layer 1 and gate, and its plain
+   and lean layer 2 (``DLKPN(lean=True)``, untrained: the time does not depend on the weights).
 
-Usage: python kpn/weights/probe_shipped.py   (about 20 s on the 2-core CPU)
+Usage: python kpn/weights/probe_shipped.py   (about 1 min on the 2-core CPU)
 """
 
 import sys
@@ -15,7 +17,7 @@ import torch
 
 import kpn
 from depth.data import LaneScenes
-from kpn.evaluation import held_out_rain, held_out_scenes, quality, streak_mask
+from kpn.evaluation import best_ms, held_out_rain, held_out_scenes, quality, streak_mask
 from kpn.metrics import psnr
 
 
@@ -58,13 +60,30 @@ def gate_on_clean_scenes(model) -> None:
         print(f"gate p on clean {size[0]}x{size[1]} scenes: {p.min():.3f}-{p.max():.3f}")
 
 
+def part_costs(model) -> None:
+    """Milliseconds of each part on one 1238x374 image (padded to 384x1248, as inside DLKPN)."""
+    x = torch.rand(1, 3, 384, 1248)
+    guide = torch.cat([x, x], dim=1)
+    lean = kpn.create_model("dlkpn_t", lean=True).eval()
+    parts = {
+        "kpn_t": kpn.create_model("kpn_t", pretrained=True).eval(),
+        "dlkpn_t layer 1": model.layer1,
+        "dlkpn_t gate": model.gate,
+        "plain layer 2": lambda x: model.layer2(guide, x),
+        "lean layer 2": lambda x: lean.layer2(guide, x),
+    }
+    for name, part in parts.items():
+        print(f"{name}: {best_ms(lambda part=part: part(x), repeats=8):.1f} ms")
+
+
 @torch.no_grad()
 def main() -> None:
-    """Run the three probes on the shipped dlkpn_t."""
+    """Run the four probes on the shipped dlkpn_t."""
     model = kpn.create_model("dlkpn_t", pretrained=True).eval()
     layer2_worth(model)
     ungated_photo_gains()
     gate_on_clean_scenes(model)
+    part_costs(model)
 
 
 if __name__ == "__main__":

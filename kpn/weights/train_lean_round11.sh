@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Round 11: a lean layer 2 for the shipped dlkpn_t (DLKPN(lean=True): one full-resolution conv,
-# a 12-channel last decoder block, 1x1 fusion; about half the plain layer 2's inference time),
+# a 12-channel last decoder block, 1x1 fusion; about two thirds of the plain layer 2's time),
 # trained alone (--train-only layer2) behind the shipped layer 1 and rain gate, which stay as
 # they are. The layer-2 tensors whose shapes did not change start from the shipped ones
 # (--init-matching); the new ones start as the identity. Round 10's data and rain, one core,
