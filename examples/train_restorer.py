@@ -12,6 +12,7 @@
         --model-kwargs '{"gate": true}' --gate-only --gate-weight 1 ...   # fit a rain gate
     python examples/train_restorer.py --model dlkpn_t --init pretrained:dlkpn_t --init-matching \
         --model-kwargs '{"lean": true}' --train-only layer2 ...   # a new layer 2, layer 1 kept
+    python examples/train_restorer.py ... --teacher pretrained:dlkpn_t   # distil from a restorer
 """
 
 import argparse
@@ -92,6 +93,14 @@ def main() -> None:
         action="store_true",
         default=None,
         help="load only the --init tensors that fit the model (e.g. a new layer 2)",
+    )
+    parser.add_argument(
+        "--teacher",
+        help="distil: a trained restorer (checkpoint, card or pretrained:NAME) whose output is a "
+        "second target",
+    )
+    parser.add_argument(
+        "--teacher-weight", type=float, help="weight of the loss to the teacher's output (0.5)"
     )
     args = vars(parser.parse_args())
     quick, exposure = args.pop("quick"), tuple(args.pop("scene_exposure"))

@@ -81,7 +81,16 @@ class KernelUNet(nn.Module):
         self.head = nn.Conv2d(head_width, out_channels, 1)
 
     def forward(self, x: Tensor) -> Tensor:
-        """Run the module (see the class docstring for shapes)."""
+        """The kernel maps, then the smooth ones if any: ``(B, out + smooth channels, H, W)``."""
+        kernels, smooth = self.maps(x)
+        return kernels if smooth is None else torch.cat([kernels, smooth], dim=1)
+
+    def maps(self, x: Tensor) -> tuple[Tensor, Tensor | None]:
+        """The kernel maps and the smooth maps (None without), apart.
+
+        What :meth:`forward` returns, without the full-resolution copy that joining them costs
+        (a tenth of a 31-channel layer's filtering time on the CPU): the kernels stay contiguous.
+        """
         features = [self.encoder[0](x)]
         for block in self.encoder[1:]:
             features.append(block(F.avg_pool2d(features[-1], 2)))
@@ -93,8 +102,7 @@ class KernelUNet(nn.Module):
             y = block(torch.cat([skip, _up(y, skip)], dim=1))
         # The 1x1 head commutes with bilinear upsampling (whose weights sum to 1), so it runs at
         # half resolution: the same maps up to rounding, a quarter of the head's cost.
-        out = _up(self.head(y), x)
-        return out if smooth is None else torch.cat([out, smooth], dim=1)
+        return _up(self.head(y), x), smooth
 
 
 def pad_to_multiple(x: Tensor, multiple: int) -> Tensor:
@@ -190,13 +198,11 @@ class KernelLayer(nn.Module):
 
     def forward(self, guide: Tensor, source: Tensor) -> Tensor:
         """Filter ``source`` with the kernels predicted from ``guide`` (same size, padded)."""
-        maps = self.predictor(guide)
-        kernels = maps[:, : self.kernel_channels]
+        kernels, smooth = self.predictor.maps(guide)
         filtered = self.fuse(pixel_filter_dilations(source, kernels, self.dilations))
-        if not self.affine:
+        if smooth is None:
             return filtered
-        log_gain = maps[:, self.kernel_channels : self.kernel_channels + 1]
-        offset = maps[:, self.kernel_channels + 1 :]
+        log_gain, offset = smooth[:, :1], smooth[:, 1:]
         gain = torch.exp(log_gain.clamp(-MAX_LOG_GAIN, MAX_LOG_GAIN))
         return torch.addcmul(offset, gain, filtered)  # gain * filtered + offset
 

@@ -30,7 +30,8 @@ from kpn.engine import (
     unwrapped,
 )
 from kpn.engine.skeleton import Task, TrainConfig, fit
-from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes
+from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes, load_restorer
+from kpn.losses import restoration_loss
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
 from kpn.pretrained import card, card_source, pretrained_state, without_absent_gate
@@ -90,6 +91,12 @@ class RestorerTrainConfig(TrainConfig):
     # new layer 2 behind trained layer 1; the rest keep their fresh start (the log names them).
     # Every frozen part (``train_only``) must still come from ``init`` in full.
     init_matching: bool = False
+    # Distillation: a trained restorer (checkpoint, card or "pretrained:NAME") whose eval-mode
+    # output on the same rainy batch is a second target: ``teacher_weight`` times the
+    # restoration loss (L1 + 0.2 (1 - SSIM)) to it is added to the recipe's loss. A small model
+    # learns a target it can reach beside the truth, e.g. a lean layer 2 from the plain one.
+    teacher: str | None = None
+    teacher_weight: float = 0.5
     out: str = "runs/restorer"
 
     @classmethod
@@ -279,6 +286,8 @@ class RestorerTask(Task):
             raise ValueError(f"gate_weight: expected >= 0, got {config.gate_weight}")
         if config.gate_only and config.train_only:
             raise ValueError(f"gate_only and train_only={config.train_only}: give one of them")
+        if config.teacher_weight < 0:
+            raise ValueError(f"teacher_weight: expected >= 0, got {config.teacher_weight}")
         self.config, self.sources = config, sources
         self.recipe = kpn.recipe(config.model)
         self.label = f"train {config.model}"
@@ -302,6 +311,9 @@ class RestorerTask(Task):
         self.jitter = clean_jitter(config.color_jitter)
         self.held_out = held_out_set(config, dist.device, self.sources) if dist.is_main else None
         self.dual = isinstance(model, DLKPN)
+        self.teacher = None
+        if config.teacher is not None:  # frozen, eval mode: its output is what inference gives
+            self.teacher = load_restorer(config.teacher, dist.device).requires_grad_(False)
         return model.to(dist.device)
 
     def optimizers(self, model: nn.Module, dist: Distributed):
@@ -332,6 +344,10 @@ class RestorerTask(Task):
             label = layers["rained"].to(stages["gate_logit"].dtype)
             gate_loss = F.binary_cross_entropy_with_logits(stages["gate_logit"], label)
             loss = loss + config.gate_weight * gate_loss
+        if self.teacher is not None:
+            with torch.no_grad():
+                taught = self.teacher(rainy)
+            loss = loss + config.teacher_weight * restoration_loss(stages["of"], taught)
         return loss
 
     def evaluate(self, step: int, model: nn.Module) -> dict[str, float]:

@@ -127,6 +127,18 @@ def test_head_at_half_resolution_equals_the_full_resolution_head():
     torch.testing.assert_close(unet(x), reference, rtol=1e-12, atol=1e-12)
 
 
+def test_unet_maps_are_forwards_output_apart():
+    unet = KernelUNet(3, (8, 16, 16, 32), out_channels=12, smooth_channels=4)
+    nn.init.normal_(unet.smooth_head.weight)
+    x = torch.rand(2, 3, 48, 80)
+    kernels, smooth = unet.maps(x)
+    assert kernels.shape == (2, 12, 48, 80) and smooth.shape == (2, 4, 48, 80)
+    assert kernels.is_contiguous()  # no strided slice of a joined tensor reaches the filter
+    torch.testing.assert_close(unet(x), torch.cat([kernels, smooth], 1), rtol=0, atol=0)
+    plain = KernelUNet(3, (8, 16, 16, 32), out_channels=12)
+    assert plain.maps(x)[1] is None and torch.equal(plain(x), plain.maps(x)[0])
+
+
 def test_dlkpn_layer2_refines_what_single_mode_returns():
     """In eval mode layer 2 gets layer 1's public (clamped) output, not its raw overshoot."""
     torch.manual_seed(0)

@@ -316,3 +316,35 @@ def test_train_only_names_the_part_and_needs_frozen_parts_from_init(tmp_path):
     lean = tiny(tmp_path / "c", init="pretrained:dlkpn_t", model_kwargs={"lean": True})
     with pytest.raises(RuntimeError, match="size mismatch"):  # a new layout needs init_matching
         RestorerTask(lean, LaneScenes).build(CPU)
+
+
+def test_a_teacher_adds_the_loss_to_its_output_on_the_same_batch(tmp_path):
+    from kpn.losses import restoration_loss
+
+    first = tmp_path / "first"
+    train(tiny(first, steps=2, ckpt_every=2, eval_every=100), scene_factory=LaneScenes)
+    source = str(first / "checkpoints" / "ckpt_00000002.pt")
+    taught = RestorerTask(tiny(tmp_path / "t", teacher=source, teacher_weight=2.0), LaneScenes)
+    alone = RestorerTask(tiny(tmp_path / "a"), LaneScenes)
+    model, twin = taught.build(CPU), alone.build(CPU)
+    twin.load_state_dict(model.state_dict())
+    seen = {}
+
+    def recording(rainy, **kwargs):
+        seen["rainy"], seen["of"] = rainy, model(rainy, **kwargs)["of"]
+        return model(rainy, **kwargs)
+
+    torch.manual_seed(0)
+    with_teacher = taught.loss(0, recording)
+    torch.manual_seed(0)
+    without = alone.loss(0, twin)
+    teacher = taught.teacher
+    assert not teacher.training and not any(p.requires_grad for p in teacher.parameters())
+    expected = without + 2.0 * restoration_loss(seen["of"], teacher(seen["rainy"]))
+    torch.testing.assert_close(with_teacher, expected)
+    assert with_teacher > without  # the student is not yet its (eval-mode, clamped) teacher
+
+
+def test_teacher_weight_is_checked(tmp_path):
+    with pytest.raises(ValueError, match="teacher_weight: expected >= 0, got -1"):
+        RestorerTask(tiny(tmp_path, teacher="pretrained:dlkpn_t", teacher_weight=-1.0))
