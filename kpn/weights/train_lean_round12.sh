@@ -4,6 +4,9 @@
 # 3e-4), layer 1 and the gate frozen as shipped. Run "gt" learns from the truth alone, as round
 # 11 did; run "distil" also learns the shipped plain layer 2's output (--teacher, weight 1),
 # a target a smaller layer 2 can reach. One core each, resumable; round 10's data and rain.
+# Measured on the 8 held-out 188x621 scenes (round 11's candidate: 23.80 dB), then stopped for
+# train_lean_round12b.sh (varied exposure) and finetune_round12.sh: "gt" 23.50 at step 500;
+# "distil" 23.92 / 24.17 / 24.11 at steps 500 / 1000 / 1400.
 cd "$(dirname "$0")/../.."
 set -f  # 3*scenes+deadleaves: no globbing
 common="--model dlkpn_t --init kpn/weights/candidates/round11_lean/dlkpn_t.json
