@@ -147,8 +147,9 @@ def test_the_shipped_gate_can_be_left_out():
     torch.testing.assert_close(stages["of"], x + p * (restored - x))
 
 
-def test_round11_lean_candidate_loads_from_its_card_with_a_lean_layer2():
-    folder = Path(kpn.pretrained.__file__).parent / "weights" / "candidates" / "round11_lean"
+@pytest.mark.parametrize("round_", ["round11_lean", "round12_lean"])
+def test_lean_candidates_load_from_their_cards_with_a_lean_layer2(round_):
+    folder = Path(kpn.pretrained.__file__).parent / "weights" / "candidates" / round_
     model = load_restorer(folder / "dlkpn_t.json")  # kwargs (lean, gate) from the card; SHA-256
     assert model.layer2.fuse.kernel_size == (1, 1) and model.gate is not None
     assert card("dlkpn_t", folder)["config"]["train_only"] == ["layer2"]
