@@ -88,8 +88,9 @@ class KernelUNet(nn.Module):
     def maps(self, x: Tensor) -> tuple[Tensor, Tensor | None]:
         """The kernel maps and the smooth maps (None without), apart.
 
-        What :meth:`forward` returns, without the full-resolution copy that joining them costs
-        (a tenth of a 31-channel layer's filtering time on the CPU): the kernels stay contiguous.
+        What :meth:`forward` returns, without the full-resolution copy that joining them costs:
+        the kernels stay contiguous. Joining and re-slicing them had made DLKPN's layer 1 1.13x
+        kpn_t's time; apart, 1.01x (``kpn/weights/probe_shipped.py``, 1238x374 on the CPU).
         """
         features = [self.encoder[0](x)]
         for block in self.encoder[1:]:
