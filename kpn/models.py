@@ -158,12 +158,11 @@ class KernelLayer(nn.Module):
     ) -> None:
         super().__init__()
         self.dilations, self.affine = dilations, affine
-        self.kernel_channels = channels * kernel_size**2
         extra = 1 + channels if affine else 0  # log gain, offsets
         self.predictor = KernelUNet(
             guide_channels,
             widths,
-            self.kernel_channels,
+            channels * kernel_size**2,
             global_context,
             smooth_channels=extra,
             stem_convs=stem_convs,

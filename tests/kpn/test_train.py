@@ -331,8 +331,9 @@ def test_a_teacher_adds_the_loss_to_its_output_on_the_same_batch(tmp_path):
     seen = {}
 
     def recording(rainy, **kwargs):
-        seen["rainy"], seen["of"] = rainy, model(rainy, **kwargs)["of"]
-        return model(rainy, **kwargs)
+        stages = model(rainy, **kwargs)
+        seen["rainy"], seen["of"] = rainy, stages["of"]
+        return stages
 
     torch.manual_seed(0)
     with_teacher = taught.loss(0, recording)
