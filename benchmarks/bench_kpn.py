@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
 import resource
 import tempfile
 import time
@@ -111,6 +112,7 @@ def roofline(repeats: int, device: str) -> None:
     eager = lambda a, b: pixel_filter_dilations(a, b, DILATIONS)  # noqa: E731
     compiled = torch.compile(eager, fullgraph=True, dynamic=False)
     print(f"pixel_filter_dilations B=1 C=3 K=3 dilations 1-4, {WIDTH}x{HEIGHT}, {device}")
+    print(f"host allocator: {_allocator()}")
     print(
         f"copy bandwidth {bandwidth / 1e9:.1f} GB/s; minimum traffic "
         f"fwd {traffic['fwd'] / 1e6:.0f} MB, fwd+bwd {traffic['fwd+bwd'] / 1e6:.0f} MB"
@@ -128,6 +130,12 @@ def roofline(repeats: int, device: str) -> None:
                 )
         roof = 1e3 * traffic[name] / bandwidth
         print(f"{name:<10}{roof:>12.1f}{times[0]:>10.1f}{times[1]:>12.1f}{times[1] / roof:>15.1f}x")
+
+
+def _allocator() -> str:
+    """How glibc treats freed large blocks in this run: fresh pages per tensor, or kept."""
+    kept = os.environ.get("MALLOC_MMAP_MAX_") == "0" and "MALLOC_TRIM_THRESHOLD_" in os.environ
+    return "freed blocks kept (MALLOC_MMAP_MAX_=0)" if kept else "glibc default (unmaps > 32 MB)"
 
 
 def _backward(call, x, kernels, grad_out) -> None:

@@ -109,7 +109,7 @@ class _ShiftFilter(torch.autograd.Function):
     def forward(ctx, x: Tensor, weights: Tensor, size: int, dilations: tuple[int, ...]) -> Tensor:
         ctx.save_for_backward(x, weights)
         ctx.size, ctx.dilations = size, dilations
-        padded = F.pad(x, (max(dilations) * (size // 2),) * 4)
+        padded = _pad(x, max(dilations) * (size // 2))
         if torch.compiler.is_compiling():
             return _fused_forward(padded, weights, size, dilations)
         batch, channels, height, width = x.shape
@@ -136,8 +136,31 @@ class _ShiftFilter(torch.autograd.Function):
             grad_x = backward_x(grad_out, weights, size, dilations, pad)
         if ctx.needs_input_grad[1]:
             backward_w = _fused_backward_w if fused else _inplace_backward_w
-            grad_w = backward_w(grad_out, F.pad(x, (pad,) * 4), weights, size, dilations)
+            grad_w = backward_w(grad_out, _pad(x, pad), weights, size, dilations)
         return grad_x, grad_w, None, None
+
+
+def _pad(x: Tensor, pad: int) -> Tensor:
+    """Zero padding on all four sides; under compile through :func:`_zero_pad`, kept as one op."""
+    if pad and torch.compiler.is_compiling() and _zero_pad is not None:
+        return _zero_pad(x, pad)
+    return F.pad(x, (pad,) * 4)
+
+
+def _zero_pad_eager(x: Tensor, pad: int) -> Tensor:
+    # also the fake (shape) function; contiguous whatever the input's layout, so the strides the
+    # compiler plans with are the ones it gets
+    return F.pad(x, (pad,) * 4).contiguous()
+
+
+# Why an opaque op: inductor inlines a plain F.pad into each of the 36 shifted reads of the fused
+# sums as a masked load (an int64 index vector, two compares and a blend per tap and vector),
+# which halves the compiled filter's speed (1238x374, 2 threads: forward 5.7 ms, 2.9 ms with the
+# op). As an op the padded image is written once: C channels, small beside the C*K*K kernels.
+_zero_pad = None
+if hasattr(torch.library, "custom_op"):  # torch >= 2.4; older torch pads inline
+    _zero_pad = torch.library.custom_op("kpn::zero_pad", _zero_pad_eager, mutates_args=())
+    _zero_pad.register_fake(_zero_pad_eager)
 
 
 def _fused_forward(padded: Tensor, weights: Tensor, size: int, dilations: tuple[int, ...]):

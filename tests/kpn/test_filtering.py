@@ -185,3 +185,17 @@ def test_auto_picks_conv_only_while_exporting_to_onnx(monkeypatch):
     monkeypatch.setattr(torch.onnx, "is_in_onnx_export", lambda: True)
     assert filtering._resolve("auto") == "conv"
     assert filtering._resolve("shift") == "shift"  # an explicit choice is kept
+
+
+def test_zero_pad_op_is_a_registered_pure_op_equal_to_f_pad():
+    """The opaque padding that the compiled path uses (so inductor cannot inline it as masks)."""
+    from kpn import filtering
+
+    if filtering._zero_pad is None:
+        pytest.skip("torch.library.custom_op needs torch >= 2.4")
+    x = torch.rand(2, 3, 5, 7, dtype=torch.float64)
+    for image in (x, x.to(memory_format=torch.channels_last)):  # contiguous out, either way
+        torch.library.opcheck(filtering._zero_pad, (image, 2))
+        padded = torch.ops.kpn.zero_pad(image, 2)
+        torch.testing.assert_close(padded, F.pad(x, (2, 2, 2, 2)))
+        assert padded.is_contiguous()

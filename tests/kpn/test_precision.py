@@ -53,3 +53,19 @@ def test_rain_stays_float32_under_autocast():
 def test_bad_amp_mode_is_named():
     with pytest.raises(ValueError, match="amp"):
         Precision("fp8")
+
+
+@pytest.mark.parametrize("native", [False, True])
+def test_bf16_on_a_cpu_without_bf16_units_warns(monkeypatch, native):
+    import warnings
+
+    from kpn.engine import precision
+
+    monkeypatch.setattr(precision, "cpu_has_bf16", lambda: native)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        Precision("bf16", "cpu")
+        Precision("bf16", "cuda")  # a GPU's bf16 is never the CPU's question
+        Precision("off", "cpu")
+    messages = [str(w.message) for w in caught if "bf16 units" in str(w.message)]
+    assert len(messages) == (0 if native else 1)
