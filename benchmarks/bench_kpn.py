@@ -133,9 +133,12 @@ def roofline(repeats: int, device: str) -> None:
 
 
 def _allocator() -> str:
-    """How glibc treats freed large blocks in this run: fresh pages per tensor, or kept."""
-    kept = os.environ.get("MALLOC_MMAP_MAX_") == "0" and "MALLOC_TRIM_THRESHOLD_" in os.environ
-    return "freed blocks kept (MALLOC_MMAP_MAX_=0)" if kept else "glibc default (unmaps > 32 MB)"
+    """How large freed blocks come back in this run: 4 KB page faults each time, or not."""
+    if os.environ.get("THP_MEM_ALLOC_ENABLE") == "1":
+        return "huge pages (THP_MEM_ALLOC_ENABLE=1)"
+    if os.environ.get("MALLOC_MMAP_MAX_") == "0" and "MALLOC_TRIM_THRESHOLD_" in os.environ:
+        return "freed blocks kept (MALLOC_MMAP_MAX_=0)"
+    return "default (glibc unmaps freed blocks > 32 MB: fresh 4 KB pages per tensor)"
 
 
 def _backward(call, x, kernels, grad_out) -> None:
