@@ -199,3 +199,15 @@ def test_zero_pad_op_is_a_registered_pure_op_equal_to_f_pad():
         padded = torch.ops.kpn.zero_pad(image, 2)
         torch.testing.assert_close(padded, F.pad(x, (2, 2, 2, 2)))
         assert padded.is_contiguous()
+
+
+def test_shift_path_survives_torch_export():
+    """torch.export traces the compile branch: the exported program carries kpn::zero_pad."""
+
+    class Filter(torch.nn.Module):
+        def forward(self, x, kernels):
+            return pixel_filter_dilations(x, kernels, (1, 2), "shift")
+
+    x, kernels = torch.rand(1, 3, 12, 16), torch.randn(1, 27, 12, 16)
+    program = torch.export.export(Filter(), (x, kernels))
+    torch.testing.assert_close(program.module()(x, kernels), Filter()(x, kernels))
