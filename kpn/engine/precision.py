@@ -52,7 +52,7 @@ class Precision:
                 "amp: bf16 autocast on a CPU without bf16 units (no AVX-512-BF16 or AMX) is "
                 "emulated and runs many times slower than float32 (15x measured on an AVX2 "
                 "EPYC); use --amp off here",
-                stacklevel=2,
+                stacklevel=3,  # the caller of Precision(...), past the dataclass's __init__
             )
 
     def autocast(self):
