@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from rainaug import MIXTURES, RCFLaneAug, RCFLaneParams
+from rainaug import MIXTURES, RCFLaneAug, RCFLaneParams, preset_names
 from rainaug import functional as RF
 from rainaug.params import sample_params, sample_preset
 
@@ -112,3 +112,20 @@ def test_drops_mixture_adds_solid_drops_on_a_clear_frame():
     old(torch.rand(64, 3, 64, 96))
     q = old.last_params
     assert not ((q.gamma == 1) & (q.dark == 0) & (q.fog_lambda == 0) & (q.opacity > 1)).any()
+
+
+def test_sparse_mixture_adds_sparse_near_vertical_drops_on_a_clear_frame():
+    assert MIXTURES["sparse"][:-1] == MIXTURES["drops"]  # "drops" plus one component
+    torch.manual_seed(0)
+    aug = RCFLaneAug.from_preset("sparse")
+    aug(torch.rand(64, 3, 64, 96))
+    p = aug.last_params
+    clear = (p.gamma == 1) & (p.dark == 0) & (p.fog_lambda == 0) & (p.opacity > 1)
+    old = RCFLaneAug.from_preset("drops")
+    torch.manual_seed(0)
+    old(torch.rand(64, 3, 64, 96))
+    q = old.last_params
+    clear_before = (q.gamma == 1) & (q.dark == 0) & (q.fog_lambda == 0) & (q.opacity > 1)
+    # densities are rescaled to the image alike in both: the new drops are the sparser ones
+    assert p.density[clear, 0].min() < 0.5 * q.density[clear_before, 0].min()
+    assert "sparse" in preset_names()
