@@ -99,33 +99,31 @@ def test_opaque_mixture_renders_solid_drops():
     assert (opacity >= 1).all() and (opacity > 1).any()  # a quarter of the images: solid drops
 
 
+def _drawn(preset: str):
+    """The parameters ``preset`` draws for 64 images, seed 0."""
+    torch.manual_seed(0)
+    aug = RCFLaneAug.from_preset(preset)
+    aug(torch.rand(64, 3, 64, 96))
+    return aug.last_params
+
+
+def _solid_on_clear(p) -> torch.Tensor:
+    """Samples with solid drops on a clear frame: no veil, no dimming."""
+    return (p.gamma == 1) & (p.dark == 0) & (p.fog_lambda == 0) & (p.opacity > 1)
+
+
 def test_drops_mixture_adds_solid_drops_on_a_clear_frame():
     assert MIXTURES["drops"][:-1] == MIXTURES["opaque"]  # "opaque" plus one component
-    torch.manual_seed(0)
-    aug = RCFLaneAug.from_preset("drops")
-    aug(torch.rand(64, 3, 64, 96))
-    p = aug.last_params
-    clear = (p.gamma == 1) & (p.dark == 0) & (p.fog_lambda == 0)  # no veil, no dimming
-    assert (clear & (p.opacity > 1)).any()  # solid drops on such a frame: only the new part
-    old = RCFLaneAug.from_preset("opaque")
-    torch.manual_seed(0)
-    old(torch.rand(64, 3, 64, 96))
-    q = old.last_params
-    assert not ((q.gamma == 1) & (q.dark == 0) & (q.fog_lambda == 0) & (q.opacity > 1)).any()
+    assert _solid_on_clear(_drawn("drops")).any()
+    assert not _solid_on_clear(_drawn("opaque")).any()  # only the new part draws them
 
 
 def test_sparse_mixture_adds_sparse_near_vertical_drops_on_a_clear_frame():
     assert MIXTURES["sparse"][:-1] == MIXTURES["drops"]  # "drops" plus one component
-    torch.manual_seed(0)
-    aug = RCFLaneAug.from_preset("sparse")
-    aug(torch.rand(64, 3, 64, 96))
-    p = aug.last_params
-    clear = (p.gamma == 1) & (p.dark == 0) & (p.fog_lambda == 0) & (p.opacity > 1)
-    old = RCFLaneAug.from_preset("drops")
-    torch.manual_seed(0)
-    old(torch.rand(64, 3, 64, 96))
-    q = old.last_params
-    clear_before = (q.gamma == 1) & (q.dark == 0) & (q.fog_lambda == 0) & (q.opacity > 1)
+    new, old = _drawn("sparse"), _drawn("drops")
     # densities are rescaled to the image alike in both: the new drops are the sparser ones
-    assert p.density[clear, 0].min() < 0.5 * q.density[clear_before, 0].min()
+    assert (
+        new.density[_solid_on_clear(new), 0].min()
+        < 0.5 * old.density[_solid_on_clear(old), 0].min()
+    )
     assert "sparse" in preset_names()
