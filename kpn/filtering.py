@@ -155,8 +155,9 @@ def _zero_pad_eager(x: Tensor, pad: int) -> Tensor:
 
 # Why an opaque op: inductor inlines a plain F.pad into each of the 36 shifted reads of the fused
 # sums as a masked load (an int64 index vector, two compares and a blend per tap and vector),
-# which halves the compiled filter's speed (1238x374, 2 threads: forward 5.7 ms, 2.9 ms with the
-# op). As an op the padded image is written once: C channels, small beside the C*K*K kernels.
+# which halves the compiled filter's speed (1238x374, 2 threads, `bench_kpn.py --only-roofline`:
+# forward 5.7 ms, 3.3 ms with the op). As an op the padded image is written once: C channels,
+# small beside the C*K*K kernels.
 # torch.export keeps the op in its programs: load those with kpn imported (it registers it).
 _zero_pad = None
 if hasattr(torch.library, "custom_op"):  # torch >= 2.4; older torch pads inline

@@ -6,6 +6,7 @@
 # from the streaks, where the plain layer 2 corrects layer 1's brightness and the lean one never
 # saw a scene that needed it. 1500 layer-2-only steps, lr 1e-4, teacher weight 1; one core,
 # about 2.9 s a step; resumable.
+# Usage: kpn/weights/train_lean_round12b.sh [train_restorer.py options, which override these]
 cd "$(dirname "$0")/../.."
 set -f  # 3*scenes+deadleaves: no globbing
 OMP_NUM_THREADS=1 python examples/train_restorer.py --out runs/r12b_lean_distil --model dlkpn_t \
@@ -14,4 +15,4 @@ OMP_NUM_THREADS=1 python examples/train_restorer.py --out runs/r12b_lean_distil 
     --teacher pretrained:dlkpn_t --teacher-weight 1 \
     --crop 160x512 --batch 4 --lr 1e-4 --rain opaque --data 3*scenes+deadleaves \
     --clean-fraction 0.5 --color-jitter 0.8 --jitter-kept-only \
-    --steps 1500 --eval-every 500 --ckpt-every 100 --keep 20 --resume auto
+    --steps 1500 --eval-every 500 --ckpt-every 100 --keep 20 --resume auto "$@"
