@@ -338,6 +338,9 @@ class DLKPN(nn.Module):
         gate: add a :class:`RainGate` whose probability blends input and restoration.
         gate_pool: the gate's pooling over the image, ``"mean"`` or ``"max"`` (unused without a
             gate, so that ``gate=False`` on a gated card's kwargs gives the restorer alone).
+        layer2_affine: give layer 2 layer 1's smooth gain and offset and image-wide context
+            (:class:`KernelLayer`), so that it can correct layer 1's brightness without spending
+            kernel capacity on it: a few smooth maps from the bottleneck, little extra cost.
 
     Shape:
         - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 3, H, W)``.
@@ -363,15 +366,21 @@ class DLKPN(nn.Module):
         gate: bool = False,
         gate_pool: str = "mean",
         lean: bool = False,
+        layer2_affine: bool = False,
     ) -> None:
         super().__init__()
         if gate_pool not in GATE_POOLS:
             raise ValueError(f"gate_pool must be one of {GATE_POOLS}, got {gate_pool!r}")
         self.layer1 = KPN(widths, kernel_size, channels, affine=affine, global_context=affine)
-        layout = LEAN_LAYER2 if lean else {}
+        layout = dict(LEAN_LAYER2 if lean else {})
+        if layer2_affine:
+            layout |= {"affine": True, "global_context": True}
         self.layer2 = KernelLayer(
             2 * channels, tuple(light_widths), kernel_size, channels, **layout
         )
+        if layer2_affine:  # silent context too: a warm start from a layer 2 without it is exact
+            nn.init.zeros_(self.layer2.predictor.context.weight)
+            nn.init.zeros_(self.layer2.predictor.context.bias)
         self.gate = RainGate(channels=channels, pool=gate_pool) if gate else None
         self.channels = channels
         self.threshold = threshold

@@ -21,6 +21,15 @@ for generator in rcflane kornia albumentations; do
         --generator $generator | tee "$out/real_photos_$generator.md"
 done
 
+# 2b. OpenCV's held-out photos (kpn/weights/fetch_opencv_photos.sh), where they are here.
+if [ -d data/opencv_photos/held_out ]; then
+    for generator in rcflane kornia; do
+        python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t "$@" \
+            --folder data/opencv_photos/held_out --generator $generator \
+            | tee "$out/opencv_photos_$generator.md"
+    done
+fi
+
 # 3. The cards get the held-out and real-photo figures.
 python - "$out" <<'EOF'
 import json, sys

@@ -270,3 +270,30 @@ def test_lean_layer2_has_its_layout_starts_as_identity_and_halves_the_convs():
         assert (lean.eval()(x) - lean(x, mode="single")).abs().max() < 0.02  # layer 2: identity
     guide, source = torch.rand(1, 6, 128, 256), torch.rand(1, 3, 128, 256)
     assert _conv_macs(lean.layer2, guide, source) < 0.5 * _conv_macs(plain.layer2, guide, source)
+
+
+@pytest.mark.parametrize("lean", [False, True])
+def test_affine_layer2_starts_from_the_weights_of_a_layer2_without_it(lean):
+    """Its gain, offset and context start silent: a warm start gives the same output exactly."""
+    torch.manual_seed(0)
+    small = {"widths": (8, 8, 16, 16, 16), "light_widths": (8, 8, 8, 16, 16), "lean": lean}
+    before = DLKPN(**small).eval()
+    with torch.no_grad():  # a trained-looking layer 2, not the identity it starts as
+        for p in before.layer2.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    after = DLKPN(**small, layer2_affine=True).eval()
+    missing = after.load_state_dict(before.state_dict(), strict=False).missing_keys
+    assert sorted(missing) == [
+        f"layer2.predictor.{part}.{kind}"
+        for part in ("context", "smooth_head")
+        for kind in ("bias", "weight")
+    ]
+    x = torch.rand(2, 3, 32, 48)
+    with torch.no_grad():
+        assert torch.equal(after(x), before(x))
+        after.layer2.predictor.smooth_head.bias.copy_(torch.tensor([math.log(0.5), 0.1, 0.2, 0.3]))
+        om = after(x, mode="single")
+        refined = after.layer2(torch.cat([x, om], dim=1), om)
+        expected = 0.5 * before.layer2(torch.cat([x, om], dim=1), om)
+        offset = torch.tensor([0.1, 0.2, 0.3]).view(1, 3, 1, 1)
+        torch.testing.assert_close(refined, expected + offset, atol=1e-5, rtol=0)
