@@ -147,11 +147,12 @@ def test_the_shipped_gate_can_be_left_out():
     torch.testing.assert_close(stages["of"], x + p * (restored - x))
 
 
-@pytest.mark.parametrize("round_", ["round11_lean", "round12_lean"])
+@pytest.mark.parametrize("round_", ["round11_lean", "round12_lean", "round14_lean_affine"])
 def test_lean_candidates_load_from_their_cards_with_a_lean_layer2(round_):
     folder = Path(kpn.pretrained.__file__).parent / "weights" / "candidates" / round_
     model = load_restorer(folder / "dlkpn_t.json")  # kwargs (lean, gate) from the card; SHA-256
     assert model.layer2.fuse.kernel_size == (1, 1) and model.gate is not None
+    assert (model.layer2.predictor.smooth_head is not None) == round_.endswith("_affine")
     assert card("dlkpn_t", folder)["config"]["train_only"] == ["layer2"]
     for name, value in kpn.create_model("dlkpn_t", pretrained=True).state_dict().items():
         if not name.startswith("layer2."):  # layer 1 and the gate: the shipped ones, frozen
