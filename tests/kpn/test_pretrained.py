@@ -147,7 +147,9 @@ def test_the_shipped_gate_can_be_left_out():
     torch.testing.assert_close(stages["of"], x + p * (restored - x))
 
 
-@pytest.mark.parametrize("round_", ["round11_lean", "round12_lean", "round14_lean_affine"])
+@pytest.mark.parametrize(
+    "round_", ["round11_lean", "round12_lean", "round14_lean_affine", "round14b_lean_affine"]
+)
 def test_lean_candidates_load_from_their_cards_with_a_lean_layer2(round_):
     folder = Path(kpn.pretrained.__file__).parent / "weights" / "candidates" / round_
     model = load_restorer(folder / "dlkpn_t.json")  # kwargs (lean, gate) from the card; SHA-256
