@@ -3,7 +3,7 @@
 # mixture, 600 steps at lr 5e-4, max pooling; the restorer untouched) with real photographs in
 # every batch: a quarter of each batch is a crop of OpenCV's twelve training photos
 # (kpn/weights/fetch_opencv_photos.sh), clean or rained like the rest. Round 13's gate learnt to
-# see kornia-like drops on our scenes but not on photographs. One core, about 35 min;
+# see kornia-like drops on our scenes but not on photographs. One core, about 30 min;
 # resumable.
 set -euo pipefail
 cd "$(dirname "$0")/../.."

@@ -5,7 +5,7 @@
 # that the lean layer 2 loses to the plain one away from the streaks, where the plain one
 # corrects layer 1's brightness with its kernels; the affine maps start at gain 1, offset 0, so
 # training starts from the candidate's output exactly. Round 12b's distillation recipe, 1200
-# layer-2-only steps at lr 2e-4; one core, about an hour; resumable.
+# layer-2-only steps at lr 2e-4; one core, 2.2-2.5 s a step (47 min); resumable.
 cd "$(dirname "$0")/../.."
 bash kpn/weights/train_lean_round12b.sh --init runs/r13_lean_distil/checkpoints/ckpt_00001500.pt \
     --init-matching \
