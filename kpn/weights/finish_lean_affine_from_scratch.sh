@@ -4,8 +4,9 @@
 # (finetune_lean_affine_from_scratch.sh's step 1200, or the committed card of it on a fresh
 # machine), so that it ends at the shipped dlkpn_t's 7400 steps on the same data and recipe.
 # Then round 10's gate refit (train_gate_round10.sh's recipe, gate-only). Every round is
-# resumable and a finished one is skipped, so rerun the script to go on. Both cores: about
-# 2.4 s/step, 3 h for the five rounds on the 2-core CPU.
+# resumable and a finished one is skipped, so rerun the script to go on. Both cores: 1.6-1.9 s
+# a step, 2 h 14 min for the five restorer rounds on the 2-core CPU (round 15 stopped there:
+# 0.51 dB behind the plain layer 2 at step 7400, so the gate refit was not run).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 set -f  # 3*scenes+deadleaves: no globbing
