@@ -35,5 +35,6 @@ round la7 600 "$(ckpt la6 800)" "${restorer[@]}" --lr 1e-4 --rain mixed --clean-
     "${jitter[@]}"
 round la10 600 "$(ckpt la7 600)" --stage-targets --model-kwargs "$gated" --gate-weight 1 \
     --lr 1e-4 --rain opaque --clean-fraction 0.5 "${jitter[@]}"
+# The gate refit, as train_gate_round10.sh: no stage targets, batch 8 (overrides common's 4).
 round la10_gate 1000 "$(ckpt la10 600)" --model-kwargs "$gated" --gate-only --gate-weight 1 \
     --lr 1e-3 --rain opaque --clean-fraction 0.5 --color-jitter 0.8 --batch 8
