@@ -4,6 +4,7 @@
     python benchmarks/bench_kpn.py --only-models [--models prn_r drsformer_t ...]
     python benchmarks/bench_kpn.py --only-deploy   # needs the [export] extra
     python benchmarks/bench_kpn.py --only-roofline  # the filter vs its memory roofline
+    python benchmarks/bench_kpn.py --only-layout    # CPU inference, NCHW vs channels-last convs
 
 1. ms per training step (batch 4 x 96x320) of the restorer ablation's variants, in float32,
    bf16 autocast and channels-last: the basis of the ablation's equal-wall-clock comparison.
@@ -16,7 +17,10 @@
 4. (``--only-roofline``) the filter at B=1, eager and under ``torch.compile(fullgraph=True)``,
    forward and forward + backward, against the time its minimum memory traffic takes at the
    measured copy bandwidth.
-5. deployment: eager torch vs ONNX Runtime (CPU, the same number of threads) per 1238x374
+5. (``--only-layout``) ms per 1238x374 image with the convs the models run channels-last on
+   the CPU (``kpn.engine.channels_last_on_cpu``) against the same models kept in NCHW,
+   interleaved: the speed-up of the layout, and the DLKPN / KPN ratio either way.
+6. deployment: eager torch vs ONNX Runtime (CPU, the same number of threads) per 1238x374
    image, and a 3000x4000 photo restored whole vs in 512-px tiles (overlap 32): time and the
    process's peak resident memory (each case in a fresh process, so peaks do not mix).
 """
@@ -29,6 +33,8 @@ import os
 import resource
 import tempfile
 import time
+from contextlib import ExitStack
+from unittest import mock
 
 import torch
 from benchmarks_common import best_ms
@@ -164,6 +170,36 @@ def models(repeats: int, device: str, names: list[str]) -> None:
         print(f"{'   '.join(ratios)}   (target <= 1.3)")
 
 
+# Where the restorers convert their convs' input; patched to the identity for the NCHW rows.
+LAYOUT_SITES = ("kpn.models.channels_last_on_cpu", "kpn.baselines.prenet.channels_last_on_cpu")
+
+
+def layout(repeats: int, names: list[str]) -> None:
+    """CPU inference per image with the channels-last convs and with everything NCHW."""
+    print(f"restorers, ms per {WIDTH}x{HEIGHT} image (CPU inference), best of {repeats}")
+    print(f"{'model':<10}{'NCHW':>10}{'channels-last convs':>22}{'speed-up':>10}")
+    times = {}
+    for name in names:
+        model = kpn.create_model(name).eval()
+        row = {"nchw": float("inf"), "fast": float("inf")}
+        ms_per_image(model, (HEIGHT, WIDTH), repeats=1)  # the warm-up, once
+        for _ in range(repeats):  # interleaved: the machine's drift hits both alike
+            for key in row:
+                with ExitStack() as stack:
+                    if key == "nchw":
+                        for site in LAYOUT_SITES:
+                            stack.enter_context(mock.patch(site, lambda t: t))
+                    ms = ms_per_image(model, (HEIGHT, WIDTH), repeats=1, warmup=False)
+                    row[key] = min(row[key], ms)
+        times[name] = row
+        speedup = row["nchw"] / row["fast"]
+        print(f"{name:<10}{row['nchw']:>10.1f}{row['fast']:>22.1f}{speedup:>9.2f}x")
+    if {"dlkpn_t", "kpn_t"} <= set(times):
+        a, b = times["dlkpn_t"], times["kpn_t"]
+        nchw, fast = a["nchw"] / b["nchw"], a["fast"] / b["fast"]
+        print(f"dlkpn_t / kpn_t: NCHW {nchw:.2f}, channels-last convs {fast:.2f}")
+
+
 def onnx_rows(repeats: int, names: list[str]) -> None:
     """Eager torch vs ONNX Runtime, ms per 1238x374 image, the same CPU threads."""
     from kpn.export import export_onnx, ms_per_image_onnx
@@ -269,8 +305,13 @@ def main() -> None:
     parser.add_argument(
         "--only-roofline", action="store_true", help="the filter, eager and compiled, vs memory"
     )
+    parser.add_argument(
+        "--only-layout", action="store_true", help="CPU inference, NCHW vs channels-last convs"
+    )
     args = parser.parse_args()
     print(f"threads={torch.get_num_threads()}")
+    if args.only_layout:
+        return layout(args.repeats, ["kpn_t", "dlkpn_t", "prn_r"])
     if args.only_roofline:
         return roofline(args.repeats, args.device)
     if args.only_deploy:

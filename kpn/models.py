@@ -8,6 +8,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from kpn.engine.precision import channels_last_on_cpu
 from kpn.filtering import DEFAULT_DILATIONS, pixel_filter_dilations
 
 PAD_MULTIPLE = 16  # four 2x poolings in the U-Net
@@ -92,18 +93,20 @@ class KernelUNet(nn.Module):
         the kernels stay contiguous. Joining and re-slicing them had made DLKPN's layer 1 1.13x
         kpn_t's time; apart, 1.01x (``kpn/weights/probe_shipped.py``, 1238x374 on the CPU).
         """
-        features = [self.encoder[0](x)]
+        features = [self.encoder[0](channels_last_on_cpu(x))]
         for block in self.encoder[1:]:
             features.append(block(F.avg_pool2d(features[-1], 2)))
         y = features[-1]
         if self.context is not None:
             y = y + self.context(y.mean(dim=(2, 3), keepdim=True))
-        smooth = None if self.smooth_head is None else _up(self.smooth_head(y), x)
+        smooth = None if self.smooth_head is None else _up(self.smooth_head(y).contiguous(), x)
         for block, skip in zip(self.decoder, reversed(features[1:-1]), strict=True):
             y = block(torch.cat([skip, _up(y, skip)], dim=1))
         # The 1x1 head commutes with bilinear upsampling (whose weights sum to 1), so it runs at
-        # half resolution: the same maps up to rounding, a quarter of the head's cost.
-        return _up(self.head(y), x), smooth
+        # half resolution: the same maps up to rounding, a quarter of the head's cost. The maps
+        # go back contiguous (NCHW), whatever the layout above: the upsampling and the per-pixel
+        # filter read them a channel plane at a time (channels-last maps made the filter 5x slower).
+        return _up(self.head(y).contiguous(), x), smooth
 
 
 def pad_to_multiple(x: Tensor, multiple: int) -> Tensor:
@@ -199,7 +202,8 @@ class KernelLayer(nn.Module):
     def forward(self, guide: Tensor, source: Tensor) -> Tensor:
         """Filter ``source`` with the kernels predicted from ``guide`` (same size, padded)."""
         kernels, smooth = self.predictor.maps(guide)
-        filtered = self.fuse(pixel_filter_dilations(source, kernels, self.dilations))
+        filtered = pixel_filter_dilations(source, kernels, self.dilations)
+        filtered = self.fuse(channels_last_on_cpu(filtered)).contiguous()
         if smooth is None:
             return filtered
         log_gain, offset = smooth[:, :1], smooth[:, 1:]

@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from kpn.engine import CheckpointError
+from kpn.engine import CheckpointError, channels_last_on_cpu
 
 GATES = "ifgo"  # ConvLSTM gates: input, forget, candidate, output (the official order)
 
@@ -74,13 +74,13 @@ class PReNet(nn.Module):
         out, outputs = x, []
         memory = None
         for _ in range(self.stages):
-            features = self.head(torch.cat([x, out], dim=1))
+            features = self.head(channels_last_on_cpu(torch.cat([x, out], dim=1)))
             if self.gates is not None:
                 features, memory = self._lstm(features, memory)
             for k in range(self.blocks):
                 block = self.residual[0 if self.shared_blocks else k]
                 features = F.relu(block(features) + features)
-            out = x + self.tail(features)
+            out = x + self.tail(features).contiguous()
             outputs.append(out if self.training else out.clamp(0, 1))
         return outputs if return_stages else outputs[-1]
 

@@ -29,6 +29,7 @@ from kpn.engine.loop import LoopSettings, StopRequest, run_loop, weight_fingerpr
 from kpn.engine.precision import (
     AMP_MODES,
     Precision,
+    channels_last_on_cpu,
     fused_optimizer_options,
     prepare_model,
     unwrapped,
@@ -53,6 +54,7 @@ __all__ = [
     "TrainConfig",
     "add_training_arguments",
     "capture_rng",
+    "channels_last_on_cpu",
     "config_from_args",
     "fit",
     "fused_optimizer_options",

@@ -104,6 +104,19 @@ def test_prenet_stages_and_eval_clamp():
         model(torch.rand(1, 4, 9, 11))
 
 
+@pytest.mark.parametrize("name", ["prenet", "prn_r"])
+def test_prenet_cpu_channels_last_gives_the_nchw_output(name, monkeypatch):
+    """On the CPU the stages' convs run channels-last (faster); the output is unchanged."""
+    torch.manual_seed(0)
+    model, x = kpn.create_model(name).eval(), torch.rand(2, 3, 24, 40)
+    with torch.no_grad():
+        fast = model(x)
+        monkeypatch.setattr("kpn.baselines.prenet.channels_last_on_cpu", lambda t: t)
+        reference = model(x)
+    assert fast.is_contiguous()
+    torch.testing.assert_close(fast, reference, rtol=1e-5, atol=1e-5)
+
+
 def test_top_k_attention_matches_four_separate_masks():
     torch.manual_seed(0)
     attention = TopKSparseAttention(dim=12, heads=2)

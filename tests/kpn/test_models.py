@@ -139,6 +139,30 @@ def test_unet_maps_are_forwards_output_apart():
     assert plain.maps(x)[1] is None and torch.equal(plain(x), plain.maps(x)[0])
 
 
+@pytest.mark.parametrize("name", ["kpn_t", "dlkpn_t"])
+def test_cpu_channels_last_convs_give_the_nchw_output(name, monkeypatch):
+    """On the CPU the U-Nets and fusions run channels-last (faster); the output is unchanged."""
+    torch.manual_seed(0)
+    model = kpn.create_model(name).eval()
+    for p in model.parameters():  # away from the identity start, so every conv matters
+        p.data.add_(0.05 * torch.randn_like(p))
+    x = torch.rand(2, 3, 48, 80)
+    with torch.no_grad():
+        fast = model(x)
+        monkeypatch.setattr("kpn.models.channels_last_on_cpu", lambda t: t)
+        reference = model(x)
+        assert model(x.to(memory_format=torch.channels_last)).is_contiguous()
+    assert fast.is_contiguous()
+    torch.testing.assert_close(fast, reference, rtol=1e-5, atol=1e-5)
+    assert not torch.equal(fast, x)
+
+
+def test_unet_maps_are_contiguous_whatever_the_input_layout():
+    unet = KernelUNet(3, (8, 16, 16, 32), out_channels=12, smooth_channels=4)
+    kernels, smooth = unet.maps(torch.rand(1, 3, 32, 48).to(memory_format=torch.channels_last))
+    assert kernels.is_contiguous() and smooth.is_contiguous()  # what the filter reads fastest
+
+
 def test_dlkpn_layer2_refines_what_single_mode_returns():
     """In eval mode layer 2 gets layer 1's public (clamped) output, not its raw overshoot."""
     torch.manual_seed(0)
