@@ -77,8 +77,12 @@ def channels_last_on_cpu(x: Tensor) -> Tensor:
     oneDNN's CPU convolutions at the restorers' narrow widths run 2-5x faster channels-last (a
     16-channel 3x3 conv at 384x1248: 59 ms NCHW, 12 ms NHWC, on the 2-core EPYC), and each conv
     after this one follows its input's layout: the models call it on their first conv's input.
-    Inference is about 1.45x faster; training steps neither gain nor lose (README, restorer
-    speed). On a GPU the layout is the user's choice (``--channels-last``).
+    KPN and DLKPN inference got 1.15-1.33x faster, PReNet's 1.5x; training steps neither gain
+    nor lose (README, restorer speed). On a GPU the layout is the user's choice
+    (``--channels-last``).
+
+    Shape:
+        - Input: any ``(B, C, H, W)``; Output: the same shape and values.
 
     Example:
         >>> x = channels_last_on_cpu(torch.rand(1, 3, 4, 4))
