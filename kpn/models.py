@@ -105,7 +105,8 @@ class KernelUNet(nn.Module):
         # The 1x1 head commutes with bilinear upsampling (whose weights sum to 1), so it runs at
         # half resolution: the same maps up to rounding, a quarter of the head's cost. The maps
         # go back contiguous (NCHW), whatever the layout above: the upsampling and the per-pixel
-        # filter read them a channel plane at a time (channels-last maps made the filter 5x slower).
+        # filter read them a channel plane at a time (on channels-last maps the filter ran ~10x
+        # slower).
         return _up(self.head(y).contiguous(), x), smooth
 
 
