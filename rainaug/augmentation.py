@@ -145,6 +145,11 @@ class RCFLaneAug(IntensityAugmentationBase2D):
     ) -> None:
         if isinstance(p, bool) or not isinstance(p, int | float) or not 0 <= p <= 1:
             raise ValueError(f"p: expected a probability in [0, 1], got {p!r}")
+        if isinstance(density, str):  # RCFLaneAug("heavy"): the preset goes through from_preset
+            raise TypeError(
+                f"density: expected a number or a (min, max) pair, got {density!r}; for a "
+                f"preset use RCFLaneAug.from_preset({density!r})"
+            )
         super().__init__(p=p, same_on_batch=same_on_batch, keepdim=keepdim)
         # The range arguments are exactly the preset keys; None means "use the preset".
         given = {k: v for k, v in locals().items() if k in PRESETS["none"] and v is not None}

@@ -141,6 +141,8 @@ def test_bad_arguments(kwargs, error, match):
 
 
 def test_bad_inputs_and_presets():
+    with pytest.raises(TypeError, match=r"RCFLaneAug.from_preset\('heavy'\)"):
+        RCFLaneAug("heavy")  # a preset name where density goes: pointed to from_preset
     with pytest.raises(ValueError, match="preset"):
         RCFLaneAug.from_preset("drizzle")
     with pytest.raises(TypeError, match="floating"):
