@@ -90,6 +90,9 @@ def main() -> None:
     parser.add_argument("--generator", default="rcflane", choices=GENERATORS)
     parser.add_argument("--figure", help="write rainy | restored... | clean rows here")
     parser.add_argument("--clean-figure", help="write clean | restored clean... rows here")
+    parser.add_argument(
+        "--draw", type=int, default=0, help="which fixed rain draw (0: the README's; others differ)"
+    )
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args()
     photos = folder_photos(args.folder) if args.folder else skimage_photos()
@@ -102,7 +105,7 @@ def main() -> None:
     rows, clean_rows = [], []
     for index, (name, clean) in enumerate(photos.items()):
         clean = clean.to(args.device)
-        rainy = render_rain(clean, args.generator, args.rain, RAIN_SEED + index)
+        rainy = render_rain(clean, args.generator, args.rain, RAIN_SEED + index + 1000 * args.draw)
         base = psnr(rainy, clean)
         cells, row, clean_row = [], [rainy], [clean]
         for model_name, model in models.items():
