@@ -17,8 +17,8 @@ import sys
 
 from depth.framework import KPNDepth
 from depth.models import MODELS, create_model, list_models
+from kpn import load_restorer
 from kpn.engine import CheckpointError, load_checkpoint, load_model
-from kpn.evaluation import load_restorer
 from kpn.export import ExportError, export_onnx
 from kpn.models import DLKPN
 

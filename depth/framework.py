@@ -9,8 +9,8 @@ from torch import Tensor, nn
 
 import kpn
 from depth.models import MODELS
+from kpn import load_restorer
 from kpn.engine import load_checkpoint, load_model
-from kpn.evaluation import load_restorer
 
 
 class KPNDepth(nn.Module):

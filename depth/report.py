@@ -11,7 +11,7 @@ from typing import Any
 import kpn.pretrained as kpn_pretrained
 from depth.reproduce import ReproduceConfig, ShippedRestorer
 from kpn.engine import JsonlLogger
-from kpn.evaluation import TABLE_HEADER, format_table
+from kpn.tables import TABLE_HEADER, format_table
 
 DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
 PAPER_TABLE1 = [  # the paper's Table 1/3, on its own RainKITTI (not reproducible here)

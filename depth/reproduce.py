@@ -33,9 +33,9 @@ from kpn.evaluation import (
     KITTI_EVAL_SIZE,
     held_out_rain,
     held_out_scenes,
-    ms_per_image,
     quality,
 )
+from kpn.timing import ms_per_image
 from kpn.viz import write_grid
 
 CALIBRATION_SEED_OFFSET = 2000  # scenes that set DLKPN's adaptive threshold (not the test scenes)

@@ -22,6 +22,7 @@ from depth.framework import KPNDepth
 from depth.losses import gradient_loss, silog_loss
 from depth.metrics import DepthMetrics
 from depth.models import MODELS
+from kpn import load_restorer
 from kpn.engine import (
     Distributed,
     StepLoader,
@@ -31,8 +32,8 @@ from kpn.engine import (
     model_state,
 )
 from kpn.engine.skeleton import Task, TrainConfig, fit
-from kpn.evaluation import held_out_rain, held_out_scenes, load_restorer
-from kpn.train import SCENE_POOL
+from kpn.engine.sources import SCENE_POOL
+from kpn.evaluation import held_out_rain, held_out_scenes
 from rainaug import RCFLaneAug
 
 

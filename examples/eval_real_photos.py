@@ -25,7 +25,7 @@ from pathlib import Path
 import torch
 from kornia.io import ImageLoadType, load_image
 
-from kpn.evaluation import load_restorer
+from kpn import load_restorer
 from kpn.metrics import psnr
 from kpn.viz import write_grid
 from rainaug import preset_names, sample_preset

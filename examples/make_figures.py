@@ -1,6 +1,7 @@
-"""The README's figures, from the embedded data: LaneScenes, RCFLane's layers, the mixed rain.
+"""The documentation's figures, from the embedded data: LaneScenes, RCFLane's layers, the
+mixed rain, every preset on one scene, and the packages' layering.
 
-python examples/make_figures.py --out docs
+python examples/make_figures.py --out docs/img     (matplotlib for the last two: [examples])
 """
 
 import argparse
@@ -13,12 +14,12 @@ from depth.data import LaneScenes
 from depth.viz import colorize, depth_figure
 from kpn.engine import parse_size
 from rainaug import functional as RF
-from rainaug import sample_preset
+from rainaug import preset_names, sample_preset
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", default="docs")
+    parser.add_argument("--out", default="docs/img")
     parser.add_argument("--size", default="188x621", help="HxW (half of KITTI's 375x1242)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
@@ -43,6 +44,65 @@ def main() -> None:
     print(f"wrote {out / 'lane_scenes.png'} (image | depth, {colorize.__name__} log scale)")
     print(f"wrote {out / 'mixed_rain.png'} (the 'mixed' preset on the four scenes)")
     print(f"wrote {out / 'rcflane_layers.png'} (clean | rain | o1 / o2 | transmission | output)")
+    preset_grid(out / "presets.png", images[1:2], args.seed)
+    layering_figure(out / "layers.png")
+    print(f"wrote {out / 'presets.png'} (every preset, one scene, one seed)")
+    print(f"wrote {out / 'layers.png'} (the packages and what imports what)")
+
+
+def preset_grid(path: Path, image: torch.Tensor, seed: int) -> None:
+    """Every preset and mixture on the same scene, each drawn with the same seed, titled."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    basic = ["none", "light", "rainkitti", "heavy"]  # the paper's ladder first, then mixtures
+    names = basic + sorted(set(preset_names()) - set(basic))
+    rows = (len(names) + 1) // 2
+    figure, axes = plt.subplots(rows, 2, figsize=(12, 1.9 * rows))
+    height, width = image.shape[-2:]
+    for axis, name in zip(axes.flat, names, strict=False):
+        generator = torch.Generator().manual_seed(seed)
+        rainy = RF.rcflane(image, sample_preset(name, 1, height, width, generator=generator))
+        axis.imshow(rainy[0].permute(1, 2, 0).numpy())
+        axis.set_title(name, fontsize=10)
+    for axis in axes.flat:
+        axis.axis("off")
+    figure.tight_layout()
+    figure.savefig(path, dpi=80)
+    plt.close(figure)
+
+
+def layering_figure(path: Path) -> None:
+    """The import layers: each box imports only the boxes below it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    layers = [
+        ("examples/, experiments/, benchmarks/", "command lines, schedules, probes, speed"),
+        ("depth", "LapDepth, KPNDepth, Eigen metrics, LaneScenes, KITTI, depth trainer"),
+        ("kpn", "pixel_filter, KPN, DLKPN, baselines, zoo, engine (shared trainer), textures"),
+        ("rainaug", "RCFLane ops, RCFLaneAug, presets, seeds"),
+        ("torch, kornia, numpy", "the only runtime dependencies"),
+    ]
+    figure, axis = plt.subplots(figsize=(8, 4.6))
+    for i, (name, what) in enumerate(layers):
+        y = len(layers) - 1 - i
+        axis.add_patch(plt.Rectangle((0, y), 10, 0.7, facecolor="#e8eef7", edgecolor="#33507a"))
+        axis.text(0.3, y + 0.42, name, fontsize=11, weight="bold", va="center")
+        axis.text(0.3, y + 0.17, what, fontsize=8.5, va="center", color="#333333")
+        if y > 0:
+            axis.annotate("", (5, y - 0.3), (5, y), arrowprops={"arrowstyle": "->"})
+    axis.set_xlim(-0.2, 10.2)
+    axis.set_ylim(-0.2, len(layers))
+    axis.axis("off")
+    axis.set_title("each layer imports only the layers below it", fontsize=10)
+    figure.tight_layout()
+    figure.savefig(path, dpi=90)
+    plt.close(figure)
 
 
 def _tile(images: torch.Tensor) -> torch.Tensor:

@@ -30,10 +30,10 @@ from kornia.io import ImageLoadType, load_image, write_image
 
 import kpn
 from kpn.engine import CheckpointError
-from kpn.evaluation import load_restorer
 from kpn.export import ExportError, export_onnx
 from kpn.inference import check_tiling, restore
 from kpn.models import DLKPN
+from kpn.zoo import load_restorer
 
 SUFFIXES = (".png", ".jpg", ".jpeg")
 

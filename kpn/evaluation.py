@@ -1,17 +1,11 @@
-"""The paper's Table 1/3 columns for restorers: SSIM, PSNR and milliseconds per image."""
+"""The held-out protocol for restorers: fixed scenes, fixed rain, SSIM and PSNR (Table 1/3)."""
 
 from __future__ import annotations
-
-import time
-from pathlib import Path
 
 import torch
 from torch import Tensor, nn
 
-import kpn
-from kpn.engine import load_checkpoint, load_model
 from kpn.metrics import psnr, ssim
-from kpn.pretrained import card, card_source, load_pretrained
 from rainaug import sample_preset
 from rainaug.functional import rcflane
 
@@ -58,54 +52,6 @@ def held_out_rain(
     return rcflane(clean, params, depth=depth, return_layers=return_layers)
 
 
-def load_restorer(path: str | Path, device: torch.device | str = "cpu") -> nn.Module:
-    """A restorer in eval mode from a checkpoint, ``pretrained:NAME`` or a card.
-
-    ``pretrained:NAME`` is the shipped weights; a weight card ``FOLDER/NAME.json`` loads the
-    weights beside it (a candidate's), SHA-256 checked like the shipped ones.
-    """
-    source = card_source(path)
-    if source is not None:
-        name, folder = source
-        record = card(name, folder)
-        model = kpn.MODELS.create(record["model"], **record.get("model_kwargs", {}))
-        return load_pretrained(model, name, folder).to(device).eval()
-    return load_model(load_checkpoint(path), kpn.MODELS).to(device).eval()
-
-
-@torch.no_grad()
-def ms_per_image(
-    model: nn.Module,
-    size: tuple[int, int] = KITTI_EVAL_SIZE,
-    device: torch.device | str = "cpu",
-    repeats: int = 3,
-    image: Tensor | None = None,
-    warmup: bool = True,
-) -> float:
-    """Best-of-``repeats`` inference time of one image, in milliseconds.
-
-    ``image`` (``(1, 3, H, W)``) is timed when given: adaptive models decide on the content, so
-    time them on a real (rainy) image; otherwise a random ``size`` image. ``warmup=False``
-    skips the untimed first call (for models that take seconds per image, where its one-time
-    costs are lost in the noise and the call itself is what a run cannot afford).
-    """
-    x = torch.rand(1, 3, *size, device=device) if image is None else image.to(device)
-    sync = torch.cuda.synchronize if torch.device(device).type == "cuda" else (lambda: None)
-    return best_ms(lambda: (model(x), sync()), repeats, warmup)
-
-
-def best_ms(run, repeats: int = 3, warmup: bool = True) -> float:
-    """Best-of-``repeats`` wall-clock time of ``run()`` in ms, after one warm-up call."""
-    if warmup:
-        run()
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        best = min(best, time.perf_counter() - start)
-    return 1e3 * best
-
-
 @torch.no_grad()
 def quality(
     model: nn.Module | None,
@@ -142,33 +88,3 @@ def streak_mask(rain_layer: Tensor, level: float = STREAK_LEVEL) -> Tensor:
         [[[[False, False, True]]]]
     """
     return rain_layer >= level
-
-
-TABLE_HEADER = "| method | SSIM | PSNR (dB) | ms / 1238×374 image |\n|---|---:|---:|---:|"
-
-
-def format_table(rows: list[dict[str, object]]) -> str:
-    """A markdown table: method | SSIM | PSNR | [streaks | rest] | [clean PSNR] | ms.
-
-    ``–`` where a row has no value. The clean column appears when any row has ``clean_psnr``:
-    what the restorer does to clean input, which a restorer in front of a depth network must
-    leave alone; the streak columns when any row has ``psnr_streaks`` (see :func:`quality`).
-    """
-    columns = [("SSIM", "ssim", 3), ("PSNR (dB)", "psnr", 2)]
-    if any("psnr_streaks" in row for row in rows):
-        columns += [("on streaks (dB)", "psnr_streaks", 2), ("elsewhere (dB)", "psnr_rest", 2)]
-    if any("clean_psnr" in row for row in rows):
-        columns.append(("clean → restored PSNR (dB)", "clean_psnr", 2))
-    columns.append(("ms / 1238×374 image", "ms", 1))
-    lines = [
-        "| method | " + " | ".join(title for title, _, _ in columns) + " |",
-        "|---|" + "---:|" * len(columns),
-    ]
-    for row in rows:
-        cells = [str(row["method"])] + [_number(row.get(key), n) for _, key, n in columns]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def _number(value: object, digits: int) -> str:
-    return f"{value:.{digits}f}" if isinstance(value, float) else "–"

@@ -1,18 +1,15 @@
-"""Shipped restorer weights: fp16 state dicts in ``kpn/weights`` with their provenance.
+"""Shipped restorer weights: fp16 state dicts in ``kpn/weights`` with their weight cards.
 
-Beside each ``NAME.pt`` lies ``NAME.json``: the training config and command, the step count,
-the held-out metrics and the file's SHA-256, which is checked on every load.
-
-    python -m kpn.pretrained RUN/checkpoints/ckpt_00002500.pt dlkpn_t --metrics M.json \
-        [--threshold T]
+Beside each ``NAME.pt`` lies ``NAME.json``: the training config, the step count, the held-out
+metrics, any calibration (DLKPN's adaptive threshold) and the file's SHA-256, which is checked
+on every load. :func:`kpn.create_model` is how a user loads them; :mod:`kpn.shipping` writes
+them.
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +72,16 @@ def without_absent_gate(model: nn.Module, state: dict[str, torch.Tensor]) -> dic
     return {k: v for k, v in state.items() if not k.startswith("gate.")}
 
 
+def apply_calibration(model: nn.Module, record: dict[str, Any], overrides: dict) -> None:
+    """Set the card's calibrated settings on ``model`` (a DLKPN's adaptive ``threshold``).
+
+    Calibration is a setting, not an architecture: ``overrides`` the caller gave win.
+    """
+    for key, value in record.get("calibration", {}).items():
+        if key not in overrides:
+            setattr(model, key, value)
+
+
 def card_source(spec: str | Path) -> tuple[str, Path] | None:
     """``(name, folder)`` of weights named by their card, or None (a trainer checkpoint).
 
@@ -99,46 +106,6 @@ def pretrained_state(name: str, folder: Path = WEIGHTS_DIR) -> dict[str, torch.T
             f"got {got})"
         )
     return torch.load(path, map_location="cpu", weights_only=True)
-
-
-def export(
-    checkpoint: str | Path,
-    name: str,
-    metrics: dict,
-    folder: Path = WEIGHTS_DIR,
-    model_kwargs: dict | None = None,
-) -> Path:
-    """Write a trainer checkpoint's weights as fp16 ``folder/name.pt`` and its card ``name.json``.
-
-    The card records the training config, the step, the run's held-out evaluations up to that
-    step (``history``, from ``OUT/log.jsonl``), the given ``metrics`` and the SHA-256 of the
-    weight file. ``model_kwargs`` are added to the checkpoint's (e.g. a calibrated adaptive
-    ``threshold``). Both files are written atomically.
-    """
-    state = load_checkpoint(checkpoint)
-    if state.get("model") != name:
-        raise ValueError(f"name: the checkpoint holds {state.get('model')!r}, not {name!r}")
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    half = {k: v.half() if v.is_floating_point() else v for k, v in state["state_dict"].items()}
-    path = folder / f"{name}.pt"
-    _atomic(path, lambda tmp: torch.save(half, tmp))
-    log = Path(checkpoint).parent.parent / "log.jsonl"  # the trainer's layout: OUT/checkpoints/
-    history = [r for r in _jsonl(log) if "eval_psnr_of" in r and r["step"] <= state["step"]]
-    record = {
-        "model": name,
-        "steps_before": _steps_before(state.get("config", {})),
-        "history": history,
-        "model_kwargs": state.get("model_kwargs", {}) | (model_kwargs or {}),
-        "step": int(state["step"]),
-        "config": state.get("config", {}),
-        "metrics": metrics,
-        "dtype": "float16",
-        "sha256": sha256(path),
-    }
-    text = json.dumps(record, indent=2, sort_keys=True) + "\n"
-    _atomic(folder / f"{name}.json", lambda tmp: Path(tmp).write_text(text))
-    return path
 
 
 def _steps_before(config: dict) -> int:
@@ -174,32 +141,3 @@ def total_steps(name: str, folder: Path = WEIGHTS_DIR) -> int:
     record = card(name, folder)
     own = 0 if record.get("config", {}).get("gate_only") else int(record["step"])
     return own + max(int(record.get("steps_before", 0)), 0)
-
-
-def _jsonl(path: Path) -> list[dict[str, Any]]:
-    if not path.is_file():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-
-
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    write(tmp)
-    os.replace(tmp, path)
-
-
-def main() -> None:
-    """``python -m kpn.pretrained CKPT NAME [--metrics FILE]``."""
-    parser = argparse.ArgumentParser(description="Ship a restorer checkpoint's weights.")
-    parser.add_argument("checkpoint")
-    parser.add_argument("name")
-    parser.add_argument("--metrics", help="a JSON file of held-out metrics for the card")
-    parser.add_argument("--threshold", type=float, help="DLKPN's calibrated adaptive threshold")
-    args = parser.parse_args()
-    metrics = json.loads(Path(args.metrics).read_text()) if args.metrics else {}
-    extra = {} if args.threshold is None else {"threshold": args.threshold}
-    print(export(args.checkpoint, args.name, metrics, model_kwargs=extra))
-
-
-if __name__ == "__main__":
-    main()

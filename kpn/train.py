@@ -7,7 +7,6 @@ on a fixed held-out set (fixed scenes, fixed rain seeds), logs, draws figures an
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -15,35 +14,30 @@ from typing import Any
 import torch
 import torch.nn.functional as F
 from kornia.augmentation import ColorJitter
-from kornia.io import ImageLoadType, load_image
 from torch import Tensor, nn
 from torch.optim.lr_scheduler import CosineAnnealingLR
-from torch.utils.data import Dataset
 
 import kpn
+from kpn.data import ImageFolderCrops, Sources, clean_batches, source_factory, split_share
 from kpn.engine import (
     Distributed,
-    StepLoader,
-    StepScenes,
     fused_optimizer_options,
     load_checkpoint,
     unwrapped,
 )
 from kpn.engine.skeleton import Task, TrainConfig, fit
-from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes, load_restorer
+from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes
 from kpn.losses import restoration_loss
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
 from kpn.pretrained import card, card_source, pretrained_state, without_absent_gate
-from kpn.textures import DeadLeaves
 from kpn.viz import write_grid
+from kpn.zoo import load_restorer
 from rainaug import RCFLaneAug, RCFLaneParams
 from rainaug.functional import rcflane
 
-SCENE_POOL = 1_000_000
 # kornia ColorJitter ranges at color_jitter=1: brightness, contrast, saturation factors, hue shift.
 CLEAN_JITTER = {"brightness": 0.25, "contrast": 0.5, "saturation": 0.7, "hue": 0.05}
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
 
 @dataclass
@@ -79,8 +73,10 @@ class RestorerTrainConfig(TrainConfig):
     # that the streaks, a small share of the image, carry more of the loss.
     streak_weight: float = 0.0
     # Weight of the rain gate's classification loss (binary cross-entropy of DLKPN(gate=True)'s
-    # logit against "this sample was rained"), added to the recipe's loss; 0: no such term.
-    gate_weight: float = 0.0
+    # logit against "this sample was rained"), added to the recipe's loss. None: 1 for a model
+    # with a gate (trained by the restoration loss alone, a fresh gate learns to shut and the
+    # output stays the input), 0 for one without.
+    gate_weight: float | None = None
     # Train only the gate: the restorer keeps the weights it was built with (``init``), so a
     # gate can be fitted to shipped weights without changing what they restore.
     gate_only: bool = False
@@ -106,113 +102,11 @@ class RestorerTrainConfig(TrainConfig):
         return cls(**(base | {"ckpt_every": 200, "eval_size": 8} | overrides))
 
 
-class ImageFolderCrops(Dataset):
-    """Random crops of the PNG/JPEG images under a folder (recursive), as clean ``(3, h, w)``."""
-
-    def __init__(self, root: str | Path, crop: tuple[int, int]) -> None:
-        root = Path(root)
-        self.files = sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
-        if not self.files:
-            raise ValueError(f"data: no PNG/JPEG image under {root}")
-        self.crop = crop
-
-    def __len__(self) -> int:
-        return len(self.files)
-
-    def __getitem__(self, index: int) -> Tensor:
-        image = load_image(self.files[index], ImageLoadType.RGB32)
-        height, width = self.crop
-        if image.shape[-2] < height or image.shape[-1] < width:
-            raise ValueError(f"{self.files[index]}: smaller than the crop {self.crop}")
-        top = int(torch.randint(0, image.shape[-2] - height + 1, ()))
-        left = int(torch.randint(0, image.shape[-1] - width + 1, ()))
-        return image[:, top : top + height, left : left + width].contiguous()
-
-
-SceneFactory = Callable[[int, tuple[int, int], int], Any]  # (length, size, seed) -> scenes
-Sources = SceneFactory | Mapping[str, SceneFactory] | None
-
-
-def clean_batches(config: RestorerTrainConfig, dist: Distributed, sources: Sources):
-    """The training source named by ``config.data``: one name, or several joined by ``+``.
-
-    Each name is ``folder:PATH``, ``deadleaves`` (:class:`kpn.textures.DeadLeaves`, built in)
-    or a key of ``sources`` (e.g. ``{"scenes": LaneScenes}``; a bare factory counts as
-    ``"scenes"``), optionally weighted as
-    ``N*name``. Several sources share every batch in proportion to their weights (e.g.
-    ``3*scenes+deadleaves``: three quarters scenes); the batch must divide evenly.
-    """
-    names, shares = zip(*(_share(part) for part in config.data.split("+")), strict=True)
-    if config.batch % sum(shares):
-        raise ValueError(
-            f"batch: expected a multiple of the {sum(shares)} shares of {config.data!r}, "
-            f"got {config.batch}"
-        )
-    sizes = [share * config.batch // sum(shares) for share in shares]
-    parts = [
-        _source(name, size, k, config, dist, sources)
-        for k, (name, size) in enumerate(zip(names, sizes, strict=True))
-    ]
-    return parts[0] if len(parts) == 1 else _Concatenated(parts)
-
-
-def _share(part: str) -> tuple[str, int]:
-    """``"3*scenes"`` -> ``("scenes", 3)``; ``"scenes"`` -> ``("scenes", 1)``."""
-    count, star, name = part.partition("*")
-    if not star:
-        return part, 1
-    if not count.isdigit() or int(count) < 1:
-        raise ValueError(f"data: expected N*SOURCE with N >= 1, got {part!r}")
-    return name, int(count)
-
-
-def _source(name: str, batch: int, k: int, config, dist: Distributed, sources: Sources):
-    if name.startswith("folder:"):
-        dataset = ImageFolderCrops(name.removeprefix("folder:"), tuple(config.crop))
-        return StepLoader(dataset, batch, config.seed + k, dist, config.workers)
-    factory = _factory(name, sources)
-    scenes = factory(SCENE_POOL, tuple(config.crop), config.seed + k)
-    return _ImagesOnly(StepScenes(scenes, batch, dist))
-
-
-BUILTIN_SOURCES: dict[str, SceneFactory] = {"deadleaves": DeadLeaves}
-
-
-def _factory(name: str, sources: Sources) -> SceneFactory:
-    known = BUILTIN_SOURCES | ({"scenes": sources} if callable(sources) else dict(sources or {}))
-    if name not in known:
-        raise ValueError(
-            f"data: expected 'folder:PATH' or a source in {sorted(known)} (joined by '+'), "
-            f"got {name!r}; pass scene factories such as depth.data.LaneScenes as sources"
-        )
-    return known[name]
-
-
-class _ImagesOnly:
-    """Keep the images of (image, depth, ...) scene batches: restorers need clean images only."""
-
-    def __init__(self, source: StepScenes) -> None:
-        self.source = source
-
-    def get(self, step: int) -> tuple[Tensor]:
-        return self.source.get(step)[:1]
-
-
-class _Concatenated:
-    """One batch from several sources, concatenated along the batch."""
-
-    def __init__(self, parts: list) -> None:
-        self.parts = parts
-
-    def get(self, step: int) -> tuple[Tensor]:
-        return (torch.cat([part.get(step)[0] for part in self.parts]),)
-
-
 def held_out_set(
     config: RestorerTrainConfig, device: torch.device, sources: Sources = None
 ) -> dict[str, Tensor]:
     """Fixed clean images of the first data source, their fixed rain and RCFLane's layers."""
-    first = _share(config.data.split("+")[0])[0]
+    first = split_share(config.data.split("+")[0])[0]
     if first.startswith("folder:"):
         dataset = ImageFolderCrops(first.removeprefix("folder:"), tuple(config.crop))
         with torch.random.fork_rng(devices=[]):  # fixed crops; the training RNG is left alone
@@ -220,7 +114,7 @@ def held_out_set(
             clean = torch.stack([dataset[i % len(dataset)] for i in range(config.eval_size)])
         clean = clean.to(device)
     else:
-        factory = _factory(first, sources)
+        factory = source_factory(first, sources)
         size, count = tuple(config.crop), config.eval_size
         clean = held_out_scenes(factory, count, size, config.seed, device)[0]
     return held_out_rain(clean, config.rain, return_layers=True) | {"clean": clean}
@@ -282,7 +176,7 @@ class RestorerTask(Task):
     def __init__(self, config: RestorerTrainConfig, sources: Sources = None) -> None:
         if config.streak_weight < 0:
             raise ValueError(f"streak_weight: expected >= 0, got {config.streak_weight}")
-        if config.gate_weight < 0:
+        if config.gate_weight is not None and config.gate_weight < 0:
             raise ValueError(f"gate_weight: expected >= 0, got {config.gate_weight}")
         if config.gate_only and config.train_only:
             raise ValueError(f"gate_only and train_only={config.train_only}: give one of them")
@@ -298,7 +192,8 @@ class RestorerTask(Task):
         model = kpn.create_model(config.model, **config.model_kwargs)
         fresh = _initialise(model, config)
         gated = getattr(model, "gate", None) is not None
-        if (config.gate_weight > 0 or config.gate_only) and not gated:
+        self.gate_weight = float(gated) if config.gate_weight is None else config.gate_weight
+        if (self.gate_weight > 0 or config.gate_only) and not gated:
             raise ValueError(
                 f"gate_weight/gate_only: {config.model} has no rain gate; pass "
                 'model_kwargs {"gate": true} (DLKPN only)'
@@ -333,17 +228,17 @@ class RestorerTask(Task):
         if self.jitter is not None and jitter_kept is None:
             with torch.no_grad():
                 clean = self.jitter(clean)
-        with_layers = config.stage_targets or config.streak_weight > 0 or config.gate_weight > 0
+        with_layers = config.stage_targets or config.streak_weight > 0 or self.gate_weight > 0
         rainy, clean, layers = _rain(self.rain, clean, with_layers, jitter_kept)
         stages = forward_stages(forward, rainy, dual=self.dual)
         layer1_target = layers["o1"] if config.stage_targets else None
         weight = 1 + config.streak_weight * layers["rain"] if config.streak_weight > 0 else None
         images = {k: v for k, v in stages.items() if k in ("om", "of")}
         loss = self.recipe.loss(images, clean, layer1_target, weight)
-        if config.gate_weight > 0:
+        if self.gate_weight > 0:
             label = layers["rained"].to(stages["gate_logit"].dtype)
             gate_loss = F.binary_cross_entropy_with_logits(stages["gate_logit"], label)
-            loss = loss + config.gate_weight * gate_loss
+            loss = loss + self.gate_weight * gate_loss
         if self.teacher is not None:
             with torch.no_grad():
                 taught = self.teacher(rainy)

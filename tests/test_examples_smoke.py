@@ -7,7 +7,7 @@ from pathlib import Path
 
 import kpn
 from kpn.engine import model_state, save_checkpoint
-from kpn.pretrained import export
+from kpn.shipping import export
 
 ROOT = Path(__file__).resolve().parents[1]
 

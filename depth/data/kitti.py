@@ -85,7 +85,12 @@ class KITTIDepth(Dataset):
     """
 
     def __init__(
-        self, raw_root, gt_root, split_file, mode: str = "train", crop: tuple[int, int] = TRAIN_CROP
+        self,
+        raw_root: str | Path,
+        gt_root: str | Path,
+        split_file: str | Path,
+        mode: str = "train",
+        crop: tuple[int, int] = TRAIN_CROP,
     ):
         if mode not in ("train", "eval"):
             raise ValueError(f"mode: expected 'train' or 'eval', got {mode!r}")

@@ -146,7 +146,7 @@ class ResNetEncoder(nn.Module):
             import timm
         except ImportError as error:
             raise ImportError(
-                "pretrained=True loads ImageNet weights through timm: pip install timm "
+                "encoder_pretrained=True loads ImageNet weights through timm: pip install timm "
                 "(the weights are downloaded on first use)"
             ) from error
         self.load_imagenet_state(timm.create_model(self.timm_name, pretrained=True).state_dict())

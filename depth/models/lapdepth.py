@@ -17,7 +17,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from depth.models.encoders import ResNetEncoder, norm_factory
-from kpn.models import pad_to_multiple
+from depth.zoo import MODELS
+from kpn.blocks import pad_to_multiple
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -196,3 +197,24 @@ class LapDepth(nn.Module):
         _, res1 = self.level1(feature, None, res2, lap1)
         depth = res1 + _up2(res2 + _up2(res3 + _up2(res4 + _up2(coarse))))
         return (torch.sigmoid(depth) * self.max_depth)[..., :height, :width]
+
+
+# name: (encoder, norm). lapdepth_rx101 is the paper's backbone.
+_VARIANTS = {
+    "lapdepth_r18": ("resnet18", "bn"),
+    "lapdepth_r34": ("resnet34", "bn"),
+    "lapdepth_r50": ("resnet50", "bn"),
+    "lapdepth_r50_gn": ("resnet50", "gn"),
+    "lapdepth_rx50": ("resnext50", "bn"),
+    "lapdepth_rx101": ("resnext101", "bn"),
+}
+
+
+def _register(name: str, encoder: str, norm: str) -> None:
+    @MODELS.register(name)
+    def factory(max_depth: float = 80.0, encoder_pretrained: bool = False) -> LapDepth:
+        return LapDepth(encoder, norm=norm, max_depth=max_depth, pretrained=encoder_pretrained)
+
+
+for _name, (_encoder, _norm) in _VARIANTS.items():
+    _register(_name, _encoder, _norm)

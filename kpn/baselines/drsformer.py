@@ -10,9 +10,14 @@ defaults are the paper's (dim 48, blocks [4, 6, 6, 8], heads [1, 2, 4, 8], expan
 
 from __future__ import annotations
 
+from functools import partial
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
+
+from kpn import recipes
+from kpn.zoo import register_model
 
 TOP_K_RATIOS = (1 / 2, 2 / 3, 3 / 4, 4 / 5)
 LEVELS = 4  # three 2x down-samplings: inputs are padded to a multiple of 8
@@ -246,3 +251,11 @@ class DRSformer(nn.Module):
         features = self.decoders[0](torch.cat([self.ups[0](features), skips[0]], dim=1))
         out = (self.output(self.compensate_out(features)) + padded)[..., :height, :width]
         return out if self.training else out.clamp(0, 1)
+
+
+register_model("drsformer", DRSformer, recipes.DRSFORMER)  # the authors' size, 33.66M parameters
+register_model(  # narrow and shallow, for CPU runs (1.42M)
+    "drsformer_t",
+    partial(DRSformer, dim=16, blocks=(1, 1, 1, 2), heads=(1, 1, 2, 2)),
+    recipes.DRSFORMER,
+)

@@ -10,12 +10,16 @@ keys onto ours.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import partial
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from kpn.engine import CheckpointError, channels_last_on_cpu
+from kpn import recipes
+from kpn.blocks import channels_last_on_cpu
+from kpn.engine import CheckpointError
+from kpn.zoo import register_model
 
 GATES = "ifgo"  # ConvLSTM gates: input, forget, candidate, output (the official order)
 
@@ -152,3 +156,11 @@ def _variant(model: PReNet) -> str:
 
 def _shape(x: object) -> object:
     return tuple(x.shape) if isinstance(x, Tensor) else type(x).__name__
+
+
+# Ren et al.'s four variants, with their official parameter counts (168,963 / 95,107 / 94,979 /
+# 21,123): PReNet, PRN (no recurrence), and their _r versions with the residual blocks shared.
+register_model("prenet", PReNet, recipes.PRENET)
+register_model("prn", partial(PReNet, recurrent=False), recipes.PRENET)
+register_model("prenet_r", partial(PReNet, shared_blocks=True), recipes.PRENET)
+register_model("prn_r", partial(PReNet, recurrent=False, shared_blocks=True), recipes.PRENET)

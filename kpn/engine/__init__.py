@@ -29,7 +29,6 @@ from kpn.engine.loop import LoopSettings, StopRequest, run_loop, weight_fingerpr
 from kpn.engine.precision import (
     AMP_MODES,
     Precision,
-    channels_last_on_cpu,
     fused_optimizer_options,
     prepare_model,
     unwrapped,
@@ -54,7 +53,6 @@ __all__ = [
     "TrainConfig",
     "add_training_arguments",
     "capture_rng",
-    "channels_last_on_cpu",
     "config_from_args",
     "fit",
     "fused_optimizer_options",

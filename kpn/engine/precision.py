@@ -71,27 +71,6 @@ class Precision:
         self.scaler.update()
 
 
-def channels_last_on_cpu(x: Tensor) -> Tensor:
-    """``x`` in the channels-last memory layout when it is on the CPU; as it is elsewhere.
-
-    oneDNN's CPU convolutions at the restorers' narrow widths run 2-5x faster channels-last (a
-    16-channel 3x3 conv at 384x1248: 59 ms NCHW, 12 ms NHWC, on the 2-core EPYC), and each conv
-    after this one follows its input's layout: the models call it on their first conv's input.
-    KPN and DLKPN inference got 1.15-1.33x faster, PReNet's 1.5x; training steps neither gain
-    nor lose (README, restorer speed). On a GPU the layout is the user's choice
-    (``--channels-last``).
-
-    Shape:
-        - Input: any ``(B, C, H, W)``; Output: the same shape and values.
-
-    Example:
-        >>> x = channels_last_on_cpu(torch.rand(1, 3, 4, 4))
-        >>> x.is_contiguous(memory_format=torch.channels_last)
-        True
-    """
-    return x.contiguous(memory_format=torch.channels_last) if x.device.type == "cpu" else x
-
-
 def prepare_model(model: nn.Module, channels_last: bool) -> nn.Module:
     """Move ``model`` to the channels-last memory layout when asked (in place)."""
     return model.to(memory_format=torch.channels_last) if channels_last else model

@@ -9,6 +9,10 @@ import torch
 from kpn.engine.distributed import Distributed
 from rainaug.seeds import derive_seed
 
+# Procedural training scenes are drawn from this many indices of a seed: far more than any run
+# reads, so no training scene repeats (held-out scenes use another seed family).
+SCENE_POOL = 1_000_000
+
 
 class StepLoader:
     """Batches of a map-style dataset addressed by step, resumable at the exact batch.

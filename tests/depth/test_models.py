@@ -53,7 +53,7 @@ def test_pretrained_without_timm_is_a_clear_error(monkeypatch):
 
     monkeypatch.setattr(builtins, "__import__", no_timm)
     with pytest.raises(ImportError, match="pip install timm"):
-        create_model("lapdepth_r18", pretrained=True)
+        create_model("lapdepth_r18", encoder_pretrained=True)
 
 
 def test_weight_standardisation():

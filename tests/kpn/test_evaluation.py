@@ -4,8 +4,10 @@ import pytest
 import torch
 from torch import nn
 
-from kpn.evaluation import best_ms, format_table, held_out_rain, quality, streak_mask
+from kpn.evaluation import held_out_rain, quality, streak_mask
 from kpn.metrics import psnr
+from kpn.tables import format_table
+from kpn.timing import best_ms
 
 
 def test_quality_splits_the_psnr_into_streak_pixels_and_the_rest():

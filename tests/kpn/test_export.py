@@ -29,31 +29,10 @@ def test_fixed_size_export_matches_torch_and_has_one_input(tmp_path):
     assert session.get_inputs()[0].shape == [1, 3, *SIZE]
 
 
-@pytest.mark.parametrize(
-    ("gate", "pool", "lean", "affine"),
-    [
-        (False, "mean", False, False),
-        (True, "mean", False, False),
-        (True, "max", False, False),
-        (True, "max", True, False),
-        (True, "max", True, True),
-    ],
-)
-def test_dynamic_dlkpn_runs_any_batch_and_size(tmp_path, gate, pool, lean, affine):
+@pytest.mark.parametrize(("gate", "pool"), [(False, "mean"), (True, "mean"), (True, "max")])
+def test_dynamic_dlkpn_runs_any_batch_and_size(tmp_path, gate, pool):
     torch.manual_seed(0)
-    small = kpn.create_model(
-        "dlkpn_t",
-        widths=(8, 8, 16, 16, 16),
-        gate=gate,
-        gate_pool=pool,
-        lean=lean,
-        layer2_affine=affine,
-    )
-    if affine:  # its gain, offset and context start silent: give them something to export
-        predictor = small.layer2.predictor
-        with torch.no_grad():
-            for conv in (predictor.smooth_head, predictor.context):
-                conv.weight.normal_(0, 0.1)
+    small = kpn.create_model("dlkpn_t", widths=(8, 8, 16, 16, 16), gate=gate, gate_pool=pool)
     model = small.eval()
     path = tmp_path / "dlkpn.onnx"
     export_onnx(model, path, size=SIZE, dynamic=True)

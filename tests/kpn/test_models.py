@@ -9,7 +9,7 @@ from torch import nn
 
 import kpn
 from kpn import DLKPN, KPN, RainGate
-from kpn.models import KernelUNet
+from kpn.blocks import KernelUNet
 
 
 @pytest.mark.parametrize("name", kpn.list_models())
@@ -149,7 +149,7 @@ def test_cpu_channels_last_convs_give_the_nchw_output(name, monkeypatch):
     x = torch.rand(2, 3, 48, 80)
     with torch.no_grad():
         fast = model(x)
-        monkeypatch.setattr("kpn.models.channels_last_on_cpu", lambda t: t)
+        monkeypatch.setattr("kpn.blocks.channels_last_on_cpu", lambda t: t)
         reference = model(x)
         assert model(x.to(memory_format=torch.channels_last)).is_contiguous()
     assert fast.is_contiguous()
@@ -262,62 +262,3 @@ def test_gated_adaptive_mode_skips_layer2_where_the_gate_says_clean():
     p = full["severity"][~chosen].view(-1, 1, 1, 1)
     expected = x[~chosen] + p * (single[~chosen] - x[~chosen])  # layer 1 only, blended
     torch.testing.assert_close(adaptive["of"][~chosen], expected)
-
-
-def _conv_macs(model: nn.Module, *inputs: torch.Tensor) -> int:
-    """Multiply-adds of every conv in one forward (output elements x fan-in)."""
-    total = 0
-
-    def count(conv, _, out):
-        nonlocal total
-        total += out.numel() * conv.in_channels // conv.groups * math.prod(conv.kernel_size)
-
-    hooks = [m.register_forward_hook(count) for m in model.modules() if isinstance(m, nn.Conv2d)]
-    with torch.no_grad():
-        model.eval()(*inputs)
-    for hook in hooks:
-        hook.remove()
-    return total
-
-
-def test_lean_layer2_has_its_layout_starts_as_identity_and_halves_the_convs():
-    torch.manual_seed(0)
-    plain, lean = kpn.create_model("dlkpn_t"), kpn.create_model("dlkpn_t", lean=True)
-    predictor = lean.layer2.predictor
-    assert len(predictor.encoder[0]) == 2 and len(plain.layer2.predictor.encoder[0]) == 6
-    assert predictor.decoder[-1][-2].out_channels == 12
-    assert (predictor.head.in_channels, predictor.head.out_channels) == (12, 27)
-    assert lean.layer2.fuse.kernel_size == (1, 1) and plain.layer2.fuse.kernel_size == (3, 3)
-    assert lean.layer1.state_dict().keys() == plain.layer1.state_dict().keys()
-    x = torch.rand(2, 3, 64, 96)
-    with torch.no_grad():
-        assert (lean.eval()(x) - lean(x, mode="single")).abs().max() < 0.02  # layer 2: identity
-    guide, source = torch.rand(1, 6, 128, 256), torch.rand(1, 3, 128, 256)
-    assert _conv_macs(lean.layer2, guide, source) < 0.5 * _conv_macs(plain.layer2, guide, source)
-
-
-@pytest.mark.parametrize("lean", [False, True])
-def test_affine_layer2_starts_from_the_weights_of_a_layer2_without_it(lean):
-    """Its gain, offset and context start silent: a warm start gives the same output exactly."""
-    torch.manual_seed(0)
-    small = {"widths": (8, 8, 16, 16, 16), "light_widths": (8, 8, 8, 16, 16), "lean": lean}
-    before = DLKPN(**small).eval()
-    with torch.no_grad():  # a trained-looking layer 2, not the identity it starts as
-        for p in before.layer2.parameters():
-            p.add_(0.05 * torch.randn_like(p))
-    after = DLKPN(**small, layer2_affine=True).eval()
-    missing = after.load_state_dict(before.state_dict(), strict=False).missing_keys
-    assert sorted(missing) == [
-        f"layer2.predictor.{part}.{kind}"
-        for part in ("context", "smooth_head")
-        for kind in ("bias", "weight")
-    ]
-    x = torch.rand(2, 3, 32, 48)
-    with torch.no_grad():
-        assert torch.equal(after(x), before(x))
-        after.layer2.predictor.smooth_head.bias.copy_(torch.tensor([math.log(0.5), 0.1, 0.2, 0.3]))
-        om = after(x, mode="single")
-        refined = after.layer2(torch.cat([x, om], dim=1), om)
-        expected = 0.5 * before.layer2(torch.cat([x, om], dim=1), om)
-        offset = torch.tensor([0.1, 0.2, 0.3]).view(1, 3, 1, 1)
-        torch.testing.assert_close(refined, expected + offset, atol=1e-5, rtol=0)

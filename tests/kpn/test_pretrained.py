@@ -1,17 +1,17 @@
 """Shipped weights: export, SHA-256-checked load, clear errors, and what the shipped ones do."""
 
 import json
-from pathlib import Path
 
 import pytest
 import torch
 
 import kpn
 from depth.data import LaneScenes
+from kpn import load_restorer
 from kpn.engine import CheckpointError, model_state, save_checkpoint
-from kpn.evaluation import load_restorer
 from kpn.metrics import psnr
-from kpn.pretrained import available, card, export, load_pretrained
+from kpn.pretrained import available, card, load_pretrained
+from kpn.shipping import export
 from rainaug import RCFLaneAug
 
 SHIPPED = ("dlkpn_t", "kpn_t")
@@ -25,19 +25,44 @@ def write_checkpoint(folder, name="kpn_t", **kwargs):
 
 
 def test_export_then_load_roundtrip(tmp_path):
-    model, path = write_checkpoint(tmp_path / "run", "dlkpn_t", affine=False)
-    export(path, "dlkpn_t", {"psnr": 30.0}, folder=tmp_path / "weights")
+    model, path = write_checkpoint(tmp_path / "run", "dlkpn_t")
+    export(path, "dlkpn_t", {"psnr": 30.0}, tmp_path / "weights", calibration={"threshold": 0.3})
     record = card("dlkpn_t", tmp_path / "weights")
     assert record["step"] == 7 and record["metrics"] == {"psnr": 30.0}
-    assert record["model_kwargs"] == {"affine": False} and len(record["sha256"]) == 64
-    fresh = kpn.create_model("dlkpn_t", affine=False)
+    assert record["calibration"] == {"threshold": 0.3} and len(record["sha256"]) == 64
+    fresh = kpn.create_model("dlkpn_t")
     load_pretrained(fresh, "dlkpn_t", tmp_path / "weights")
     for (name, a), b in zip(model.state_dict().items(), fresh.state_dict().values(), strict=True):
         torch.testing.assert_close(b, a.half().float(), msg=name)  # fp16 on disk, float32 back
-    from_card = load_restorer(tmp_path / "weights" / "dlkpn_t.json")  # kwargs from the card
-    assert not from_card.training and not from_card.layer1.layer.affine
+    from_card = load_restorer(tmp_path / "weights" / "dlkpn_t.json")
+    assert not from_card.training and from_card.threshold == 0.3  # the card's calibration
     for name, value in fresh.state_dict().items():
         torch.testing.assert_close(from_card.state_dict()[name], value, msg=name)
+
+
+def test_a_name_fixes_the_architecture_weights_only_fill_it(tmp_path):
+    for name in SHIPPED:
+        built, shipped = kpn.create_model(name), kpn.create_model(name, pretrained=True)
+        assert type(built) is type(shipped)
+        assert list(built.state_dict()) == list(shipped.state_dict())
+        assert built.training and not shipped.training
+    _, path = write_checkpoint(tmp_path / "run", "kpn_t")
+    loaded = kpn.create_model("kpn_t", checkpoint=path)
+    assert list(loaded.state_dict()) == list(kpn.create_model("kpn_t").state_dict())
+    with pytest.raises(CheckpointError, match="holds 'kpn_t', not 'dlkpn_t'"):
+        kpn.create_model("dlkpn_t", checkpoint=path)
+    with pytest.raises(ValueError, match="pretrained, checkpoint"):
+        kpn.create_model("kpn_t", pretrained=True, checkpoint=path)
+
+
+def test_a_checkpoint_trained_with_other_settings_names_them(tmp_path):
+    _, path = write_checkpoint(tmp_path / "run", "dlkpn_t", gate=False)
+    with pytest.raises(CheckpointError, match=r"model_kwargs \{'gate': False\}"):
+        kpn.create_model("dlkpn_t", checkpoint=path)
+    assert kpn.create_model("dlkpn_t", checkpoint=path, gate=False).gate is None
+    assert load_restorer(path).gate is None  # a spec rebuilds what the checkpoint trained
+    with pytest.raises(ValueError, match="do not fit dlkpn_t as registered"):
+        export(path, "dlkpn_t", {}, folder=tmp_path / "weights")
 
 
 def test_a_changed_file_fails_its_hash(tmp_path):
@@ -76,22 +101,13 @@ def test_shipped_weights_load_and_leave_clean_input_nearly_alone(name):
     assert float(psnr(restored, clean)) >= 30.0
 
 
-@pytest.mark.parametrize("name", SHIPPED)
-def test_round7_candidate_is_committed_and_matches_its_card(name):
-    folder = Path(kpn.pretrained.__file__).parent / "weights" / "candidates" / "round7"
-    assert available(folder) == sorted(SHIPPED)
-    model = load_pretrained(kpn.create_model(name), name, folder)  # checks the SHA-256
-    assert card(name, folder)["step"] + card(name, folder)["steps_before"] == 6800
-    clean = LaneScenes(2, (96, 320), seed=4242).batch(range(2))[0]
-    with torch.no_grad():
-        assert float(psnr(model.eval()(clean), clean)) >= 30.0
-
-
 def test_the_shipped_restorers_trained_the_same_restorer_steps():
     from kpn.pretrained import total_steps
 
     assert total_steps("kpn_t") == total_steps("dlkpn_t") == 7400  # the gate's steps not counted
-    assert card("dlkpn_t")["config"]["gate_only"] and card("dlkpn_t")["model_kwargs"]["gate"]
+    assert (
+        card("dlkpn_t")["config"]["gate_only"] and card("dlkpn_t")["trained_model_kwargs"]["gate"]
+    )
 
 
 def test_shipped_dlkpn_gates_layer2_on_rain_only():
@@ -108,7 +124,8 @@ def test_shipped_dlkpn_gates_layer2_on_rain_only():
 
 def test_a_fine_tunes_card_counts_the_steps_it_started_from(tmp_path):
     from kpn.engine import model_state, save_checkpoint
-    from kpn.pretrained import export, total_steps
+    from kpn.pretrained import total_steps
+    from kpn.shipping import export
 
     model = kpn.create_model("kpn_t")
     first = save_checkpoint(tmp_path / "a", model_state(model) | {"step": 300, "config": {}})
@@ -120,9 +137,9 @@ def test_a_fine_tunes_card_counts_the_steps_it_started_from(tmp_path):
 def test_a_gate_only_run_adds_no_restorer_steps(tmp_path):
     from kpn.pretrained import total_steps
 
-    model = kpn.create_model("dlkpn_t")
+    model = kpn.create_model("dlkpn_t", gate=False)
     first = save_checkpoint(tmp_path / "a", model_state(model) | {"step": 300, "config": {}})
-    gated = kpn.create_model("dlkpn_t", gate=True)
+    gated = kpn.create_model("dlkpn_t")
     config = {"init": str(first), "gate_only": True}
     state = model_state(gated) | {"step": 80, "config": config}
     export(save_checkpoint(tmp_path / "b" / "checkpoints", state), "dlkpn_t", {}, tmp_path / "w")
@@ -131,8 +148,7 @@ def test_a_gate_only_run_adds_no_restorer_steps(tmp_path):
     state2 = model_state(gated) | {"step": 40, "config": {"init": str(again), "gate_only": True}}
     export(save_checkpoint(tmp_path / "d" / "checkpoints", state2), "dlkpn_t", {}, tmp_path / "w")
     assert total_steps("dlkpn_t", tmp_path / "w") == 300
-    assert card("dlkpn_t", tmp_path / "w")["model_kwargs"]["gate"] is True
-    loaded = load_pretrained(kpn.create_model("dlkpn_t", gate=True), "dlkpn_t", tmp_path / "w")
+    loaded = load_pretrained(kpn.create_model("dlkpn_t"), "dlkpn_t", tmp_path / "w")
     assert loaded.gate is not None
 
 
@@ -145,20 +161,3 @@ def test_the_shipped_gate_can_be_left_out():
         stages, restored = gated(x, return_stages=True), plain(x)
     p = torch.sigmoid(stages["gate_logit"]).view(-1, 1, 1, 1)
     torch.testing.assert_close(stages["of"], x + p * (restored - x))
-
-
-@pytest.mark.parametrize(
-    "round_", ["round11_lean", "round12_lean", "round14_lean_affine", "round14b_lean_affine"]
-)
-def test_lean_candidates_load_from_their_cards_with_a_lean_layer2(round_):
-    folder = Path(kpn.pretrained.__file__).parent / "weights" / "candidates" / round_
-    model = load_restorer(folder / "dlkpn_t.json")  # kwargs (lean, gate) from the card; SHA-256
-    assert model.layer2.fuse.kernel_size == (1, 1) and model.gate is not None
-    assert (model.layer2.predictor.smooth_head is not None) == round_.endswith("_affine")
-    assert card("dlkpn_t", folder)["config"]["train_only"] == ["layer2"]
-    for name, value in kpn.create_model("dlkpn_t", pretrained=True).state_dict().items():
-        if not name.startswith("layer2."):  # layer 1 and the gate: the shipped ones, frozen
-            torch.testing.assert_close(model.state_dict()[name], value, msg=name)
-    clean = LaneScenes(2, (188, 621), seed=4242).batch(range(2))[0]
-    with torch.no_grad():
-        assert float(psnr(model(clean), clean)) >= 30.0

@@ -36,6 +36,8 @@ def tiny(tmp_path, **overrides):
         clean_fraction=0.25,
         data="scenes",
     )
+    if overrides.get("model", "dlkpn_t").startswith("dlkpn"):  # ungated, as the schedule starts
+        base["model_kwargs"] = {"gate": False}
     return RestorerTrainConfig(**(base | overrides))
 
 
@@ -229,7 +231,7 @@ def test_gate_only_fits_the_gate_and_leaves_the_restorer_as_it_was(tmp_path):
     first = tmp_path / "first"
     train(tiny(first, steps=2, ckpt_every=2, eval_every=100), scene_factory=LaneScenes)
     source = first / "checkpoints" / "ckpt_00000002.pt"
-    gated = tiny(tmp_path / "gate", init=str(source), model_kwargs={"gate": True},
+    gated = tiny(tmp_path / "gate", init=str(source), model_kwargs={},
                  gate_only=True, gate_weight=1.0, steps=3, ckpt_every=3, eval_every=3,
                  clean_fraction=0.5)  # fmt: skip
     metrics = train(gated, scene_factory=LaneScenes)
@@ -266,12 +268,17 @@ def test_fine_tunes_start_from_the_shipped_dlkpn_with_or_without_its_gate(tmp_pa
 
 
 def test_fine_tunes_start_from_a_weight_card(tmp_path):
-    from kpn.pretrained import export, pretrained_state, total_steps
+    from kpn.pretrained import pretrained_state, total_steps
+    from kpn.shipping import export
 
-    train(tiny(tmp_path / "first", steps=2, ckpt_every=2, eval_every=100), scene_factory=LaneScenes)
+    gated = {"model_kwargs": {}}  # dlkpn_t as registered: only its weights ship under its name
+    first = tiny(tmp_path / "first", steps=2, ckpt_every=2, eval_every=100, **gated)
+    train(first, scene_factory=LaneScenes)
     folder = tmp_path / "candidate"
     export(tmp_path / "first" / "checkpoints" / "ckpt_00000002.pt", "dlkpn_t", {}, folder)
-    config = tiny(tmp_path / "tuned", init=str(folder / "dlkpn_t.json"), steps=1, ckpt_every=1)
+    config = tiny(
+        tmp_path / "tuned", init=str(folder / "dlkpn_t.json"), steps=1, ckpt_every=1, **gated
+    )
     dist = CPU
     model, card_state = (
         RestorerTask(config, LaneScenes).build(dist),
@@ -290,20 +297,18 @@ def test_train_only_layer2_behind_a_kept_layer1_with_a_new_layer2(tmp_path):
     first = tmp_path / "first"
     train(tiny(first, steps=2, ckpt_every=2, eval_every=100), scene_factory=LaneScenes)
     source = first / "checkpoints" / "ckpt_00000002.pt"
-    lean = tiny(tmp_path / "lean", init=str(source), init_matching=True,
-                model_kwargs={"lean": True}, train_only=("layer2",),
-                steps=3, ckpt_every=3, eval_every=3)  # fmt: skip
-    train(lean, scene_factory=LaneScenes)
+    wider = {"gate": False, "light_widths": (8, 8, 16, 32, 48)}  # a layer 2 of another shape
+    new = tiny(tmp_path / "new", init=str(source), init_matching=True, model_kwargs=wider,
+               train_only=("layer2",), steps=3, ckpt_every=3, eval_every=3)  # fmt: skip
+    train(new, scene_factory=LaneScenes)
     before = load_checkpoint(source)["state_dict"]
-    after = load_checkpoint(tmp_path / "lean" / "checkpoints" / "ckpt_00000003.pt")["state_dict"]
+    after = load_checkpoint(tmp_path / "new" / "checkpoints" / "ckpt_00000003.pt")["state_dict"]
     for name, value in after.items():
         if name.startswith("layer1."):
             torch.testing.assert_close(value, before[name], msg=name)  # frozen, from init
         else:  # layer 2: trained, new tensors included (no old weights of that shape)
             assert name.startswith("layer2.") and not torch.equal(value, before.get(name)), name
-    assert (
-        after["layer2.fuse.weight"].shape[-1] == 1 and before["layer2.fuse.weight"].shape[-1] == 3
-    )
+    assert any(after[k].shape != before[k].shape for k in after if k.startswith("layer2."))
 
 
 def test_train_only_names_the_part_and_needs_frozen_parts_from_init(tmp_path):
@@ -313,9 +318,9 @@ def test_train_only_names_the_part_and_needs_frozen_parts_from_init(tmp_path):
         RestorerTask(tiny(tmp_path / "d", train_only=("layer2",), gate_only=True), LaneScenes)
     with pytest.raises(ValueError, match="frozen parts not loaded from init"):
         RestorerTask(tiny(tmp_path / "b", train_only=("layer2",)), LaneScenes).build(CPU)
-    lean = tiny(tmp_path / "c", init="pretrained:dlkpn_t", model_kwargs={"lean": True})
+    wider = tiny(tmp_path / "c", init="pretrained:dlkpn_t", model_kwargs={"light_widths": (8,) * 5})
     with pytest.raises(RuntimeError, match="size mismatch"):  # a new layout needs init_matching
-        RestorerTask(lean, LaneScenes).build(CPU)
+        RestorerTask(wider, LaneScenes).build(CPU)
 
 
 def test_a_teacher_adds_the_loss_to_its_output_on_the_same_batch(tmp_path):

@@ -1,0 +1,139 @@
+"""The model zoo: every restorer registered by name, and the one way to build one.
+
+A name fixes the architecture (its class and settings are registered beside the class, in
+:mod:`kpn.models` and :mod:`kpn.baselines`); ``pretrained`` or ``checkpoint`` only fill the
+weights, so ``create_model(name)`` and ``create_model(name, pretrained=True)`` have the same
+``state_dict`` keys, timm's way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+
+from kpn.engine import CheckpointError, load_checkpoint
+from kpn.engine.registry import Registry
+from kpn.pretrained import apply_calibration, card, card_source, load_pretrained
+
+MODELS = Registry("kpn")
+
+
+def register_model(name: str, factory: Callable[..., nn.Module], recipe: Any) -> None:
+    """Register ``factory(**kwargs)`` as ``name`` with its training ``recipe``."""
+    MODELS.register(name, recipe=recipe)(factory)
+
+
+def create_model(
+    name: str, pretrained: bool = False, checkpoint: str | Path | None = None, **kwargs: Any
+) -> nn.Module:
+    """Build a registered restorer by name (see :func:`list_models`).
+
+    Args:
+        name: a registered variant; it fixes the architecture.
+        pretrained: load the weights shipped in the repository (``kpn/weights``, SHA-256
+            checked; :func:`kpn.pretrained.available` lists them).
+        checkpoint: load these weights instead: a trainer checkpoint (``ckpt_*.pt``) or a
+            weight card (``FOLDER/NAME.json``); they must be ``name``'s.
+        **kwargs: override the variant's settings (``gate=False`` takes the shipped DLKPN
+            without its rain gate; ``mode``, ``threshold``).
+
+    Returns:
+        The model; in eval mode when weights were loaded.
+
+    Raises:
+        ValueError: an unknown name, both weight sources, or no shipped weights for ``name``.
+        CheckpointError: the weights are another model's, do not fit, or fail their SHA-256.
+
+    Example:
+        >>> type(create_model("kpn_s")).__name__
+        'KPN'
+        >>> shipped = create_model("dlkpn_t", pretrained=True)
+        >>> fresh = create_model("dlkpn_t")
+        >>> shipped.training, shipped.state_dict().keys() == fresh.state_dict().keys()
+        (False, True)
+    """
+    if pretrained and checkpoint is not None:
+        raise ValueError("pretrained, checkpoint: give one source of weights, not both")
+    model = MODELS.create(name, **kwargs)
+    if pretrained:
+        load_pretrained(model, name)
+        apply_calibration(model, card(name), kwargs)
+    elif checkpoint is not None:
+        _load_checkpoint_weights(model, name, checkpoint, kwargs)
+    else:
+        return model
+    return model.eval()
+
+
+def _load_checkpoint_weights(model: nn.Module, name: str, path: str | Path, kwargs: dict) -> None:
+    """``path``'s weights (a card or a trainer checkpoint) into ``model``, built as ``name``."""
+    source = card_source(path)
+    if source is not None:
+        card_name, folder = source
+        record = card(card_name, folder)
+        if record["model"] != name:
+            raise CheckpointError(f"checkpoint: {path} holds {record['model']!r}, not {name!r}")
+        load_pretrained(model, card_name, folder)
+        apply_calibration(model, record, kwargs)
+        return
+    state = load_checkpoint(path)
+    if state.get("model") != name:
+        raise CheckpointError(f"checkpoint: {path} holds {state.get('model')!r}, not {name!r}")
+    try:
+        model.load_state_dict(state["state_dict"])
+    except RuntimeError as error:
+        trained = state.get("model_kwargs", {})
+        raise CheckpointError(
+            f"checkpoint: {path} does not fit {name} built with {kwargs or 'its defaults'}; "
+            f"it was trained with model_kwargs {trained}: pass those ({error})"
+        ) from error
+
+
+def load_restorer(spec: str | Path, device: torch.device | str = "cpu") -> nn.Module:
+    """A restorer in eval mode from a command line's spec, through :func:`create_model`.
+
+    ``pretrained:NAME`` is the shipped weights of ``NAME``; ``FOLDER/NAME.json`` a weight card;
+    anything else a trainer checkpoint, rebuilt with the settings it was trained with.
+
+    Example:
+        >>> load_restorer("pretrained:kpn_t").training
+        False
+    """
+    spec = str(spec)
+    if spec.startswith("pretrained:"):
+        return create_model(spec.removeprefix("pretrained:"), pretrained=True).to(device)
+    if card_source(spec) is not None:
+        name, folder = card_source(spec)
+        return create_model(card(name, folder)["model"], checkpoint=spec).to(device)
+    state = load_checkpoint(spec)
+    if state.get("model") not in MODELS.names():
+        raise CheckpointError(
+            f"checkpoint: {spec} holds a {state.get('model')!r} model, not a kpn model "
+            f"({', '.join(MODELS.names())})"
+        )
+    kwargs = state.get("model_kwargs", {})
+    return create_model(state["model"], checkpoint=spec, **kwargs).to(device)
+
+
+def list_models() -> list[str]:
+    """Names of the registered restorers.
+
+    Example:
+        >>> "dlkpn_t" in list_models()
+        True
+    """
+    return MODELS.names()
+
+
+def recipe(name: str):
+    """How ``name`` is trained: its authors' loss, optimiser and learning rate.
+
+    Example:
+        >>> recipe("prenet").lr
+        0.001
+    """
+    return MODELS.info(name)["recipe"]
