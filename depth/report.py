@@ -9,7 +9,8 @@ from pathlib import Path
 from typing import Any
 
 import kpn.pretrained as kpn_pretrained
-from depth.reproduce import ReproduceConfig, ShippedRestorer
+from depth.reproduce import ReproduceConfig, ShippedDepth, ShippedRestorer
+from depth.zoo import weight_card
 from kpn.engine import JsonlLogger
 from kpn.tables import TABLE_HEADER, format_table
 
@@ -48,9 +49,10 @@ def plot_curves(runs: dict[str, Any], path: Path) -> bool:
         )
     left.set(xlabel="step", ylabel="held-out PSNR (dB)", title="restorers")
     for name in (n for n in runs if n.startswith(("lapdepth_", "kpndepth_"))):
-        records = [r for r in JsonlLogger(Path(runs[name].out) / "log.jsonl").read() if "loss" in r]
-        right.plot([r["step"] for r in records], [r["loss"] for r in records], label=name)
-    right.set(xlabel="step", ylabel="training loss", title="depth runs")
+        records = _depth_history(runs[name])
+        steps = [r["step"] for r in records]
+        right.plot(steps, [r["eval_abs_rel"] for r in records], ".-", label=name)
+    right.set(xlabel="step", ylabel="held-out Abs Rel", title="depth runs", yscale="log")
     for axes in (left, right):
         axes.legend()
     figure.tight_layout()
@@ -66,6 +68,15 @@ def _restorer_history(run) -> list[dict[str, Any]]:
     else:
         records = JsonlLogger(Path(run.out) / "log.jsonl").read()
     return [r for r in records if "eval_psnr_of" in r]
+
+
+def _depth_history(run) -> list[dict[str, Any]]:
+    """Held-out evaluations of a depth run (shipped weights keep theirs in the card)."""
+    if isinstance(run, ShippedDepth):
+        records = weight_card(run.model, run.tag).get("history", [])
+    else:
+        records = JsonlLogger(Path(run.out) / "log.jsonl").read()
+    return [r for r in records if "eval_abs_rel" in r]
 
 
 def _fmt(value: float, digits: int = 3) -> str:
@@ -99,22 +110,38 @@ def _table1(results: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _ci(row: dict[str, Any], key: str) -> str:
+    """``mean [low, high]`` of a metric with its 95 % interval (the mean alone without one)."""
+    if f"{key}_ci" not in row:
+        return _fmt(row[key])
+    low, high = row[f"{key}_ci"]
+    return f"{_fmt(row[key])} [{_fmt(low)}, {_fmt(high)}]"
+
+
 def _table2(results: dict[str, Any]) -> list[str]:
-    lines = ["## Table 2 — depth in the rain (the same held-out scenes, the same rain)", ""]
-    lines += [DEPTH_HEADER] + [
-        f"| {row['method']} | " + " | ".join(_fmt(row[k]) for k in DEPTH_METRICS) + " |"
-        for row in results["table2"]
+    rows = results["table2"]
+    lines = [
+        "## Table 2 — depth in the rain (the same held-out scenes, the same rain)",
+        "",
+        f"{results['scenes']} held-out scenes. Abs Rel, RMSE and δ<1.25 with their 95 % bootstrap "
+        "interval over the scenes (and over the seeds of a row trained here: the seeds column):",
+        "",
+        "| method | seeds | Abs Rel | RMSE | δ<1.25 | Sq Rel | RMSE log | δ<1.25² | δ<1.25³ |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    fogged = [row for row in results["table2"] if "fog_abs_rel" in row]
+    for row in rows:
+        cells = [_ci(row, k) for k in ("abs_rel", "rmse", "a1")]
+        cells += [_fmt(row[k]) for k in ("sq_rel", "rmse_log", "a2", "a3")]
+        lines.append(f"| {row['method']} | {row.get('seeds', 1)} | " + " | ".join(cells) + " |")
+    fogged = [row for row in rows if "fog_abs_rel" in row]
     if fogged:
         lines += ["", "The same pipelines on the same scenes and rain, with the fog following "]
         lines[-1] += "the scenes' real distance (`td = exp(-fog_lambda * depth)`) instead:"
         lines += ["", "| method | Abs Rel | RMSE | δ<1.25 |", "|---|---:|---:|---:|"]
-        lines += [
-            f"| {r['method']} | {_fmt(r['fog_abs_rel'])} | {_fmt(r['fog_rmse'])} | "
-            f"{_fmt(r['fog_a1'])} |"
-            for r in fogged
-        ]
+        for r in fogged:
+            cells = [_ci({k.removeprefix("fog_"): v for k, v in r.items()}, k) for k in
+                     ("abs_rel", "rmse", "a1")]  # fmt: skip
+            lines.append(f"| {r['method']} | " + " | ".join(cells) + " |")
     lines += ["", "The paper's Table 2 (LapDepth ResNeXt-101 on its RainKITTI):", "", DEPTH_HEADER]
     lines += [
         f"| {r[0]} (paper) | " + " | ".join(_fmt(v) for v in r[1:]) + " |" for r in PAPER_TABLE2
@@ -136,38 +163,28 @@ def _findings(results: dict[str, Any]) -> list[str]:
             else f"does not beat KPN here ({dl_vs_kpn:+.2f} dB)."
         )
     )
-    return lines + _depth_findings(results["table2"])
+    return lines + _depth_findings(results)
 
 
-def _depth_findings(table2: list[dict[str, Any]]) -> list[str]:
-    """The paper's order, and the distances to the rain-trained and the clean LapDepth."""
-    rel = {row["method"]: row["abs_rel"] for row in table2}
-    by_run = {row["run"]: row["abs_rel"] for row in table2}  # unique for the kpndepth_* runs
-    rainy = rel["LapDepth (trained clean) on rainy input"]
-    lines = [f"- Lowest Abs Rel: {min(table2, key=lambda row: row['abs_rel'])['method']}."]
-    if {"kpndepth_s", "kpndepth_d"} <= set(by_run):
-        s, d = by_run["kpndepth_s"], by_run["kpndepth_d"]
-        order = rainy > s > d
+def _depth_findings(results: dict[str, Any]) -> list[str]:
+    """The paper's questions, answered by the paired Abs Rel differences and their intervals."""
+    lines = [
+        "",
+        "### What we found",
+        "",
+        "Each line compares two rows of Table 2 on the same scenes and rain: the Abs Rel "
+        "difference A − B with its 95 % bootstrap interval. A beats B only where that interval "
+        "excludes zero.",
+        "",
+    ]
+    for answer in results.get("questions", []):
+        verdict = {
+            "A beats B": f"**{answer['a']}** is better",
+            "B beats A": f"**{answer['b']}** is better",
+        }.get(answer["verdict"], "not distinguishable here")
         lines.append(
-            f"- The paper's order, LapDepth > KPNDepth(S) > KPNDepth(D) in Abs Rel (depth "
-            f"trained behind the restorers): {rainy:.3f} / {s:.3f} / {d:.3f}, "
-            + ("holds." if order else "does not hold.")
-        )
-        lines.append(
-            f"- KPNDepth(D) (trained behind DLKPN) vs LapDepth trained with rain: "
-            f"{d - rel['LapDepth trained with RCFLaneAug rain']:+.3f} Abs Rel; vs the clean "
-            f"upper bound: {d - rel['LapDepth on clean input (upper bound)']:+.3f}."
-        )
-    if "kpndepth_d_joint" in by_run and "kpndepth_d" in by_run:
-        change = by_run["kpndepth_d_joint"] - by_run["kpndepth_d"]
-        lines.append(f"- Joint fine-tuning changes KPNDepth(D)'s Abs Rel by {change:+.3f}.")
-    fog = {row["run"]: row for row in table2 if "fog_abs_rel" in row}
-    if "lapdepth_depth_fog" in fog:
-        a, b = fog["lapdepth_depth_fog"], fog["lapdepth_rain"]
-        lines.append(
-            "- Training on depth-guided fog vs central fog: Abs Rel "
-            f"{a['abs_rel'] - b['abs_rel']:+.3f} on the central-fog test rain, "
-            f"{a['fog_abs_rel'] - b['fog_abs_rel']:+.3f} on depth-guided fog test rain."
+            f"- {answer['question'].capitalize()}: {answer['difference']:+.3f} "
+            f"[{answer['low']:+.3f}, {answer['high']:+.3f}] — {verdict}."
         )
     return lines
 
@@ -181,7 +198,7 @@ def report(
     )
     trained = ", ".join(
         f"{name} = `{run.model}` ({run.steps} steps"
-        + (", shipped weights)" if isinstance(run, ShippedRestorer) else ")")
+        + (", shipped weights)" if isinstance(run, ShippedRestorer | ShippedDepth) else ")")
         for name, run in runs.items()
     )
     lines = [f"# KPNDepth reproduction{' (quick CPU run)' if config.quick else ''}", ""]

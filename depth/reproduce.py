@@ -19,16 +19,16 @@ import torch
 from torch import Tensor, nn
 
 import depth.train as depth_train
+import kpn
 import kpn.pretrained as kpn_pretrained
 import kpn.train as kpn_train
 from depth.data import KITTIDepth, LaneScenes
 from depth.framework import KPNDepth
-from depth.metrics import eigen_metrics
-from depth.models import MODELS as DEPTH_MODELS
+from depth.table2 import depth_table
 from depth.viz import depth_figure
-from kpn import MODELS as KPN_MODELS
-from kpn import create_model as kpn_create
-from kpn.engine import latest_checkpoint, load_checkpoint, load_model
+from depth.zoo import create_model as depth_create
+from depth.zoo import weight_card
+from kpn.engine import latest_checkpoint
 from kpn.evaluation import (
     KITTI_EVAL_SIZE,
     held_out_rain,
@@ -38,6 +38,7 @@ from kpn.evaluation import (
 from kpn.timing import ms_per_image
 from kpn.viz import write_grid
 
+QUICK_SIZE = (96, 320)  # the quick job's scenes (and the shipped LapDepths' training size)
 CALIBRATION_SEED_OFFSET = 2000  # scenes that set DLKPN's adaptive threshold (not the test scenes)
 # The paper's other Table 1 rows, trained here by the same trainer with their authors' recipes.
 BASELINES = {
@@ -71,6 +72,20 @@ class ShippedRestorer:
 
 
 @dataclass
+class ShippedDepth:
+    """A depth model taken from the LapDepth weights shipped in the repository (a tag)."""
+
+    tag: str
+    model: str = "lapdepth_r18"
+
+    @property
+    def steps(self) -> int:
+        """Training steps behind the shipped weights (their own and the ones they started from)."""
+        record = weight_card(self.model, self.tag)
+        return int(record["step"]) + max(int(record.get("steps_before", 0)), 0)
+
+
+@dataclass
 class ReproduceConfig:
     """What to reproduce, where, and at which size."""
 
@@ -82,8 +97,13 @@ class ReproduceConfig:
     kitti_gt: str | None = None
     split: str | None = None
     eval_split: str | None = None
-    eval_images: int = 8  # held-out images behind every row of the tables
+    eval_images: int | None = None  # held-out scenes behind every row (None: 64 quick, 8 full)
     time_restorers: bool = True  # the ms / 1238x374 column (slow for the baselines on a CPU)
+    seeds: int = 3  # training seeds of every depth run the quick job trains (the joint fine-tune)
+
+    def __post_init__(self) -> None:
+        if self.eval_images is None:
+            self.eval_images = 64 if self.quick else 8
 
 
 def plan(config: ReproduceConfig) -> dict[str, Any]:
@@ -91,7 +111,7 @@ def plan(config: ReproduceConfig) -> dict[str, Any]:
     out = Path(config.out) / "runs"  # checkpoints and logs; the report lives in config.out
     common = {"seed": config.seed, "device": config.device, "resume": "auto"}
     if config.quick:  # CPU: tiny networks, 96 x 320 scenes, a few minutes each
-        size, steps = (96, 320), {"restorer": 250, "depth": 200}
+        size, steps = QUICK_SIZE, {"restorer": 250, "depth": 200}
         restorers, depth_model, batch = ("kpn_t", "dlkpn_t"), "lapdepth_r18", 4
         eval_every = {"restorer": 125, "depth": 100}
     else:  # GPU: the paper's networks at KITTI-like size
@@ -133,6 +153,8 @@ def plan(config: ReproduceConfig) -> dict[str, Any]:
             **common,
         )
     depth = {"model": depth_model, "size": size, "batch": batch, **data, **common}
+    if config.quick and not config.kitti_raw:  # the shipped LapDepths; only the joint row trains
+        return runs | shipped_depth_runs(config, out, depth)
     return runs | depth_runs(config, out, depth, steps["depth"], eval_every["depth"])
 
 
@@ -155,6 +177,40 @@ DEPTH_RUNS = {
     },
 }
 JOINT_STEP_SHARE = 1 / 3  # the end-to-end fine-tune's steps, as a share of a depth run's
+# The quick job's depth rows: the shipped LapDepth-R18 tags (experiments/depth/train_shipped.sh).
+SHIPPED_DEPTH = {
+    "lapdepth_clean": "clean",
+    "lapdepth_rain": "rain",
+    "lapdepth_depth_fog": "depth_fog",
+    "kpndepth_s": "kpn",
+    "kpndepth_d": "dlkpn",
+}
+QUICK_JOINT_STEPS = 60  # per seed: the end-to-end fine-tune and its frozen control
+
+
+def shipped_depth_runs(
+    config: ReproduceConfig, out: Path, common: dict[str, Any]
+) -> dict[str, Any]:
+    """The shipped depth rows, and the joint fine-tune with its frozen control in each seed.
+
+    Both start from the shipped KPNDepth(D) LapDepth behind the shipped dlkpn_t and train the
+    same steps: the control with the restorer frozen, the joint run with it fine-tuned too, so
+    their difference is the joint training's, not the extra steps'.
+    """
+    runs: dict[str, Any] = {name: ShippedDepth(tag) for name, tag in SHIPPED_DEPTH.items()}
+    tuned = DEPTH_RUNS["kpndepth_d_joint"] | {"init": "pretrained:dlkpn"}
+    control = {k: v for k, v in tuned.items() if k not in ("finetune_restorer", "restorer_lr")}
+    steps = {"steps": QUICK_JOINT_STEPS, "eval_every": QUICK_JOINT_STEPS}
+    for k in range(config.seeds):
+        for name, variant in (("kpndepth_d_joint", tuned), ("kpndepth_d_control", control)):
+            runs[f"{name}_s{k}"] = depth_train.DepthTrainConfig(
+                **(common | {"seed": config.seed + k}),
+                **variant,
+                **steps,
+                ckpt_every=QUICK_JOINT_STEPS,
+                out=str(out / f"{name}_s{k}"),
+            )
+    return runs
 
 
 def depth_runs(
@@ -181,8 +237,8 @@ def depth_runs(
 def train_all(runs: dict[str, Any]) -> None:
     """Train (or resume, or skip when finished) every run, in order."""
     for name, run in runs.items():
-        if isinstance(run, ShippedRestorer):
-            print(f"== {name}: {run.model}, shipped weights (kpn/weights)", flush=True)
+        if isinstance(run, ShippedRestorer | ShippedDepth):
+            print(f"== {name}: {run.model}, shipped weights", flush=True)
             continue
         print(f"== {name}: {run.model}, {run.steps} steps -> {run.out}", flush=True)
         if isinstance(run, kpn_train.RestorerTrainConfig):
@@ -211,15 +267,20 @@ def weights_of(run) -> str:
     return str(path)
 
 
-def _final_model(run, registry) -> nn.Module:
+def _final_model(run) -> nn.Module:
+    """A run's trained network in eval mode: shipped weights, or its last checkpoint."""
     if isinstance(run, ShippedRestorer):
-        return kpn_create(run.model, pretrained=True)
-    return load_model(load_checkpoint(weights_of(run)), registry).eval()
+        return kpn.create_model(run.model, pretrained=True)
+    if isinstance(run, ShippedDepth):
+        return depth_create(run.model, pretrained=run.tag)
+    if isinstance(run, kpn_train.RestorerTrainConfig):
+        return kpn.load_restorer(weights_of(run))
+    return depth_create(run.model, checkpoint=weights_of(run), max_depth=run.max_depth)
 
 
 def test_set(config: ReproduceConfig, runs: dict[str, Any], device) -> dict[str, Tensor]:
     """Held-out clean images and depth, with fixed rain: the same for every row of every table."""
-    size, count = tuple(runs["lapdepth_clean"].size), config.eval_images
+    size, count = _depth_size(runs), config.eval_images
     if config.kitti_raw and config.eval_split:
         dataset = KITTIDepth(config.kitti_raw, config.kitti_gt, config.eval_split, "eval")
         clean, gt = (
@@ -249,6 +310,12 @@ def _rainy_kitti_sized_image(seed: int, device) -> Tensor:
     return held_out_rain(clean)
 
 
+def _depth_size(runs: dict[str, Any]) -> tuple[int, int]:
+    """The depth rows' image size (the shipped LapDepths were trained at the quick size)."""
+    sized = [r for r in runs.values() if isinstance(r, depth_train.DepthTrainConfig)]
+    return tuple(sized[0].size) if sized else QUICK_SIZE
+
+
 def _device(config: ReproduceConfig) -> torch.device:
     if config.device != "auto":
         return torch.device(config.device)
@@ -260,13 +327,13 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
     """Tables 1/3 and 2 and the figures, from the trained runs; also written to results.json."""
     device = _device(config)
     data = test_set(config, runs, device)
-    restorer = {name: _final_model(runs[name], KPN_MODELS).to(device) for name in ("kpn", "dlkpn")}
+    restorer = {name: _final_model(runs[name]).to(device) for name in ("kpn", "dlkpn")}
     dlkpn = restorer["dlkpn"]
-    dlkpn.threshold = calibrate_adaptive(
-        dlkpn, tuple(runs["lapdepth_clean"].size), config.seed, device
-    )
+    dlkpn.threshold = calibrate_adaptive(dlkpn, _depth_size(runs), config.seed, device)
     table1 = restoration_table(config, runs, data, restorer, device)
-    table2, predictions = depth_tables(runs, data, restorer, device)
+    table2, questions, predictions = depth_table(
+        runs, data, restorer, _loader(runs, device), config.seed
+    )
     out = Path(config.out)
     restored = [restorer["kpn"](data["rainy"]), dlkpn(data["rainy"])]
     write_grid(
@@ -274,12 +341,29 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
     )
     depth_figure(
         out / "depth_maps.png",
-        [data["rainy"][:4], *(p[:4] for p in predictions), data["depth"][:4]],
+        [data["rainy"][:4], *predictions, data["depth"][:4]],
         ["rainy", *(row["method"] for row in table2), "ground truth"],
     )
-    results = {"table1": table1, "table2": table2, "adaptive_threshold": dlkpn.threshold}
+    results = {"table1": table1, "table2": table2, "questions": questions}
+    results["scenes"] = int(data["depth"].shape[0])
+    results["adaptive_threshold"] = dlkpn.threshold
     (out / "results.json").write_text(json.dumps(results, indent=2))
     return results
+
+
+def _loader(runs: dict[str, Any], device):
+    """``load(name, own=False)`` for :func:`depth.table2.depth_table`.
+
+    It gives a run's depth model, or with ``own`` its whole pipeline with the restorer it
+    fine-tuned.
+    """
+
+    def load(name: str, own: bool = False) -> nn.Module:
+        if own:
+            return KPNDepth.from_checkpoints(weights_of(runs[name])).to(device).eval()
+        return _final_model(runs[name]).to(device)
+
+    return load
 
 
 def restoration_table(config, runs, data, restorer, device) -> list[dict[str, Any]]:
@@ -290,7 +374,7 @@ def restoration_table(config, runs, data, restorer, device) -> list[dict[str, An
     rows += [(restorer["kpn"], None), (restorer["dlkpn"], "full"), (restorer["dlkpn"], "adaptive")]
     for model, mode in rows:
         if not isinstance(model, nn.Module):
-            model = _final_model(model, KPN_MODELS).to(device)
+            model = _final_model(model).to(device)
         name = model.registry_name
         label = BASELINE_LABELS.get(name) or ("KPN" if mode is None else "DLKPN")
         label += " (adaptive)" if mode == "adaptive" else ""
@@ -314,40 +398,3 @@ class _Mode(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         return self.model(x, mode=self.mode)
-
-
-def depth_tables(runs, data, restorer, device) -> tuple[list[dict[str, Any]], list[Tensor]]:
-    """Table 2: Eigen metrics of every depth pipeline on the test rain, and the predictions.
-
-    Also on the same rain with depth-guided fog (``fog_*`` columns), where the depth is dense.
-    """
-    depth = {
-        n: _final_model(r, DEPTH_MODELS).to(device) for n, r in runs.items() if n in DEPTH_RUNS
-    }
-    rows = [
-        ("lapdepth_clean", "LapDepth (trained clean) on rainy input", None, "rainy"),
-        ("lapdepth_rain", "LapDepth trained with RCFLaneAug rain", None, "rainy"),
-        ("lapdepth_depth_fog", "LapDepth trained with depth-guided fog rain", None, "rainy"),
-        ("lapdepth_clean", "KPNDepth(S): KPN + clean LapDepth", restorer["kpn"], "rainy"),
-        ("lapdepth_clean", "KPNDepth(D): DLKPN + clean LapDepth", restorer["dlkpn"], "rainy"),
-        ("kpndepth_s", "KPNDepth(S): LapDepth trained behind KPN", restorer["kpn"], "rainy"),
-        ("kpndepth_d", "KPNDepth(D): LapDepth trained behind DLKPN", restorer["dlkpn"], "rainy"),
-        ("kpndepth_d_joint", "KPNDepth(D), jointly fine-tuned", "own", "rainy"),
-        ("lapdepth_clean", "LapDepth on clean input (upper bound)", None, "clean"),
-    ]
-    table, predictions = [], []
-    for key, label, restorer_model, source in rows:
-        if key not in depth:
-            continue
-        if restorer_model == "own":  # the fine-tuned restorer saved with the depth run
-            pipeline = KPNDepth.from_checkpoints(weights_of(runs[key])).to(device).eval()
-        else:
-            pipeline = KPNDepth(depth[key], restorer_model).eval()
-        pred = pipeline(data[source])
-        predictions.append(pred)
-        row = {"method": label, "run": key} | eigen_metrics(pred, data["depth"])
-        if source == "rainy" and "rainy_depth_fog" in data:
-            fogged = eigen_metrics(pipeline(data["rainy_depth_fog"]), data["depth"])
-            row |= {f"fog_{k}": fogged[k] for k in ("abs_rel", "rmse", "a1")}
-        table.append(row)
-    return table, predictions

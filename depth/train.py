@@ -21,7 +21,7 @@ from depth.data import KITTIDepth, LaneScenes
 from depth.framework import KPNDepth
 from depth.losses import gradient_loss, silog_loss
 from depth.metrics import DepthMetrics
-from depth.models import MODELS
+from depth.models import MODELS, create_model
 from kpn import load_restorer
 from kpn.engine import (
     Distributed,
@@ -41,7 +41,8 @@ from rainaug import RCFLaneAug
 class DepthTrainConfig(TrainConfig):
     """Everything a depth run needs (the shared fields: :class:`~kpn.engine.TrainConfig`).
 
-    ``init`` is a depth checkpoint to start the depth model from.
+    ``init`` is a depth checkpoint to start the depth model from, or ``pretrained:TAG`` for the
+    shipped weights of ``model`` with that tag (:func:`depth.create_model`).
     """
 
     model: str = "lapdepth_r18"
@@ -141,7 +142,11 @@ def evaluate(
 def build_model(config: DepthTrainConfig, device: torch.device) -> KPNDepth:
     """The depth model (fresh, or ``init``'s weights) behind the restorer if one is given."""
     depth_model = MODELS.create(config.model, max_depth=config.max_depth)
-    if config.init:
+    if config.init and config.init.startswith("pretrained:"):  # shipped weights, by tag
+        tag = config.init.removeprefix("pretrained:")
+        shipped = create_model(config.model, pretrained=tag, max_depth=config.max_depth)
+        depth_model.load_state_dict(shipped.state_dict())
+    elif config.init:
         state = load_checkpoint(config.init)
         if state.get("model") != config.model:
             raise ValueError(

@@ -36,7 +36,7 @@ def main() -> None:
         "--restoration-weight", type=float, help="weight of L1(restored, clean) (default 1)"
     )
     parser.add_argument("--depth-fog", action="store_true", help="fog from the scene depth")
-    parser.add_argument("--init", help="start the depth model from a depth checkpoint")
+    parser.add_argument("--init", help="a depth checkpoint, or pretrained:TAG, to start from")
     parser.add_argument("--data", default=defaults.data, choices=["scenes", "kitti"])
     parser.add_argument("--raw-root")
     parser.add_argument("--gt-root")
