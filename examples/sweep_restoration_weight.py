@@ -17,17 +17,19 @@ from pathlib import Path
 
 import torch
 
+import depth
+import kpn
 from depth.framework import KPNDepth
 from depth.metrics import eigen_metrics
-from depth.reproduce import ReproduceConfig, plan, resolved, test_set, weights_of
+from depth.reproduce import ReproduceConfig, ShippedDepth, plan, resolved, test_set, weights_of
 from depth.train import train
 from kpn.metrics import psnr
 
 
 @torch.no_grad()
-def scores(checkpoint: str, data: dict) -> dict[str, float]:
+def scores(pipeline: KPNDepth, data: dict) -> dict[str, float]:
     """Abs Rel and δ<1.25 of the pipeline, PSNR of its restorer, on the test set."""
-    pipeline = KPNDepth.from_checkpoints(checkpoint).eval()
+    pipeline = pipeline.eval()
     depth = eigen_metrics(pipeline(data["rainy"]), data["depth"])
     restored = pipeline.restore(data["rainy"])
     return {
@@ -35,6 +37,14 @@ def scores(checkpoint: str, data: dict) -> dict[str, float]:
         "a1": depth["a1"],
         "psnr": float(psnr(restored, data["clean"]).mean()),
     }
+
+
+def start_pipeline(run) -> KPNDepth:
+    """KPNDepth(D) as the fine-tunes start: the shipped weights (quick) or the trained run."""
+    if isinstance(run, ShippedDepth):
+        restorer = kpn.create_model("dlkpn_t", pretrained=True)
+        return KPNDepth(depth.create_model(run.model, pretrained=run.tag), restorer)
+    return KPNDepth.from_checkpoints(weights_of(run))
 
 
 def main() -> None:
@@ -46,18 +56,21 @@ def main() -> None:
     config = ReproduceConfig(out=args.out, quick=args.quick, device="cpu")
     runs = plan(config)
     data = test_set(config, runs, torch.device("cpu"))
-    rows = [{"weight": "start (kpndepth_d)"} | scores(weights_of(runs["kpndepth_d"]), data)]
-    joint = runs["kpndepth_d_joint"]
+    rows = [{"weight": "start (kpndepth_d)"} | scores(start_pipeline(runs["kpndepth_d"]), data)]
+    joint = runs.get("kpndepth_d_joint") or runs["kpndepth_d_joint_s0"]  # quick: seed 0's
     control = dataclasses.replace(
         joint, finetune_restorer=False, out=str(Path(args.out) / "runs" / "joint_frozen")
     )
     train(resolved(control, runs))
-    rows.append({"weight": "frozen, same extra steps"} | scores(weights_of(control), data))
+    rows.append(
+        {"weight": "frozen, same extra steps"}
+        | scores(KPNDepth.from_checkpoints(weights_of(control)), data)
+    )
     for weight in args.weights:
         out = Path(args.out) / "runs" / f"joint_weight_{weight:g}"
         run = dataclasses.replace(joint, restoration_weight=weight, out=str(out))
         train(resolved(run, runs))
-        rows.append({"weight": weight} | scores(weights_of(run), data))
+        rows.append({"weight": weight} | scores(KPNDepth.from_checkpoints(weights_of(run)), data))
     print("| λ | Abs Rel | δ<1.25 | restorer PSNR (dB) |\n|---|---:|---:|---:|")
     for row in rows:
         print(f"| {row['weight']} | {row['abs_rel']:.3f} | {row['a1']:.3f} | {row['psnr']:.2f} |")

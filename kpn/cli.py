@@ -34,6 +34,7 @@ from kpn.export import ExportError, export_onnx
 from kpn.inference import check_tiling, restore
 from kpn.models import DLKPN
 from kpn.zoo import load_restorer
+from rainaug.folders import check_folders
 
 SUFFIXES = (".png", ".jpg", ".jpeg")
 
@@ -120,11 +121,7 @@ class _Layer2Recorder(torch.nn.Module):
 
 def derain(args) -> int:
     """The ``derain`` command; returns the exit code."""
-    src, dst = Path(args.src).resolve(), Path(args.dst).resolve()
-    if not src.is_dir():
-        raise ValueError(f"SRC: expected a folder, got {args.src!r}")
-    if dst == src or src in dst.parents:
-        raise ValueError(f"DST: must not lie inside SRC ({args.dst!r} is in {args.src!r})")
+    src, dst = check_folders(args.src, args.dst)
     check_tiling(args.tile, args.overlap)
     model = build_model(args)
     files = find_images(src)

@@ -24,6 +24,7 @@ from kornia.io import ImageLoadType, load_image, write_image
 from torch import Tensor
 
 from rainaug import functional as RF
+from rainaug.folders import check_folders
 from rainaug.params import REFERENCE_WIDTH, RCFLaneParams, preset_names, sample_preset
 from rainaug.seeds import derive_seed
 
@@ -135,9 +136,11 @@ def _progress(total: int, initial: int):
 
 def synth(args: argparse.Namespace) -> int:
     """Rain every image under ``args.src`` into ``args.dst``; returns the exit code."""
-    src, dst = Path(args.src), Path(args.dst)
-    if not src.is_dir():
-        raise SystemExit(f"rainaug synth: SRC must be a folder, got {src}")
+    try:
+        src, dst = check_folders(args.src, args.dst)
+    except ValueError as error:
+        print(f"rainaug synth: {error}", file=sys.stderr)
+        return 2
     dst.mkdir(parents=True, exist_ok=True)
     manifest_path = dst / MANIFEST
     done = load_manifest(manifest_path, dst)

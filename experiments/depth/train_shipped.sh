@@ -12,19 +12,23 @@
 # Then `python experiments/depth/ship.py` writes the fp16 weights and their cards.
 #
 # Usage: experiments/depth/train_shipped.sh [TRAINER ARGS...]   (e.g. --device cuda)
-# Runs land in runs/depth_shipped/STAGE; PYTHON=echo prints the commands instead.
+# Runs land in runs/depth_shipped/STAGE; PYTHON=echo prints the commands instead. STAGES="rain
+# depth_fog" runs only those stages (the four fine-tunes are independent once clean is done, so
+# two lanes can run side by side: OMP_NUM_THREADS=1 in each on a 2-core CPU).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 python=${PYTHON:-python}
 CLEAN_STEPS=${CLEAN_STEPS:-5000}
-FT_STEPS=${FT_STEPS:-1000}
+FT_STEPS=${FT_STEPS:-800}
 root=runs/depth_shipped
 common=(--model lapdepth_r18 --size 96x320 --batch 4 --eval-size 32 --eval-every 250
     --ckpt-every 250 --keep 2 --resume auto "$@")
 last() { printf '%s/%s/checkpoints/ckpt_%08d.pt' "$root" "$1" "$2"; }
-stage() {  # stage NAME STEPS ARGS...: train unless its last checkpoint exists
+stages=" ${STAGES:-clean rain depth_fog kpn dlkpn} "
+stage() {  # stage NAME STEPS ARGS...: train unless its last checkpoint exists or not asked for
     local name=$1 steps=$2
     shift 2
+    [[ $stages == *" $name "* ]] || return 0
     if [[ ! -f $(last "$name" "$steps") ]]; then
         $python examples/train_depth.py --out "$root/$name" --steps "$steps" "${common[@]}" "$@"
     fi

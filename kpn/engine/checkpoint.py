@@ -25,7 +25,8 @@ def save_checkpoint(folder: str | Path, state: Mapping[str, Any], keep: int = 3)
 
     The file is written under a temporary name and renamed (``os.replace``), so a crash leaves
     either the previous checkpoint or the new one, never half of one. Older files are removed
-    only after the new one is in place.
+    only after the new one is in place. Rotation counts only files that load as checkpoints: a
+    stray or corrupt file named like one is neither kept in their place nor deleted.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -33,9 +34,21 @@ def save_checkpoint(folder: str | Path, state: Mapping[str, Any], keep: int = 3)
     tmp = folder / f".{path.name}.tmp"
     torch.save(dict(state), tmp)
     os.replace(tmp, path)
-    for old in sorted(folder.glob("ckpt_*.pt"))[:-keep] if keep > 0 else []:
+    for old in _readable(sorted(folder.glob("ckpt_*.pt")))[:-keep] if keep > 0 else []:
         old.unlink(missing_ok=True)
     return path
+
+
+def _readable(paths: list[Path]) -> list[Path]:
+    """The ``paths`` that load as checkpoints (memory-mapped: the structure, not every byte)."""
+    readable = []
+    for path in paths:
+        try:
+            load_checkpoint(path, mmap=True)
+        except CheckpointError:
+            continue
+        readable.append(path)
+    return readable
 
 
 def load_checkpoint(

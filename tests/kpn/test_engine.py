@@ -140,3 +140,15 @@ def test_step_loader_shards_ranks():
     ]
     first, second = (loader.get(0)[0].tolist() for loader in ranks)
     assert not set(first) & set(second)
+
+
+def test_rotation_counts_only_real_checkpoints(tmp_path):
+    from kpn.engine import latest_checkpoint, save_checkpoint
+
+    (tmp_path / "ckpt_99999999.pt").write_bytes(b"not a checkpoint")  # a stray, newest by name
+    for step in (1, 2, 3):
+        save_checkpoint(tmp_path, {"step": step, "model": "kpn_t"}, keep=1)
+    names = sorted(p.name for p in tmp_path.glob("ckpt_*.pt"))
+    assert names == ["ckpt_00000003.pt", "ckpt_99999999.pt"]  # the stray: neither kept nor lost
+    with pytest.warns(UserWarning, match="unreadable"):
+        assert latest_checkpoint(tmp_path).name == "ckpt_00000003.pt"
