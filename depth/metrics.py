@@ -39,7 +39,7 @@ def per_image_metrics(
     """Each image's eight metrics over its valid pixels, and which images had any.
 
     Returns:
-        ``values`` of shape ``(B, 8)`` in :data:`METRIC_NAMES` order (float64; rows without a
+        ``values`` of shape ``(B, 8)`` in `METRIC_NAMES` order (float64; rows without a
         valid pixel are 0) and ``has_valid`` of shape ``(B,)``.
 
     Shape:
@@ -113,7 +113,7 @@ def eigen_metrics(
 
 
 class DepthMetrics:
-    """Streaming :func:`eigen_metrics` over a loader; equal to one call on everything.
+    """Streaming `eigen_metrics` over a loader; equal to one call on everything.
 
     Example:
         >>> metrics = DepthMetrics()

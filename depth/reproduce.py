@@ -2,7 +2,7 @@
 
 Depth runs: LapDepth trained clean, with RCFLaneAug rain, with depth-guided fog rain, behind the
 frozen KPN and DLKPN (the paper's KPNDepth(S)/(D) protocol), and KPNDepth(D) fine-tuned end to
-end from the last. ``examples/reproduce_paper.py`` is the command line; :mod:`depth.report`
+end from the last. ``examples/reproduce_paper.py`` is the command line; `depth.report`
 writes the tables. Every run trains with ``resume="auto"``, so an interrupted reproduction picks
 up where it stopped, and a finished one only re-evaluates.
 """
@@ -216,7 +216,7 @@ def shipped_depth_runs(
 def depth_runs(
     config: ReproduceConfig, out: Path, common: dict[str, Any], steps: int, eval_every: int
 ) -> dict[str, depth_train.DepthTrainConfig]:
-    """Every depth run of :data:`DEPTH_RUNS` (no depth-guided fog on KITTI: its depth is sparse)."""
+    """Every depth run of `DEPTH_RUNS` (no depth-guided fog on KITTI: its depth is sparse)."""
     runs = {}
     for name, variant in DEPTH_RUNS.items():
         if config.kitti_raw and variant.get("depth_fog"):
@@ -352,7 +352,7 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
 
 
 def _loader(runs: dict[str, Any], device):
-    """``load(name, own=False)`` for :func:`depth.table2.depth_table`.
+    """``load(name, own=False)`` for `depth.table2.depth_table`.
 
     It gives a run's depth model, or with ``own`` its whole pipeline with the restorer it
     fine-tuned.

@@ -37,8 +37,8 @@ def bootstrap_means(values: Tensor, scene_idx: Tensor, seed_idx: Tensor) -> Tens
     Args:
         values: ``(seeds, scenes)`` per-image values (one row per training seed; one seed for
             a row that was not trained here).
-        scene_idx: resampled scenes, ``(R, N)`` from :func:`resample_indices`.
-        seed_idx: resampled seeds, ``(R, S')`` from :func:`resample_indices`; a row with fewer
+        scene_idx: resampled scenes, ``(R, N)`` from `resample_indices`.
+        seed_idx: resampled seeds, ``(R, S')`` from `resample_indices`; a row with fewer
             seeds takes them modulo its own count (a single-seed row ignores them).
 
     Shape:

@@ -1,6 +1,6 @@
 """Table 2 with intervals: every depth pipeline on the same held-out scenes and fixed rain.
 
-Each row's Eigen metrics are per-image means with a 95 % bootstrap interval (:mod:`depth.stats`:
+Each row's Eigen metrics are per-image means with a 95 % bootstrap interval (`depth.stats`:
 scenes resampled, the same draws for every row; a row trained in several seeds resamples its
 seeds too), and the paper's questions are answered by paired differences of those draws.
 """
@@ -68,7 +68,7 @@ def row_metrics(pipelines: list[nn.Module], images: Tensor, gt: Tensor, batch: i
 
 
 def summarise(values: Tensor, draws: tuple[Tensor, Tensor]) -> tuple[dict[str, Any], dict]:
-    """A row's means (every metric), 95 % intervals (:data:`INTERVAL_METRICS`) and its draws."""
+    """A row's means (every metric), 95 % intervals (`INTERVAL_METRICS`) and its draws."""
     row: dict[str, Any] = {}
     boot = {}
     for j, name in enumerate(METRIC_NAMES):
@@ -86,10 +86,10 @@ def depth_table(
     load,
     seed: int = 0,
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list[Tensor]]:
-    """Table 2's rows, the answers to :data:`QUESTIONS`, and each row's first predictions.
+    """Table 2's rows, the answers to `QUESTIONS`, and each row's first predictions.
 
     ``load(run_name)`` gives a run's depth model, or for ``"own"`` rows its whole fine-tuned
-    :class:`KPNDepth`. Rows whose runs are absent (no depth-guided fog on KITTI) are left out.
+    `KPNDepth`. Rows whose runs are absent (no depth-guided fog on KITTI) are left out.
     """
     seeds = max(len(run_keys(key, runs)) for key, *_ in ROWS)
     draws = resample_indices(data["depth"].shape[0], seeds, seed=seed)
@@ -117,7 +117,7 @@ def depth_table(
 
 
 def answers(boots: dict[tuple[int, str], dict[str, Tensor]]) -> list[dict[str, Any]]:
-    """Each question of :data:`QUESTIONS` whose rows exist: the paired Abs Rel difference."""
+    """Each question of `QUESTIONS` whose rows exist: the paired Abs Rel difference."""
     found = []
     for question, a, b, rain in QUESTIONS:
         if (a, rain) in boots and (b, rain) in boots:

@@ -1,10 +1,10 @@
 """Depth training with rain synthesised on the device, inside the loop.
 
 Clean batches (LaneScenes rendered on the device, or KITTI from a DataLoader) are rained there by
-:class:`~rainaug.RCFLaneAug` (central fog, or fog from the scene's depth with ``depth_fog``),
+`rainaug.RCFLaneAug` (central fog, or fog from the scene's depth with ``depth_fog``),
 passed through the restorer (frozen, as in the paper, or fine-tuned with the depth model:
 ``finetune_restorer``), then the depth model. One
-function, :func:`train`, runs single-process or under torchrun (DDP) unchanged; rank 0 logs,
+function, `train`, runs single-process or under torchrun (DDP) unchanged; rank 0 logs,
 evaluates and saves. ``examples/train_depth.py`` is its command line.
 """
 
@@ -39,10 +39,10 @@ from rainaug import RCFLaneAug
 
 @dataclass
 class DepthTrainConfig(TrainConfig):
-    """Everything a depth run needs (the shared fields: :class:`~kpn.engine.TrainConfig`).
+    """Everything a depth run needs (the shared fields: `kpn.engine.TrainConfig`).
 
     ``init`` is a depth checkpoint to start the depth model from, or ``pretrained:TAG`` for the
-    shipped weights of ``model`` with that tag (:func:`depth.create_model`).
+    shipped weights of ``model`` with that tag (`depth.create_model`).
     """
 
     model: str = "lapdepth_r18"
@@ -181,7 +181,7 @@ class DepthTask(Task):
         self.config = config
 
     def build(self, dist: Distributed) -> KPNDepth:
-        """The pipeline (see :func:`build_model`), its data, rain and held-out set."""
+        """The pipeline (see `build_model`), its data, rain and held-out set."""
         config = self.config
         model = build_model(config, dist.device)
         self.batches = (kitti_batches if config.data == "kitti" else scene_batches)(config, dist)
@@ -191,7 +191,7 @@ class DepthTask(Task):
         return model
 
     def optimizers(self, model: KPNDepth, dist: Distributed):
-        """AdamW over :func:`param_groups`; LapDepth's polynomial decay."""
+        """AdamW over `param_groups`; LapDepth's polynomial decay."""
         config = self.config
         options = fused_optimizer_options(dist.device)
         groups = param_groups(config, model)

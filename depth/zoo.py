@@ -9,7 +9,7 @@ training config, steps, held-out history and metrics, SHA-256 checked on every l
 - ``"depth_fog"``: the same, with the fog following the scene's depth;
 - ``"kpn"`` / ``"dlkpn"``: the same rain, behind the frozen shipped ``kpn_t`` / ``dlkpn_t``
   (the paper's KPNDepth(S) / (D) protocol): use them behind that restorer
-  (:meth:`depth.KPNDepth.pretrained`).
+  (`depth.KPNDepth.pretrained`).
 """
 
 from __future__ import annotations
@@ -31,12 +31,12 @@ DEFAULT_TAG = "clean"
 def create_model(
     name: str, pretrained: bool | str = False, checkpoint: str | Path | None = None, **kwargs: Any
 ) -> nn.Module:
-    """Build a registered depth model (see :func:`list_models`).
+    """Build a registered depth model (see `list_models`).
 
     Args:
         name: a registered variant (``lapdepth_r18``, ...); it fixes the architecture.
         pretrained: ``True`` or a tag (``"clean"``, ``"rain"``, ``"depth_fog"``, ``"kpn"``,
-            ``"dlkpn"``; :func:`pretrained_tags` lists them): the shipped weights.
+            ``"dlkpn"``; `pretrained_tags` lists them): the shipped weights.
         checkpoint: a depth trainer checkpoint of ``name`` to load instead.
         **kwargs: the variant's settings (``max_depth``; ``encoder_pretrained=True`` starts the
             encoder from ImageNet weights through timm).

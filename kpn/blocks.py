@@ -1,8 +1,8 @@
 """The building blocks of the kernel prediction networks: the kernel U-Net and a kernel layer.
 
-:class:`KernelUNet` predicts per-pixel kernels (and optional smooth gain/offset maps);
-:class:`KernelLayer` applies them at several dilations and fuses the results. KPN and DLKPN
-(:mod:`kpn.models`) are made of these.
+`KernelUNet` predicts per-pixel kernels (and optional smooth gain/offset maps);
+`KernelLayer` applies them at several dilations and fuses the results. KPN and DLKPN
+(`kpn.models`) are made of these.
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ class KernelUNet(nn.Module):
     def maps(self, x: Tensor) -> tuple[Tensor, Tensor | None]:
         """The kernel maps and the smooth maps (None without), apart.
 
-        What :meth:`forward` returns, without the full-resolution copy that joining them costs:
+        What `forward` returns, without the full-resolution copy that joining them costs:
         the kernels stay contiguous. Joining and re-slicing them had made DLKPN's layer 1 1.13x
         kpn_t's time; apart, 1.01x (``experiments/restorers/probe_shipped.py``, 1238x374, CPU).
         """
@@ -159,7 +159,7 @@ class KernelLayer(nn.Module):
     compose to (``g = 1 / k``, ``b = -L (1 - k) / k``). A kernel sum alone is multiplicative
     and cannot remove an additive veil. Gain and offset start at 1 and 0, where both already get
     full gradients (a veil-colour form, ``L + g (x - L)``, gives the veil no gradient at g = 1).
-    ``stem_convs`` and ``head_width`` shape the U-Net (:class:`KernelUNet`); ``fuse_size`` is
+    ``stem_convs`` and ``head_width`` shape the U-Net (`KernelUNet`); ``fuse_size`` is
     the size of the conv that fuses the dilations (EfDeRain: 3).
     """
 

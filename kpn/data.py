@@ -52,7 +52,7 @@ Sources = SceneFactory | Mapping[str, SceneFactory] | None
 def clean_batches(config: Any, dist: Distributed, sources: Sources):
     """The training source named by ``config.data``: one name, or several joined by ``+``.
 
-    Each name is ``folder:PATH``, ``deadleaves`` (:class:`kpn.textures.DeadLeaves`, built in)
+    Each name is ``folder:PATH``, ``deadleaves`` (`kpn.textures.DeadLeaves`, built in)
     or a key of ``sources`` (e.g. ``{"scenes": LaneScenes}``; a bare factory counts as
     ``"scenes"``), optionally weighted as
     ``N*name``. Several sources share every batch in proportion to their weights (e.g.

@@ -21,7 +21,7 @@ def held_out_scenes(factory, count: int, size: tuple[int, int], seed: int, devic
     """The fixed held-out scenes of a run seeded ``seed``, as one batch on ``device``.
 
     ``factory(count, size, seed + HELD_OUT_SEED_OFFSET)``'s whole batch, e.g. ``(clean, depth)``
-    for :class:`depth.data.LaneScenes`: another seed family than the training scenes.
+    for `depth.data.LaneScenes`: another seed family than the training scenes.
     """
     scenes = factory(count, size, seed + HELD_OUT_SEED_OFFSET, **kwargs)
     return scenes.batch(range(count), device)
@@ -62,7 +62,7 @@ def quality(
 ) -> dict[str, float]:
     """SSIM and PSNR of ``model(rainy)`` against ``clean`` (of ``rainy`` itself for None).
 
-    With ``streaks`` (boolean ``(B, 1, H, W)``, e.g. :func:`streak_mask`) also the PSNR on the
+    With ``streaks`` (boolean ``(B, 1, H, W)``, e.g. `streak_mask`) also the PSNR on the
     streak pixels (``psnr_streaks``) and on the rest (``psnr_rest``): whether what is left is
     the streaks or the fog and darkening around them.
     """

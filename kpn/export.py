@@ -100,7 +100,7 @@ def export_onnx(
 def check_onnx(model: nn.Module, path: str | Path, batch_sizes: list[tuple[int, int, int]]):
     """Max abs error of the graph at ``path`` vs ``model`` on random inputs of these sizes.
 
-    Raises :class:`ExportError` if it exceeds ``MAX_ABS_ERROR``, if the graph has other inputs
+    Raises `ExportError` if it exceeds ``MAX_ABS_ERROR``, if the graph has other inputs
     than ``image``, or if the first two inputs (different random images) give the same output.
     """
     ort = _onnxruntime()

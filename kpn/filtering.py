@@ -141,7 +141,7 @@ class _ShiftFilter(torch.autograd.Function):
 
 
 def _pad(x: Tensor, pad: int) -> Tensor:
-    """Zero padding on all four sides; under compile through :func:`_zero_pad`, kept as one op."""
+    """Zero padding on all four sides; under compile through `_zero_pad`, kept as one op."""
     if pad and torch.compiler.is_compiling() and _zero_pad is not None:
         return _zero_pad(x, pad)
     return F.pad(x, (pad,) * 4)

@@ -50,7 +50,7 @@ def dlkpn_loss(
 
     ``layer1_target`` gives layer 1 a stage target, e.g. RCFLane's ``o1`` (rain without darkening
     and fog), so that layer 1 learns the photometric part and layer 2 the streaks. ``weight``
-    (per pixel, see :func:`restoration_loss`) weights the final stage only: with a stage target,
+    (per pixel, see `restoration_loss`) weights the final stage only: with a stage target,
     layer 1 is meant to keep the streaks.
     """
     om_target = target if layer1_target is None else layer1_target

@@ -73,7 +73,7 @@ class KPN(nn.Module):
         widths: U-Net widths per level (EfDeRain: 64, 128, 256, 512, 512).
         kernel_size: K (odd).
         channels: image channels.
-        affine: also predict a smooth per-pixel gain and offset (see :class:`KernelLayer`);
+        affine: also predict a smooth per-pixel gain and offset (see `KernelLayer`);
             False is EfDeRain exactly.
         global_context: add image-wide mean-pooled features at the U-Net bottleneck.
 
@@ -118,7 +118,7 @@ class DLKPN(nn.Module):
     """Dual-layer KPN: a degradation layer gives ``Om``, a light streak layer refines it to ``Of``.
 
     Layer 1 is a KPN whose kernels are followed by a smooth per-pixel gain and offset
-    (:class:`~kpn.blocks.KernelLayer` with ``affine=True``) with image-wide context: it undoes
+    (`kpn.blocks.KernelLayer` with ``affine=True``) with image-wide context: it undoes
     fog and darkening, which are affine in the image, and its stage target is RCFLane's ``o1``
     (rain without fog or darkening). Layer 2 predicts a second, independent kernel set from
     ``(x, Om)`` and filters ``Om``: it removes the streaks.
@@ -128,7 +128,7 @@ class DLKPN(nn.Module):
     ``threshold``) skip it. The severity is the mean absolute change layer 1 made
     (``|Om - x|``), or with ``gate=True`` the gate's probability.
 
-    With ``gate=True`` a :class:`RainGate` looks at the input first and every mode returns
+    With ``gate=True`` a `RainGate` looks at the input first and every mode returns
     ``x + p * (restored - x)``, ``p`` the probability that the input is rained or fogged: clean
     input is left alone even where the restoration would have changed it.
 
@@ -139,7 +139,7 @@ class DLKPN(nn.Module):
         mode: ``"full"``, ``"single"`` or ``"adaptive"``.
         threshold: adaptive-mode severity below which layer 2 is skipped.
         channels: image channels.
-        gate: add a :class:`RainGate` whose probability blends input and restoration.
+        gate: add a `RainGate` whose probability blends input and restoration.
         gate_pool: the gate's pooling over the image, ``"mean"`` or ``"max"`` (unused without a
             gate, so that ``gate=False`` on a gated card's kwargs gives the restorer alone).
 
@@ -205,12 +205,12 @@ class DLKPN(nn.Module):
     ) -> Tensor | dict[str, Tensor]:
         """Restore ``x``; with ``return_stages`` also ``om``, ``severity`` and ``used_layer2``.
 
-        ``mode`` overrides :attr:`mode` for this call. ``"full"`` and ``"single"`` never wait for
+        ``mode`` overrides `mode` for this call. ``"full"`` and ``"single"`` never wait for
         the device; ``"adaptive"`` reads the per-sample decision once (one host sync), since
         which samples go through layer 2 decides the work done. A gated model also returns the
         gate's ``gate_logit``; ``om`` is layer 1's image before the blend. ``gate_logit``
         ``(B,)`` gives a gated model its decision instead of running the gate on ``x``: the
-        whole image's, when it is restored in tiles (:func:`kpn.inference.restore`).
+        whole image's, when it is restored in tiles (`kpn.inference.restore`).
         """
         mode = self.mode if mode is None else _checked_mode(mode)
         _check_image(x, self.channels)
@@ -245,7 +245,7 @@ class DLKPN(nn.Module):
 
 
 def _check_given_gate_logit(gate_logit: Tensor, x: Tensor, gated: bool) -> None:
-    """A ``gate_logit`` passed to :meth:`DLKPN.forward` needs a gate and one logit per sample."""
+    """A ``gate_logit`` passed to `DLKPN.forward` needs a gate and one logit per sample."""
     if not gated:
         raise ValueError("gate_logit: given to a DLKPN without a rain gate (gate=False)")
     if gate_logit.shape != x.shape[:1]:

@@ -2,7 +2,7 @@
 
 Beside each ``NAME.pt`` lies ``NAME.json``: the training config, the step count, the held-out
 metrics, any calibration (DLKPN's adaptive threshold) and the file's SHA-256, which is checked
-on every load. :func:`kpn.create_model` is how a user loads them; :mod:`kpn.shipping` writes
+on every load. `kpn.create_model` is how a user loads them; `kpn.shipping` writes
 them.
 """
 

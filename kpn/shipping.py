@@ -36,8 +36,8 @@ def export(
     step (``history``, from ``OUT/log.jsonl``), the given ``metrics`` and the SHA-256 of the
     weight file. ``calibration`` holds settings fitted after training that loading applies
     (DLKPN's adaptive ``threshold``). The checkpoint's weights must fit ``name`` as registered:
-    a name fixes the architecture (``create(name)`` builds it: :func:`kpn.create_model` by
-    default, :func:`depth.create_model` for depth weights). ``stem`` names the files (default
+    a name fixes the architecture (``create(name)`` builds it: `kpn.create_model` by
+    default, `depth.create_model` for depth weights). ``stem`` names the files (default
     ``name``; depth weights add a tag, ``lapdepth_r18.clean``). Both files are written
     atomically.
     """

@@ -10,7 +10,7 @@ def format_table(rows: list[dict[str, object]]) -> str:
 
     ``–`` where a row has no value. The clean column appears when any row has ``clean_psnr``:
     what the restorer does to clean input, which a restorer in front of a depth network must
-    leave alone; the streak columns when any row has ``psnr_streaks`` (see :func:`quality`).
+    leave alone; the streak columns when any row has ``psnr_streaks`` (see `quality`).
     """
     columns = [("SSIM", "ssim", 3), ("PSNR (dB)", "psnr", 2)]
     if any("psnr_streaks" in row for row in rows):

@@ -1,7 +1,7 @@
 """Procedural textures: lattice noise, fractal sums, bricks, and dead-leaves images.
 
-Shared by restorer training (:class:`DeadLeaves`, a generic natural-statistics source that
-:mod:`kpn.train` can use with nothing else installed) and the LaneScenes of :mod:`depth.data`.
+Shared by restorer training (`DeadLeaves`, a generic natural-statistics source that
+`kpn.train` can use with nothing else installed) and the LaneScenes of `depth.data`.
 
 Noise is a fixed random lattice sampled at shifted coordinates (the shift an integer hash of
 the seed), so a texture is a pure function of its coordinates and seed: the same on every

@@ -1,6 +1,6 @@
 """Restorer training on rain synthesised on the fly: clean batches -> device -> RCFLaneAug -> KPN.
 
-One function, :func:`train`, runs single-process or under torchrun unchanged; rank 0 evaluates
+One function, `train`, runs single-process or under torchrun unchanged; rank 0 evaluates
 on a fixed held-out set (fixed scenes, fixed rain seeds), logs, draws figures and saves.
 ``examples/train_restorer.py`` is its command line.
 """
@@ -42,7 +42,7 @@ CLEAN_JITTER = {"brightness": 0.25, "contrast": 0.5, "saturation": 0.7, "hue": 0
 
 @dataclass
 class RestorerTrainConfig(TrainConfig):
-    """Everything a restorer run needs (the shared fields: :class:`~kpn.engine.TrainConfig`).
+    """Everything a restorer run needs (the shared fields: `kpn.engine.TrainConfig`).
 
     ``lr=None`` takes the model's recipe (``kpn.recipe(model).lr``); ``init`` is a checkpoint
     path or ``"pretrained:NAME"``.
@@ -253,7 +253,7 @@ class RestorerTask(Task):
 
 
 def clean_jitter(strength: float) -> nn.Module | None:
-    """Colour jitter (kornia ``ColorJitter``) of ``strength`` times :data:`CLEAN_JITTER`, or None.
+    """Colour jitter (kornia ``ColorJitter``) of ``strength`` times `CLEAN_JITTER`, or None.
 
     Example:
         >>> clean_jitter(0.0) is None

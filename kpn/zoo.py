@@ -1,7 +1,7 @@
 """The model zoo: every restorer registered by name, and the one way to build one.
 
 A name fixes the architecture (its class and settings are registered beside the class, in
-:mod:`kpn.models` and :mod:`kpn.baselines`); ``pretrained`` or ``checkpoint`` only fill the
+`kpn.models` and `kpn.baselines`); ``pretrained`` or ``checkpoint`` only fill the
 weights, so ``create_model(name)`` and ``create_model(name, pretrained=True)`` have the same
 ``state_dict`` keys, timm's way.
 """
@@ -30,12 +30,12 @@ def register_model(name: str, factory: Callable[..., nn.Module], recipe: Any) ->
 def create_model(
     name: str, pretrained: bool = False, checkpoint: str | Path | None = None, **kwargs: Any
 ) -> nn.Module:
-    """Build a registered restorer by name (see :func:`list_models`).
+    """Build a registered restorer by name (see `list_models`).
 
     Args:
         name: a registered variant; it fixes the architecture.
         pretrained: load the weights shipped in the repository (``kpn/weights``, SHA-256
-            checked; :func:`kpn.pretrained.available` lists them).
+            checked; `kpn.pretrained.available` lists them).
         checkpoint: load these weights instead: a trainer checkpoint (``ckpt_*.pt``) or a
             weight card (``FOLDER/NAME.json``); they must be ``name``'s.
         **kwargs: override the variant's settings (``gate=False`` takes the shipped DLKPN
@@ -94,7 +94,7 @@ def _load_checkpoint_weights(model: nn.Module, name: str, path: str | Path, kwar
 
 
 def load_restorer(spec: str | Path, device: torch.device | str = "cpu") -> nn.Module:
-    """A restorer in eval mode from a command line's spec, through :func:`create_model`.
+    """A restorer in eval mode from a command line's spec, through `create_model`.
 
     ``pretrained:NAME`` is the shipped weights of ``NAME``; ``FOLDER/NAME.json`` a weight card;
     anything else a trainer checkpoint, rebuilt with the settings it was trained with.

@@ -61,7 +61,7 @@ def should_validate(validate: bool | None, img: Tensor) -> bool:
 def check_unit_range(img: Tensor, name: str = "img") -> None:
     """Raise if any pixel is NaN or infinite, or the values are not on a [0, 1] scale.
 
-    Values up to :data:`UNIT_RANGE_SLACK` outside [0, 1] pass (the output is clamped); a
+    Values up to `UNIT_RANGE_SLACK` outside [0, 1] pass (the output is clamped); a
     0-255 image fails with a hint. One device-to-host copy: a sync on an accelerator.
     """
     if img.numel() == 0:
@@ -122,7 +122,7 @@ def integer_param(
 ) -> np.ndarray:
     """A ``(B,)`` int64 host array of integer values in ``[low, high]``; fractional values raise.
 
-    Checked on the host (:func:`host_array`), so a CPU tensor or a number costs no device sync.
+    Checked on the host (`host_array`), so a CPU tensor or a number costs no device sync.
     """
     host = host_array(value)
     if host.ndim > 1 or (host.ndim == 1 and host.size not in (1, batch)):

@@ -1,6 +1,6 @@
 """Rain over the image, darkening and fog (central or depth-guided): Eqs. 1-3's blends.
 
-Public through :mod:`rainaug.functional`.
+Public through `rainaug.functional`.
 """
 
 from __future__ import annotations
@@ -148,7 +148,7 @@ def central_fog(
     coeff: float = _FOG_COEFF,
     scale: float | None = None,
 ) -> Tensor:
-    """Eq. 3 with central fog: ``img * td + A * (1 - td)`` (see :func:`fog_transmission`).
+    """Eq. 3 with central fog: ``img * td + A * (1 - td)`` (see `fog_transmission`).
 
     Args:
         img: images O2.

@@ -1,6 +1,6 @@
 """The rain-streak layer: hashed drop noise, the rotated, blurred line kernel, the filter.
 
-Public through :mod:`rainaug.functional`.
+Public through `rainaug.functional`.
 """
 
 from __future__ import annotations
@@ -97,7 +97,7 @@ def drop_noise(
         width: image width W.
         density: fraction of pixels that are drops, in [0, 1], float or ``(B,)``.
         seed: integer seed, int or ``(B,)`` integer tensor.
-        max_drops: a static bound on any sample's drop count (see :class:`StreakBounds`): the
+        max_drops: a static bound on any sample's drop count (see `StreakBounds`): the
             counts are then computed on the device and the shapes do not depend on the density
             (what ``torch.compile(fullgraph=True)`` needs); CPU densities are still checked.
         dtype: output dtype.
@@ -362,8 +362,8 @@ def rain_layer(noise: Tensor, kernel: Tensor) -> Tensor:
     filtering is an FFT, so its cost is independent of the streak length.
 
     Args:
-        noise: drop noise (e.g. from :func:`drop_noise`).
-        kernel: one streak kernel per sample (from :func:`streak_kernel`), or one for all.
+        noise: drop noise (e.g. from `drop_noise`).
+        kernel: one streak kernel per sample (from `streak_kernel`), or one for all.
 
     Returns:
         Rain layer in [0, 1], dtype of ``noise``.

@@ -28,10 +28,10 @@ RangeArg = float | tuple[float, float] | None
 
 
 class RCFLaneGenerator(RandomGeneratorBase):
-    """Draws :class:`~rainaug.RCFLaneParams` for kornia (global torch RNG, on the CPU).
+    """Draws `rainaug.RCFLaneParams` for kornia (global torch RNG, on the CPU).
 
-    One component draws with :func:`~rainaug.functional.sample_params`, several (a mixture)
-    with :func:`~rainaug.params.sample_mixture`.
+    One component draws with `rainaug.functional.sample_params`, several (a mixture)
+    with `rainaug.params.sample_mixture`.
     """
 
     def __init__(
@@ -48,7 +48,7 @@ class RCFLaneGenerator(RandomGeneratorBase):
         return f"{ranges}, layers={only.layers}, reference_width={self.reference_width}"
 
     def make_samplers(self, device: torch.device, dtype: torch.dtype) -> None:
-        """Nothing to build: :func:`~rainaug.functional.sample_params` draws on the CPU."""
+        """Nothing to build: `rainaug.functional.sample_params` draws on the CPU."""
 
     def forward(
         self, batch_shape: tuple[int, ...], same_on_batch: bool = False
@@ -79,7 +79,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
 
     Each argument is a fixed number or a ``(min, max)`` range sampled uniformly per sample; the
     ones left as ``None`` take the ``rainkitti`` preset's range. It composes in
-    ``kornia.augmentation.AugmentationSequential``, replays :attr:`last_params` exactly (the drop
+    ``kornia.augmentation.AugmentationSequential``, replays `last_params` exactly (the drop
     positions come from the stored ``noise_seed``), and also accepts a ``(C, H, W)`` tensor or a
     numpy ``(H, W, C)`` image (uint8 or float), returning the same kind. Pass ``depth=`` to the
     call for depth-guided fog instead of central fog. As in kornia, an empty batch comes back
@@ -170,7 +170,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
 
     @classmethod
     def from_preset(cls, name: str, **kwargs: Any) -> RCFLaneAug:
-        """Build from a preset of :data:`~rainaug.PRESETS` or a mixture of ``MIXTURES``.
+        """Build from a preset of `rainaug.PRESETS` or a mixture of ``MIXTURES``.
 
         Keyword arguments override a preset's ranges; a mixture takes only ``p``,
         ``same_on_batch``, ``keepdim`` and ``reference_width``.

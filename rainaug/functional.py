@@ -6,10 +6,10 @@ rains a whole batch whose samples have different streak lengths, angles and widt
 
 The pipeline (the paper's Eqs. 1-3, with alpha = 1 - R):
 
-* ``O1 = (1 - R) * O + beta * R`` (:func:`add_rain`), R from :func:`rain_layer` (times the
+* ``O1 = (1 - R) * O + beta * R`` (`add_rain`), R from `rain_layer` (times the
   draw's ``opacity``, at most 1; opacity 1 is the paper's R);
-* ``O2 = gamma * O1 + (1 - gamma) * D`` (:func:`darken`);
-* ``Ohat = O2 * td + A * (1 - td)``, ``td = exp(-lam * d)`` (:func:`central_fog`).
+* ``O2 = gamma * O1 + (1 - gamma) * D`` (`darken`);
+* ``Ohat = O2 * td + A * (1 - td)``, ``td = exp(-lam * d)`` (`central_fog`).
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def rcflane(
 ) -> Tensor | dict[str, Tensor]:
     """The whole RCFLane pipeline: rain streaks, darkening, fog, clamp to [0, 1].
 
-    No host sync on an accelerator: parameters drawn on the CPU (as :func:`sample_params` draws
+    No host sync on an accelerator: parameters drawn on the CPU (as `sample_params` draws
     them) are checked and sized there, and the image's values are not read. As in kornia's
     intensity augmentations, the output is clamped to [0, 1], so input that overshoots [0, 1] a
     little (a bicubic resize's ringing) is fine. NaN, inf or a 0-255 image raise where the input
@@ -76,13 +76,13 @@ def rcflane(
 
     Args:
         img: clean images in [0, 1].
-        params: per-sample parameters (see :func:`sample_params`); keep them on the CPU.
+        params: per-sample parameters (see `sample_params`); keep them on the CPU.
         return_layers: also return the intermediates.
-        depth: optional metric depth; when given, fog follows depth (:func:`depth_fog`)
+        depth: optional metric depth; when given, fog follows depth (`depth_fog`)
             instead of the image centre.
         validate: check that ``img`` is finite and on a [0, 1] scale; None: on CPU input only
             (and never while ``torch.compile`` traces).
-        bounds: static bounds on the streak sizes (:class:`~rainaug.params.StreakBounds`):
+        bounds: static bounds on the streak sizes (`rainaug.params.StreakBounds`):
             nothing is then sized from the parameters' values, which is what
             ``torch.compile(rcflane, fullgraph=True)`` needs; the output is the same up to
             float rounding (a larger FFT canvas).
@@ -161,7 +161,7 @@ def streak_layers(
         width: image width W.
         device: output device (default: the params').
         dtype: output float dtype (default: the params').
-        bounds: static streak-size bounds (see :func:`rcflane`).
+        bounds: static streak-size bounds (see `rcflane`).
 
     Returns:
         Rain layer in [0, 1].

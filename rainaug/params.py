@@ -1,6 +1,6 @@
-"""RCFLane parameters: the per-sample draw (:class:`RCFLaneParams`) and the samplers.
+"""RCFLane parameters: the per-sample draw (`RCFLaneParams`) and the samplers.
 
-The ranges, presets and mixtures live in :mod:`rainaug.presets` (re-exported here).
+The ranges, presets and mixtures live in `rainaug.presets` (re-exported here).
 """
 
 from __future__ import annotations
@@ -130,7 +130,7 @@ class RCFLaneParams:
 
     @classmethod
     def from_records(cls, records: list[Mapping[str, Any]]) -> RCFLaneParams:
-        """Inverse of :meth:`records`."""
+        """Inverse of `records`."""
         integer = {"length", "width", "noise_seed"}
         defaults = {"opacity": 1.0}  # manifests written before the field existed
         return cls(
@@ -186,7 +186,7 @@ class StreakBounds:
         width: int | None = None,
         reference_width: float | None = None,
     ) -> StreakBounds:
-        """The bounds of :func:`sample_params`' draws from ``ranges`` for images ``width`` wide."""
+        """The bounds of `sample_params`' draws from ``ranges`` for images ``width`` wide."""
         r = check_ranges(ranges)
         low, high = (int(v) for v in r["width"])
         widest = high if high % 2 else max(low, high - 1)  # draws are odd
@@ -205,7 +205,7 @@ class StreakBounds:
     def for_preset(
         cls, name: str, width: int, reference_width: float | None = REFERENCE_WIDTH
     ) -> StreakBounds:
-        """The bounds of :func:`sample_preset`'s draws (a preset or every mixture component)."""
+        """The bounds of `sample_preset`'s draws (a preset or every mixture component)."""
         if name in MIXTURES:
             each = [cls.from_ranges(c.ranges, width, reference_width) for c in MIXTURES[name]]
             return cls(*(max(getattr(b, f) for b in each) for f in ("length", "width", "density")))
@@ -236,12 +236,12 @@ def sample_params(
         batch_size: number of samples B.
         height: image height (places the fog centre).
         width: image width.
-        ranges: name -> number or (min, max); see :func:`check_ranges`.
+        ranges: name -> number or (min, max); see `check_ranges`.
         generator: a CPU ``torch.Generator`` (default: the global RNG, kornia's convention).
         same_on_batch: one draw shared by every sample.
         layers: streak layers per sample (1: the paper's single layer, fields of shape ``(B,)``;
             more: streak fields of shape ``(B, layers)``).
-        reference_width: the image width the ranges are meant for (:data:`REFERENCE_WIDTH` for
+        reference_width: the image width the ranges are meant for (`REFERENCE_WIDTH` for
             the presets); lengths and blur widths are scaled by ``width / reference_width``
             and the density by its inverse. None keeps the ranges in pixels of this image.
         device: where the returned tensors live.
@@ -341,7 +341,7 @@ def sample_mixture(
         width: image width.
         components: e.g. ``MIXTURES["mixed"]``.
         generator: a CPU ``torch.Generator`` (default: the global RNG).
-        reference_width: see :func:`sample_params`.
+        reference_width: see `sample_params`.
         device: where the returned tensors live.
         dtype: float dtype of the continuous parameters.
 
@@ -414,7 +414,7 @@ def sample_preset(
     device: torch.device | str | None = None,
     dtype: torch.dtype = torch.float32,
 ) -> RCFLaneParams:
-    """Draw from a preset of :data:`PRESETS` or a mixture of :data:`MIXTURES`, scaled to the image.
+    """Draw from a preset of `PRESETS` or a mixture of `MIXTURES`, scaled to the image.
 
     What ``RCFLaneAug.from_preset(name)`` draws, with an explicit generator: the way to build a
     fixed (held-out) rainy set.

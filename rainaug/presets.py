@@ -309,5 +309,5 @@ def check_ranges(
 
 
 def preset_names() -> list[str]:
-    """Every name :func:`sample_preset` and ``RCFLaneAug.from_preset`` accept."""
+    """Every name `sample_preset` and ``RCFLaneAug.from_preset`` accept."""
     return sorted(PRESETS) + sorted(MIXTURES)

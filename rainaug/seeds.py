@@ -1,4 +1,4 @@
-"""One seed scheme for the whole project: :func:`derive_seed`.
+"""One seed scheme for the whole project: `derive_seed`.
 
 Every random stream that must be reproducible on its own (scene ``i`` of a family, the items of
 a data epoch, a rank after a resume, an image of a folder) seeds a fresh generator with

@@ -382,7 +382,7 @@ class LaneScenes(Dataset):
         size: ``(H, W)``; the camera is KITTI's scaled to it.
         seed: scene family; scene ``i`` of a seed is always the same.
         max_depth: farther ground counts as invalid (0), like missing LiDAR returns.
-        exposure: ``(low, high)`` camera exposure factors (default :data:`EXPOSURE_RANGE`);
+        exposure: ``(low, high)`` camera exposure factors (default `EXPOSURE_RANGE`);
             each scene's draw is mapped into it, so the scenes are the same but for their
             brightness. ``(1.0, 1.0)`` fixes it: RCFLane's darkening then is the only cause of a
             dark frame, which makes it identifiable for a restorer.

@@ -1,4 +1,4 @@
-"""Depth models: LapDepth and its encoders, registered by name (:mod:`depth.zoo`)."""
+"""Depth models: LapDepth and its encoders, registered by name (`depth.zoo`)."""
 
 from depth.models.lapdepth import LapDepth
 from depth.zoo import MODELS, create_model, list_models

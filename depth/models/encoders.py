@@ -99,13 +99,13 @@ class ResNetEncoder(nn.Module):
     """A ResNet/ResNeXt up to layer3, returning the four LapDepth features.
 
     Args:
-        arch: one of :data:`ENCODER_SPECS`.
+        arch: one of `ENCODER_SPECS`.
         norm: ``"bn"`` or ``"gn"``.
         pretrained: load ImageNet weights through timm (must be installed).
 
     Shape:
         - Input: ``(B, 3, H, W)``, H and W multiples of 16.
-        - Output: four maps at 1/2, 1/4, 1/8, 1/16 with :attr:`channels` channels.
+        - Output: four maps at 1/2, 1/4, 1/8, 1/16 with `channels` channels.
     """
 
     def __init__(self, arch: str = "resnet50", norm: str = "bn", pretrained: bool = False) -> None:

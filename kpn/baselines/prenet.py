@@ -3,7 +3,7 @@
 Every stage sees ``cat(rainy, previous output)``, a 3x3 conv (6 -> 32) + ReLU, optionally a
 ConvLSTM (PReNet), five residual blocks (or one block applied five times: the ``_r`` variants)
 and a 3x3 conv (32 -> 3) predicting a residual added to the rainy input. The parameters come in
-the order and shapes of the official ``networks.py``; :func:`from_official` maps its checkpoint
+the order and shapes of the official ``networks.py``; `from_official` maps its checkpoint
 keys onto ours.
 """
 
@@ -115,7 +115,7 @@ def from_official(model: PReNet, state_dict: Mapping[str, Tensor]) -> PReNet:
 
     The authors save ``nn.DataParallel`` models, so a ``module.`` prefix is dropped. Every key
     must be there and nothing else: a checkpoint of another variant (say PRN weights into a
-    PReNet) raises :class:`~kpn.engine.CheckpointError` naming what is missing or extra.
+    PReNet) raises `kpn.engine.CheckpointError` naming what is missing or extra.
 
     Example:
         >>> official = PReNet(stages=1, recurrent=False)

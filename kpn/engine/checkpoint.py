@@ -97,7 +97,7 @@ def model_state(model: nn.Module) -> dict[str, Any]:
 
 
 def load_model(state: Mapping[str, Any], registry: Registry) -> nn.Module:
-    """Rebuild a model from :func:`model_state`'s dict; a mismatched architecture raises."""
+    """Rebuild a model from `model_state`'s dict; a mismatched architecture raises."""
     for key in ("model", "state_dict"):
         if key not in state:
             raise CheckpointError(
@@ -127,7 +127,7 @@ def capture_rng() -> dict[str, Any]:
 
 
 def restore_rng(state: Mapping[str, Any]) -> None:
-    """Inverse of :func:`capture_rng`."""
+    """Inverse of `capture_rng`."""
     random.setstate(state["python"])
     torch.set_rng_state(state["torch"])
     if "cuda" in state and torch.cuda.is_available():
@@ -193,7 +193,7 @@ def training_state(
 ) -> dict[str, Any]:
     """Everything needed to resume exactly, as plain data (fp16's loss scale included).
 
-    ``rng_ranks``: every rank's :func:`capture_rng` (gathered by the caller under DDP); by
+    ``rng_ranks``: every rank's `capture_rng` (gathered by the caller under DDP); by
     default this process's only.
     """
     rng_ranks = rng_ranks or [capture_rng()]

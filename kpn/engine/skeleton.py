@@ -1,4 +1,4 @@
-"""One trainer skeleton: :func:`fit` runs a :class:`Task` under a :class:`TrainConfig`.
+"""One trainer skeleton: `fit` runs a `Task` under a `TrainConfig`.
 
 A task says what is trained (model, optimiser, loss, evaluation, what a checkpoint holds
 beyond the weights); ``fit`` owns everything else, the same for every trainer: torchrun/DDP
@@ -63,9 +63,9 @@ class TrainConfig:
 class Task:
     """What a trainer trains: its model, optimiser, loss, evaluation and checkpoint extras.
 
-    ``fit`` calls, in order: :meth:`build`, :meth:`optimizers`, :meth:`load_state` (on resume),
-    then :meth:`loss` every step and :meth:`evaluate` on rank 0 at evaluation steps;
-    :meth:`saved_module` and :meth:`extra_state` at checkpoints.
+    ``fit`` calls, in order: `build`, `optimizers`, `load_state` (on resume),
+    then `loss` every step and `evaluate` on rank 0 at evaluation steps;
+    `saved_module` and `extra_state` at checkpoints.
     """
 
     label = "train"  # the progress bar's label
@@ -95,7 +95,7 @@ class Task:
         return {}
 
     def load_state(self, state: dict[str, Any], model: nn.Module) -> None:
-        """Restore what :meth:`extra_state` saved (on resume, before the weights)."""
+        """Restore what `extra_state` saved (on resume, before the weights)."""
 
 
 def fit(config: TrainConfig, task: Task) -> dict[str, float]:

@@ -1,0 +1,21 @@
+"""The documentation's self-contained snippets run as written."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+RUNNABLE = ("integrations.md",)  # pages whose every python block is self-contained
+
+
+def python_blocks(page: Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", page.read_text(), flags=re.S)
+
+
+@pytest.mark.parametrize("page", RUNNABLE)
+def test_every_snippet_of_the_page_runs(page):
+    blocks = python_blocks(DOCS / page)
+    assert blocks, f"{page}: no python snippet"
+    for block in blocks:
+        exec(compile(block, f"{page} snippet", "exec"), {})
