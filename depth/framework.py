@@ -22,7 +22,8 @@ class KPNDepth(nn.Module):
 
     Args:
         depth_model: image ``(B, 3, H, W)`` -> depth ``(B, 1, H, W)``.
-        restorer: image -> image of the same shape, or None.
+        restorer: image -> image of the same shape, a restorer spec (``"pretrained:dlkpn_t"``,
+            a weight card or a kpn checkpoint: :func:`kpn.load_restorer`), or None.
         freeze_restorer: keep the restorer fixed (eval mode, no gradients).
 
     Shape:
@@ -38,10 +39,12 @@ class KPNDepth(nn.Module):
     def __init__(
         self,
         depth_model: nn.Module,
-        restorer: nn.Module | None = None,
+        restorer: nn.Module | str | Path | None = None,
         freeze_restorer: bool = True,
     ):
         super().__init__()
+        if isinstance(restorer, str | Path):  # "pretrained:NAME", a card or a checkpoint
+            restorer = load_restorer(restorer)
         self.depth_model = depth_model
         self.restorer = restorer
         self.freeze_restorer = freeze_restorer

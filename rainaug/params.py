@@ -310,10 +310,15 @@ def _draw_streaks(
 
 
 def _scale_streaks(draw: Mapping[str, Tensor], scale: float) -> dict[str, Tensor]:
-    """Streaks drawn at the reference width, seen at ``scale`` times that width."""
-    max_length = int(_RANGE_SPECS["length"][1])
+    """Streaks drawn at the reference width, seen at ``scale`` times that width.
+
+    Lengths and blur widths stay in their documented ranges (1-99 px): an image far wider than
+    the reference gets the longest, widest streaks there are, not a blur of unbounded size.
+    """
+    max_length, max_width = int(_RANGE_SPECS["length"][1]), int(_RANGE_SPECS["width"][1])
     length = torch.floor(draw["length"] * scale + 0.5).long().clamp(1, max_length)  # half up
-    width = 2 * torch.floor((draw["width"] * scale - 1) / 2 + 0.5).long().clamp_min(0) + 1  # odd
+    half = torch.floor((draw["width"] * scale - 1) / 2 + 0.5).long()
+    width = 2 * half.clamp(0, (max_width - 1) // 2) + 1  # odd, at most max_width
     density = (draw["density"] / scale).clamp(max=1.0)
     return {"length": length, "width": width, "density": density}
 

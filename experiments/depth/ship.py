@@ -22,6 +22,13 @@ from kpn.evaluation import held_out_rain, held_out_scenes
 from kpn.shipping import export
 
 TAGS = {"clean": None, "rain": None, "depth_fog": None, "kpn": "kpn_t", "dlkpn": "dlkpn_t"}
+SAW = {
+    "clean": "clean scenes, from scratch",
+    "rain": "+ RCFLane rain (central fog)",
+    "depth_fog": "+ RCFLane rain, fog from the scene depth",
+    "kpn": "+ RCFLane rain behind the frozen kpn_t",
+    "dlkpn": "+ RCFLane rain behind the frozen dlkpn_t",
+}
 NAME, SIZE, SCENES = "lapdepth_r18", (96, 320), 64
 
 
@@ -67,6 +74,25 @@ def plot_curves(path: Path) -> None:
     plt.close(figure)
 
 
+def markdown_table() -> str:
+    """The docs' table of the shipped tags, from their cards."""
+    lines = [
+        "| tag | trained on | steps | clean input: Abs Rel / δ<1.25 | rainy input: Abs Rel / "
+        "δ<1.25 |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for tag, restorer in TAGS.items():
+        card = depth.zoo.weight_card(NAME, tag)
+        steps = int(card["step"]) + max(int(card.get("steps_before", 0)), 0)
+        clean, rainy = card["metrics"]["clean_input"], card["metrics"]["rainkitti_input"]
+        through = f" (through {restorer})" if restorer else ""
+        lines.append(
+            f"| `{tag}` | {SAW[tag]} | {steps} | {clean['abs_rel']:.3f} / {clean['a1']:.3f} | "
+            f"{rainy['abs_rel']:.3f} / {rainy['a1']:.3f}{through} |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--root", default="runs/depth_shipped")
@@ -86,6 +112,7 @@ def main() -> None:
               f"rainy {metrics['rainkitti_input']['abs_rel']:.3f}")  # fmt: skip
     if Path(args.folder).resolve() == depth.zoo.WEIGHTS_DIR.resolve():
         plot_curves(Path(args.figure))
+        print(markdown_table())
 
 
 if __name__ == "__main__":

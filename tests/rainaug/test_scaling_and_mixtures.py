@@ -118,3 +118,14 @@ def test_bad_arguments():
         sample_mixture(2, 32, 32, ())
     with pytest.raises(ValueError, match="weights"):
         sample_mixture(2, 32, 32, (RainComponent(PRESETS["light"], weight=0.0),))
+
+
+def test_a_tiny_reference_width_keeps_streaks_in_their_documented_range():
+    import torch
+
+    from rainaug import RCFLaneAug
+
+    aug = RCFLaneAug.from_preset("rainkitti", reference_width=1e-3)
+    params = aug.forward_parameters(torch.Size([2, 3, 64, 64]))
+    assert int(params["width"].max()) <= 99 and int(params["length"].max()) <= 99
+    assert aug(torch.rand(2, 3, 64, 64), params=params).shape == (2, 3, 64, 64)  # bounded memory
