@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
+from kpn._moved import moved_names
 from kpn.metrics import psnr, ssim
 from rainaug import sample_preset
 from rainaug.functional import rcflane
@@ -88,3 +89,15 @@ def streak_mask(rain_layer: Tensor, level: float = STREAK_LEVEL) -> Tensor:
         [[[[False, False, True]]]]
     """
     return rain_layer >= level
+
+
+# Deprecated aliases of names that moved, for one release.
+__getattr__ = moved_names(
+    __name__,
+    {
+        "load_restorer": "kpn.zoo.load_restorer",
+        "ms_per_image": "kpn.timing.ms_per_image",
+        "best_ms": "kpn.timing.best_ms",
+        "format_table": "kpn.tables.format_table",
+    },
+)

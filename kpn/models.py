@@ -8,6 +8,7 @@ import torch
 from torch import Tensor, nn
 
 from kpn import recipes
+from kpn._moved import moved_names
 from kpn.blocks import KernelLayer, _check_image, _pad
 from kpn.zoo import register_model
 
@@ -283,4 +284,14 @@ register_model(
     "dlkpn_base",
     partial(DLKPN, widths=_EFDERAIN, light_widths=(8, 16, 32, 64, 64), **_GATED),
     recipes.DLKPN,
+)
+
+
+# Deprecated aliases of names that moved, for one release.
+__getattr__ = moved_names(
+    __name__,
+    {
+        "pad_to_multiple": "kpn.blocks.pad_to_multiple",
+        "KernelUNet": "kpn.blocks.KernelUNet",
+    },
 )

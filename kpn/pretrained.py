@@ -16,6 +16,7 @@ from typing import Any
 import torch
 from torch import nn
 
+from kpn._moved import moved_names
 from kpn.engine import CheckpointError, load_checkpoint
 
 WEIGHTS_DIR = Path(__file__).with_name("weights")
@@ -141,3 +142,19 @@ def total_steps(name: str, folder: Path = WEIGHTS_DIR) -> int:
     record = card(name, folder)
     own = 0 if record.get("config", {}).get("gate_only") else int(record["step"])
     return own + max(int(record.get("steps_before", 0)), 0)
+
+
+# Deprecated aliases of names that moved, for one release.
+__getattr__ = moved_names(
+    __name__,
+    {"export": "kpn.shipping.export"},
+)
+
+
+if __name__ == "__main__":  # the old shipping command: python -m kpn.pretrained CKPT NAME
+    import warnings
+
+    from kpn.shipping import main
+
+    warnings.warn("python -m kpn.pretrained is now python -m kpn.shipping", DeprecationWarning, 2)
+    main()

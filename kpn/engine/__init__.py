@@ -9,6 +9,7 @@ the dependency direction is ``rainaug <- kpn <- depth``: the depth trainer reuse
 restorer trainer owns it. Everything public is importable from ``kpn.engine`` directly.
 """
 
+from kpn._moved import moved_names
 from kpn.engine.checkpoint import (
     CheckpointError,
     capture_rng,
@@ -74,3 +75,10 @@ __all__ = [
     "weight_fingerprint",
     "wrap_for_training",
 ]
+
+
+# Deprecated aliases of names that moved, for one release.
+__getattr__ = moved_names(
+    __name__,
+    {"channels_last_on_cpu": "kpn.blocks.channels_last_on_cpu"},
+)
