@@ -174,7 +174,10 @@ def _depth_findings(results: dict[str, Any]) -> list[str]:
         "",
         "Each line compares two rows of Table 2 on the same scenes and rain: the Abs Rel "
         "difference A − B with its 95 % bootstrap interval. A beats B only where that interval "
-        "excludes zero.",
+        "excludes zero. The interval resamples the test scenes, and the training seeds of a "
+        "row trained here; a row from shipped weights is one training run, so its interval "
+        "does not hold the run-to-run spread of training, and differences of a few thousandths "
+        "between such rows may not survive a retraining.",
         "",
     ]
     for answer in results.get("questions", []):
@@ -182,9 +185,10 @@ def _depth_findings(results: dict[str, Any]) -> list[str]:
             "A beats B": f"**{answer['a']}** is better",
             "B beats A": f"**{answer['b']}** is better",
         }.get(answer["verdict"], "not distinguishable here")
+        question = answer["question"][0].upper() + answer["question"][1:]
         lines.append(
-            f"- {answer['question'].capitalize()}: {answer['difference']:+.3f} "
-            f"[{answer['low']:+.3f}, {answer['high']:+.3f}] — {verdict}."
+            f"- {question}: {answer['difference']:+.4f} "
+            f"[{answer['low']:+.4f}, {answer['high']:+.4f}] — {verdict}."
         )
     return lines
 

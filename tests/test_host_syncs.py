@@ -54,9 +54,9 @@ def test_rcflane_reads_no_pixel_unless_asked_to_validate():
         RF.rcflane(images * float("nan"), params, validate=True)
 
 
-@pytest.mark.parametrize("gate, lean", [(False, False), (True, False), (True, True)])
-def test_dlkpn_full_and_single_have_no_sync_adaptive_one(gate, lean):
-    model = kpn.create_model("dlkpn_t", gate=gate, lean=lean).eval()
+@pytest.mark.parametrize("gate", [False, True])
+def test_dlkpn_full_and_single_have_no_sync_adaptive_one(gate):
+    model = kpn.create_model("dlkpn_t", gate=gate).eval()
     x = torch.rand(3, 3, 32, 48)
     with torch.no_grad():
         assert syncs(lambda: model(x, mode="full")) == []
