@@ -49,12 +49,13 @@ def plot_curves(runs: dict[str, Any], path: Path) -> bool:
         )
     left.set(xlabel="step", ylabel="held-out PSNR (dB)", title="restorers")
     for name in (n for n in runs if n.startswith(("lapdepth_", "kpndepth_"))):
-        records = _depth_history(runs[name])
-        steps = [r["step"] for r in records]
+        records, start = _depth_history(runs[name])
+        steps = [start + r["step"] for r in records]
         right.plot(steps, [r["eval_abs_rel"] for r in records], ".-", label=name)
-    right.set(xlabel="step", ylabel="held-out Abs Rel", title="depth runs", yscale="log")
-    for axes in (left, right):
-        axes.legend()
+    right.set(xlabel="step (fine-tunes after their start)", ylabel="held-out Abs Rel")
+    right.set(title="depth runs", yscale="log")
+    left.legend()
+    right.legend(fontsize=6, ncol=2)
     figure.tight_layout()
     figure.savefig(path, dpi=100)
     plt.close(figure)
@@ -70,13 +71,24 @@ def _restorer_history(run) -> list[dict[str, Any]]:
     return [r for r in records if "eval_psnr_of" in r]
 
 
-def _depth_history(run) -> list[dict[str, Any]]:
-    """Held-out evaluations of a depth run (shipped weights keep theirs in the card)."""
+def _depth_history(run) -> tuple[list[dict[str, Any]], int]:
+    """Held-out evaluations of a depth run, and the steps behind its starting weights.
+
+    Shipped weights keep their evaluations in the card; a run started from shipped weights
+    (``init="pretrained:TAG"``) counts their steps.
+    """
     if isinstance(run, ShippedDepth):
-        records = weight_card(run.model, run.tag).get("history", [])
+        card = weight_card(run.model, run.tag)
+        records, start = card.get("history", []), max(int(card.get("steps_before", 0)), 0)
     else:
         records = JsonlLogger(Path(run.out) / "log.jsonl").read()
-    return [r for r in records if "eval_abs_rel" in r]
+        init = run.init or ""
+        start = (
+            ShippedDepth(init.removeprefix("pretrained:")).steps
+            if init.startswith("pretrained:")
+            else 0
+        )
+    return [r for r in records if "eval_abs_rel" in r], start
 
 
 def _fmt(value: float, digits: int = 3) -> str:
