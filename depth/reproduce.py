@@ -1,10 +1,13 @@
-"""The paper end to end: train the restorers and the depth runs, then evaluate its three tables.
+"""The paper end to end: the restorers and the depth runs, then its three tables.
 
-Depth runs: LapDepth trained clean, with RCFLaneAug rain, with depth-guided fog rain, behind the
+Depth rows: LapDepth trained clean, with RCFLaneAug rain, with depth-guided fog rain, behind the
 frozen KPN and DLKPN (the paper's KPNDepth(S)/(D) protocol), and KPNDepth(D) fine-tuned end to
-end from the last. ``examples/reproduce_paper.py`` is the command line; `depth.report`
-writes the tables. Every run trains with ``resume="auto"``, so an interrupted reproduction picks
-up where it stopped, and a finished one only re-evaluates.
+end. The quick job takes the restorers and LapDepths from their shipped weights and trains only
+the end-to-end fine-tune, against a frozen same-steps control, in several seeds; the full job
+trains every row. ``examples/reproduce_paper.py`` is the command line; `depth.table2`
+computes Table 2 with its intervals and `depth.report` writes the tables. Every run trains
+with ``resume="auto"``, so an interrupted reproduction picks up where it stopped, and a finished
+one only re-evaluates.
 """
 
 from __future__ import annotations

@@ -1,15 +1,19 @@
 """Reproduce the paper's three tables on the embedded LaneScenes (no download), or on KITTI.
 
-    python examples/reproduce_paper.py --quick                    # CPU, about 14 minutes
+    python examples/reproduce_paper.py --quick                    # CPU, about 15 minutes
     python examples/reproduce_paper.py --device cuda              # full size: paper networks, GPU
     python examples/reproduce_paper.py --device cuda --kitti-raw RAW --kitti-gt GT \
         --split train.txt --eval-split eval.txt
 
-Trains KPN, DLKPN and the baselines on rain synthesised on the fly (quick mode: the shipped
-KPN/DLKPN weights), LapDepth clean, with rain, with depth-guided fog rain, behind the frozen
-KPN and DLKPN, and KPNDepth(D) fine-tuned end to end; then writes OUT/README.md (tables,
-figures, the paper's numbers beside ours), OUT/results.json and the figures. Rerunning resumes
-unfinished runs and re-evaluates.
+Quick mode (CPU, about 15 minutes): the shipped kpn_t/dlkpn_t and LapDepth-R18 weights give
+the restorer and depth rows; only the paper's baselines (briefly) and the end-to-end fine-tune of
+KPNDepth(D), against a frozen same-steps control, train, in 3 seeds. Every Table 2 figure gets a
+95 % bootstrap interval over the 64 held-out scenes (and the seeds), and the paper's questions
+are answered where the intervals separate. Full mode trains every row: KPN, DLKPN and the
+baselines on rain synthesised on the fly, LapDepth clean, with rain, with depth-guided fog
+rain, behind the frozen KPN and DLKPN, and KPNDepth(D) fine-tuned end to end. Both write
+OUT/README.md (tables, findings, figures, the paper's numbers beside ours), OUT/results.json
+and the figures; rerunning resumes unfinished runs and re-evaluates.
 """
 
 import argparse
