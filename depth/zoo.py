@@ -19,7 +19,8 @@ from typing import Any
 
 from torch import nn
 
-from kpn.engine import CheckpointError, load_checkpoint
+from kpn.engine import load_checkpoint
+from kpn.engine.checkpoint import load_weights
 from kpn.engine.registry import Registry
 from kpn.pretrained import available, card, load_pretrained
 
@@ -59,17 +60,7 @@ def create_model(
         tag = DEFAULT_TAG if pretrained is True else str(pretrained)
         load_pretrained(model, _stem(name, tag), WEIGHTS_DIR)
     elif checkpoint is not None:
-        state = load_checkpoint(checkpoint)
-        if state.get("model") != name:
-            raise CheckpointError(
-                f"checkpoint: {checkpoint} holds {state.get('model')!r}, not {name!r}"
-            )
-        try:
-            model.load_state_dict(state["state_dict"])
-        except RuntimeError as error:
-            raise CheckpointError(
-                f"checkpoint: {checkpoint} does not fit {name}: {error}"
-            ) from error
+        load_weights(model, load_checkpoint(checkpoint), name, checkpoint)
     else:
         return model
     return model.eval()

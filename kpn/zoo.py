@@ -16,6 +16,7 @@ import torch
 from torch import nn
 
 from kpn.engine import CheckpointError, load_checkpoint
+from kpn.engine.checkpoint import load_weights
 from kpn.engine.registry import Registry
 from kpn.pretrained import apply_calibration, card, card_source, load_pretrained
 
@@ -81,16 +82,9 @@ def _load_checkpoint_weights(model: nn.Module, name: str, path: str | Path, kwar
         apply_calibration(model, record, kwargs)
         return
     state = load_checkpoint(path)
-    if state.get("model") != name:
-        raise CheckpointError(f"checkpoint: {path} holds {state.get('model')!r}, not {name!r}")
-    try:
-        model.load_state_dict(state["state_dict"])
-    except RuntimeError as error:
-        trained = state.get("model_kwargs", {})
-        raise CheckpointError(
-            f"checkpoint: {path} does not fit {name} built with {kwargs or 'its defaults'}; "
-            f"it was trained with model_kwargs {trained}: pass those ({error})"
-        ) from error
+    trained = state.get("model_kwargs", {})
+    hint = f" built with {kwargs or 'its defaults'}; it was trained with model_kwargs {trained}"
+    load_weights(model, state, name, path, hint + ": pass those")
 
 
 def load_restorer(spec: str | Path, device: torch.device | str = "cpu") -> nn.Module:

@@ -118,6 +118,25 @@ def load_model(state: Mapping[str, Any], registry: Registry) -> nn.Module:
     return model
 
 
+def load_weights(
+    model: nn.Module, state: Mapping[str, Any], name: str, source: object, hint: str = ""
+) -> nn.Module:
+    """``state``'s weights into ``model``, built as ``name``; another model's or a misfit raises.
+
+    ``source`` names where the state came from in the error; ``hint`` says what to do about a
+    misfit (e.g. the settings the checkpoint was trained with).
+    """
+    if state.get("model") != name:
+        raise CheckpointError(f"checkpoint: {source} holds {state.get('model')!r}, not {name!r}")
+    try:
+        model.load_state_dict(state["state_dict"])
+    except RuntimeError as error:
+        raise CheckpointError(
+            f"checkpoint: {source} does not fit {name}{hint} ({error})"
+        ) from error
+    return model
+
+
 def capture_rng() -> dict[str, Any]:
     """Every RNG state our training steps draw from (python, torch CPU and CUDA)."""
     state = {"python": random.getstate(), "torch": torch.get_rng_state()}
