@@ -109,13 +109,7 @@ def load_model(state: Mapping[str, Any], registry: Registry) -> nn.Module:
             f"({', '.join(registry.names())})"
         )
     model = registry.create(state["model"], **state.get("model_kwargs", {}))
-    try:
-        model.load_state_dict(state["state_dict"])
-    except RuntimeError as error:
-        raise CheckpointError(
-            f"checkpoint: weights do not fit {state['model']}: {error}"
-        ) from error
-    return model
+    return load_weights(model, state, state["model"], "the checkpoint")
 
 
 def load_weights(
