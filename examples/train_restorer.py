@@ -5,6 +5,8 @@
         --steps 20000 --batch 8 --crop 256x512 --device cuda
     python examples/train_restorer.py --data folder:path/to/clean/images --crop 256x256
     python examples/train_restorer.py --data 3*scenes+deadleaves --rain mixed
+    python examples/train_restorer.py --data 3*pairs:Rain200H/train+scenes \
+        --eval-data pairs:Rain200H/test --crop 128x128                   # a benchmark's pairs
     torchrun --nproc_per_node 4 examples/train_restorer.py --device cuda ...  # DDP, unchanged
     python examples/train_restorer.py --quick --resume auto                  # continue a run
     python examples/train_restorer.py --model dlkpn_t --init pretrained:dlkpn_t ...  # fine-tune
@@ -23,8 +25,8 @@ import kpn
 from depth.data import LaneScenes
 from depth.data.scenes import EXPOSURE_RANGE
 from kpn.engine import add_training_arguments, config_from_args, parse_size
+from kpn.rain import rain_names
 from kpn.train import RestorerTrainConfig, train
-from rainaug import preset_names
 
 
 def main() -> None:
@@ -38,10 +40,17 @@ def main() -> None:
     parser.add_argument(
         "--data",
         default="scenes",
-        help="'scenes' (the example's default), 'deadleaves', 'folder:PATH', or several sharing "
-        "each batch by weight, e.g. 3*scenes+deadleaves",
+        help="'scenes' (the example's default), 'deadleaves', 'folder:PATH', 'pairs:PATH' (a "
+        "benchmark's own rainy/clean pairs), or several sharing each batch by weight, e.g. "
+        "3*scenes+deadleaves or 3*pairs:Rain200H/train+scenes",
     )
-    parser.add_argument("--rain", choices=preset_names())
+    parser.add_argument(
+        "--eval-data", help="held-out set: 'pairs:PATH' (default: the first data source, rained)"
+    )
+    parser.add_argument(
+        "--rain",
+        help=f"rain by name, several by weight ('mixed+photoshop_heavy'); names: {rain_names()}",
+    )
     parser.add_argument("--crop", type=parse_size, help="HxW training crops")
     parser.add_argument(
         "--stage-targets", action="store_true", default=None, help="layer 1 learns o1"

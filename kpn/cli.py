@@ -14,6 +14,13 @@ files are reported, skipped and listed at the end, with exit code 1.
     kpn export dlkpn_t.onnx --model dlkpn_t --dynamic                   # any batch and size
 
 Depth models and whole KPNDepth pipelines export with ``python -m depth.export``.
+
+    kpn evaluate Rain100H/ --model dlkpn_t                 # PSNR/SSIM on luma, ms per image
+    kpn evaluate Rain200H/test --model prenet --official net_latest.pth --metric y
+    kpn evaluate rainy/ --clean clean/ --checkpoint ckpt.pt --tile 512 --save-images
+
+``evaluate`` reads any layout of `kpn.pairs`, prints the paper's columns, and writes
+``OUT/per_image.csv`` and ``OUT/summary.json`` (OUT: ``--out``, default ``runs/evaluate/MODEL``).
 """
 
 from __future__ import annotations
@@ -26,46 +33,22 @@ import time
 from pathlib import Path
 
 import torch
-from kornia.io import ImageLoadType, load_image, write_image
 
 import kpn
+from kpn.baselines.prenet import from_official
+from kpn.benchmark import COLUMNS
+from kpn.benchmark import evaluate as kpn_evaluate
 from kpn.engine import CheckpointError
 from kpn.export import ExportError, export_onnx
 from kpn.inference import check_tiling, restore
+from kpn.metrics import CHANNELS
 from kpn.models import DLKPN
+from kpn.pairs import PairedImages
 from kpn.zoo import load_restorer
 from rainaug.folders import check_folders
+from rainaug.images import find_images, read_rgb, write_atomic
 
-SUFFIXES = (".png", ".jpg", ".jpeg")
-
-
-def find_images(src: Path) -> list[Path]:
-    """Every PNG/JPEG under ``src`` (recursive, sorted), as paths relative to it."""
-    return sorted(p.relative_to(src) for p in src.rglob("*") if p.suffix.lower() in SUFFIXES)
-
-
-def read_rgb(path: Path) -> tuple[torch.Tensor, list[str]]:
-    """An image as float ``(3, H, W)`` in [0, 1], and the conversions made to get RGB."""
-    image = load_image(str(path), ImageLoadType.UNCHANGED)  # (C, H, W) as stored
-    if image.dtype != torch.uint8:  # e.g. 16-bit PNG: refused rather than misread as 8-bit
-        raise ValueError(f"{path}: expected an 8-bit image, got {image.dtype}")
-    channels = image.shape[0]
-    if channels == 3:
-        return image.float() / 255, []
-    if channels == 1:
-        return image.expand(3, -1, -1).float() / 255, ["gray -> RGB"]
-    if channels == 4:
-        return image[:3].float() / 255, ["RGBA -> RGB (alpha dropped)"]
-    raise ValueError(f"{path}: expected 1, 3 or 4 channels, got {channels}")
-
-
-def write_atomic(image: torch.Tensor, path: Path) -> None:
-    """Write a ``(3, H, W)`` image in [0, 1] to a temporary name, then rename it."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    pixels = (image.clamp(0, 1) * 255).round().to(torch.uint8).cpu()
-    write_image(str(tmp), pixels)
-    os.replace(tmp, path)
+PRENET_FAMILY = ("prenet", "prenet_r", "prn", "prn_r")  # what from_official loads
 
 
 def build_model(args) -> torch.nn.Module:
@@ -93,7 +76,7 @@ def derain_one(model, source: Path, target: Path, args) -> dict:
     adaptive = isinstance(model, DLKPN) and model.mode == "adaptive"
     runner = _Layer2Recorder(model) if adaptive else model
     restored = restore(runner, image[None], tile=args.tile, overlap=args.overlap, batch=args.batch)
-    write_atomic(restored[0], target)
+    write_atomic(target, restored[0])
     record = {"file": str(target), "height": image.shape[1], "width": image.shape[2]}
     record |= {"seconds": round(time.perf_counter() - start, 4), "conversions": conversions}
     if adaptive:
@@ -159,6 +142,51 @@ def export(args) -> int:
     return 0
 
 
+def evaluation_model(args) -> torch.nn.Module:
+    """``--official`` (an authors' PReNet-family checkpoint), ``--checkpoint`` or ``--model``."""
+    if args.official:
+        if args.model not in PRENET_FAMILY:
+            raise ValueError(f"--official: needs --model in {PRENET_FAMILY}, got {args.model!r}")
+        state = torch.load(args.official, map_location="cpu", weights_only=True)
+        return from_official(kpn.create_model(args.model), state).to(args.device).eval()
+    if args.checkpoint:
+        return load_restorer(args.checkpoint, args.device)
+    return kpn.create_model(args.model or "dlkpn_t", pretrained=True).to(args.device).eval()
+
+
+def evaluate(args) -> int:
+    """The ``evaluate`` command: the table on stdout, per-image CSV and summary under --out."""
+    data = PairedImages(args.root, clean=args.clean)
+    name = args.model or Path(args.checkpoint or "dlkpn_t").stem
+    out = Path(args.out or Path("runs/evaluate") / name)
+    model = evaluation_model(args)
+    result = kpn_evaluate(
+        model, data, metric=args.metric, tile=args.tile, overlap=args.overlap,
+        device=args.device, save=out / "restored" if args.save_images else None,
+        progress=not args.quiet,
+    )  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
+    lines = [",".join(COLUMNS)]
+    lines += [",".join(str(record[k]) for k in COLUMNS) for record in result["images"]]
+    _write_text(out / "per_image.csv", "\n".join(lines) + "\n")
+    summary = {k: v for k, v in result.items() if k != "images"} | {"model": name}
+    _write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    print(f"{len(data)} pairs ({data.layout} layout), metric {args.metric}")
+    print("| method | SSIM | PSNR (dB) | ms / image |\n|---|---:|---:|---:|")
+    print(f"| rainy input | {result['ssim_input']:.4f} | {result['psnr_input']:.2f} | – |")
+    print(
+        f"| {name} | {result['ssim']:.4f} | {result['psnr']:.2f} | {result['ms_per_image']:.1f} |"
+    )
+    print(f"per-image scores: {out / 'per_image.csv'}")
+    return 0
+
+
+def _write_text(path: Path, text: str) -> None:
+    partial = path.with_name(f".{path.name}.partial")
+    partial.write_text(text)
+    os.replace(partial, path)
+
+
 def _progress(files: list[Path], enabled: bool):
     """A tqdm bar over ``files`` when tqdm is installed (the [examples] extra) and wanted."""
     if enabled:
@@ -185,6 +213,24 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     run.add_argument("--mode", choices=("full", "single", "adaptive"), help="DLKPN's mode")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    bench = commands.add_parser(
+        "evaluate",
+        help="PSNR/SSIM and ms per image of a restorer on a paired benchmark folder or list",
+        description="Score a restorer on paired data (Rain100/200, Rain1400, SPA-Data, "
+        "rainaug synth output, or a .csv/.json/.txt list; see kpn.pairs).",
+    )
+    bench.add_argument("root", help="the benchmark folder or pair list")
+    bench.add_argument("--clean", help="a clean tree mirroring ROOT (rainaug synth's source)")
+    bench.add_argument("--model", choices=kpn.list_models(), help="variant (default dlkpn_t)")
+    bench.add_argument("--checkpoint", help="a trainer checkpoint instead of shipped weights")
+    bench.add_argument("--official", help="an authors' PReNet/PRN checkpoint (with --model)")
+    bench.add_argument("--metric", choices=CHANNELS[::-1], default="y", help="y: the papers'")
+    bench.add_argument("--tile", type=int, help="tile size for large images (default: whole)")
+    bench.add_argument("--overlap", type=int, default=32, help="pixels shared by tiles")
+    bench.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
+    bench.add_argument("--out", help="folder for per_image.csv, summary.json, restored/")
+    bench.add_argument("--save-images", action="store_true", help="write the restored images")
+    bench.add_argument("--quiet", action="store_true", help="no progress bar")
     out = commands.add_parser(
         "export",
         help="write a restorer as an ONNX graph, checked with onnxruntime",
@@ -206,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``kpn`` console script."""
     args = parser().parse_args(argv)
     try:
-        return derain(args) if args.command == "derain" else export(args)
+        return {"derain": derain, "evaluate": evaluate, "export": export}[args.command](args)
     except (ValueError, CheckpointError, ExportError) as error:
         print(f"kpn {args.command}: {error}", file=sys.stderr)
         return 2

@@ -17,6 +17,7 @@ from torch.utils.data import Dataset
 
 from kpn.engine import Distributed, StepLoader, StepScenes
 from kpn.engine.sources import SCENE_POOL
+from kpn.pairs import PairedImages
 from kpn.textures import DeadLeaves
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -52,11 +53,15 @@ Sources = SceneFactory | Mapping[str, SceneFactory] | None
 def clean_batches(config: Any, dist: Distributed, sources: Sources):
     """The training source named by ``config.data``: one name, or several joined by ``+``.
 
-    Each name is ``folder:PATH``, ``deadleaves`` (`kpn.textures.DeadLeaves`, built in)
-    or a key of ``sources`` (e.g. ``{"scenes": LaneScenes}``; a bare factory counts as
-    ``"scenes"``), optionally weighted as
+    Each name is ``folder:PATH``, ``pairs:PATH`` (a benchmark's rainy/clean pairs,
+    `kpn.pairs.PairedImages`: their own rain, not synthesised), ``deadleaves``
+    (`kpn.textures.DeadLeaves`, built in) or a key of ``sources`` (e.g.
+    ``{"scenes": LaneScenes}``; a bare factory counts as ``"scenes"``), optionally weighted as
     ``N*name``. Several sources share every batch in proportion to their weights (e.g.
     ``3*scenes+deadleaves``: three quarters scenes); the batch must divide evenly.
+
+    A batch is ``(clean,)``, or with any ``pairs:`` source ``(clean, rainy, paired)``: ``paired``
+    ``(B,)`` marks the samples whose ``rainy`` is given (the rest are to be rained).
     """
     names, shares = zip(*(split_share(part) for part in config.data.split("+")), strict=True)
     if config.batch % sum(shares):
@@ -83,6 +88,9 @@ def split_share(part: str) -> tuple[str, int]:
 
 
 def _source(name: str, batch: int, k: int, config, dist: Distributed, sources: Sources):
+    if name.startswith("pairs:"):
+        pairs = PairedImages(name.removeprefix("pairs:"), crop=tuple(config.crop), flip=True)
+        return StepLoader(_CleanFirst(pairs), batch, config.seed + k, dist, config.workers)
     if name.startswith("folder:"):
         dataset = ImageFolderCrops(name.removeprefix("folder:"), tuple(config.crop))
         return StepLoader(dataset, batch, config.seed + k, dist, config.workers)
@@ -99,7 +107,8 @@ def source_factory(name: str, sources: Sources) -> SceneFactory:
     known = BUILTIN_SOURCES | ({"scenes": sources} if callable(sources) else dict(sources or {}))
     if name not in known:
         raise ValueError(
-            f"data: expected 'folder:PATH' or a source in {sorted(known)} (joined by '+'), "
+            f"data: expected 'folder:PATH', 'pairs:PATH' or a source in {sorted(known)} "
+            "(joined by '+'), "
             f"got {name!r}; pass scene factories such as depth.data.LaneScenes as sources"
         )
     return known[name]
@@ -115,11 +124,37 @@ class _ImagesOnly:
         return self.source.get(step)[:1]
 
 
+class _CleanFirst(Dataset):
+    """A `PairedImages` item as ``(clean, rainy, True)``: the batch layout of `clean_batches`."""
+
+    def __init__(self, pairs: PairedImages) -> None:
+        self.pairs = pairs
+
+    def __len__(self) -> int:
+        return len(self.pairs)
+
+    def __getitem__(self, index: int) -> tuple[Tensor, Tensor, Tensor]:
+        rainy, clean = self.pairs[index]
+        return clean, rainy, torch.tensor(True)
+
+
+def _with_pairs(batch: tuple) -> tuple[Tensor, Tensor, Tensor]:
+    """``(clean, rainy, paired)`` of any batch; a synthetic one has no rainy image yet."""
+    if len(batch) == 3:
+        return batch
+    clean = batch[0]
+    return clean, clean, torch.zeros(clean.shape[0], dtype=torch.bool, device=clean.device)
+
+
 class _Concatenated:
     """One batch from several sources, concatenated along the batch."""
 
     def __init__(self, parts: list) -> None:
         self.parts = parts
 
-    def get(self, step: int) -> tuple[Tensor]:
-        return (torch.cat([part.get(step)[0] for part in self.parts]),)
+    def get(self, step: int) -> tuple[Tensor, ...]:
+        batches = [part.get(step) for part in self.parts]
+        if all(len(batch) == 1 for batch in batches):
+            return (torch.cat([batch[0] for batch in batches]),)
+        triples = [_with_pairs(batch) for batch in batches]
+        return tuple(torch.cat(parts) for parts in zip(*triples, strict=True))

@@ -1,4 +1,10 @@
-"""Restoration quality on [0, 1] images: PSNR and SSIM per image, averaged over the batch."""
+"""Restoration quality on [0, 1] images: PSNR and SSIM per image, averaged over the batch.
+
+Two conventions: ``channel="rgb"`` (ours, every table on our scenes) scores the three channels
+as they are; ``channel="y"`` is the deraining benchmarks' (the MATLAB scripts of PReNet and the
+papers of Table 1): both images as saved, 8-bit, then the luma of ITU-R BT.601 (MATLAB's
+``rgb2ycbcr``, Y in [16, 235] / 255) and PSNR with peak 1 / SSIM on that channel alone.
+"""
 
 from __future__ import annotations
 
@@ -9,12 +15,40 @@ from torch import Tensor
 SSIM_WINDOW = 11  # Wang et al.'s Gaussian window (sigma 1.5), as in skimage's gaussian_weights mode
 
 
-def _check(pred: Tensor, target: Tensor) -> None:
+CHANNELS = ("rgb", "y")
+# ITU-R BT.601 luma of 8-bit RGB, as MATLAB's rgb2ycbcr: Y = 16 + (65.481 R + 128.553 G +
+# 24.966 B) with R, G, B in [0, 1], so Y lies in [16, 235].
+_BT601_Y = (65.481, 128.553, 24.966)
+
+
+def _check(pred: Tensor, target: Tensor, channel: str = "rgb") -> None:
     if pred.shape != target.shape or pred.ndim != 4:
         raise ValueError(
             f"target: expected the shape of pred {tuple(pred.shape)} (B, C, H, W), "
             f"got {tuple(target.shape)}"
         )
+    if channel not in CHANNELS:
+        raise ValueError(f"channel: expected one of {CHANNELS}, got {channel!r}")
+    if channel == "y" and pred.shape[1] != 3:
+        raise ValueError(f"channel: 'y' needs RGB images, got {pred.shape[1]} channels")
+
+
+def luma(img: Tensor) -> Tensor:
+    """The benchmarks' luma: 8-bit quantisation, then BT.601 Y (MATLAB ``rgb2ycbcr``) / 255.
+
+    Quantised as a saved PNG is (values outside [0, 1] saturate, as they would on disk).
+
+    Shape:
+        - img: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 1, H, W)`` in [16/255, 235/255].
+
+    Example:
+        >>> luma(torch.ones(1, 3, 1, 1)).mul(255).round().item()
+        235.0
+    """
+    dtype = torch.promote_types(img.dtype, torch.float32)
+    rgb8 = (img.to(dtype).clamp(0, 1) * 255).round() / 255
+    weights = torch.tensor(_BT601_Y, dtype=dtype, device=img.device).view(1, 3, 1, 1)
+    return (16 + (rgb8 * weights).sum(1, keepdim=True)) / 255
 
 
 def psnr(
@@ -23,6 +57,7 @@ def psnr(
     max_val: float = 1.0,
     reduction: str = "mean",
     mask: Tensor | None = None,
+    channel: str = "rgb",
 ) -> Tensor:
     """Peak signal-to-noise ratio in dB, per image: ``10 log10(max^2 / mse)``.
 
@@ -33,6 +68,7 @@ def psnr(
         reduction: ``"mean"`` over the batch or ``"none"`` for ``(B,)``.
         mask: boolean pixels to score (e.g. where the rain streaks are), broadcastable to
             ``pred``; the mse is their mean. Every image needs at least one.
+        channel: ``"rgb"``, or ``"y"``: the benchmarks' convention on `luma`.
 
     Shape:
         - pred, target: ``(B, C, H, W)``; mask: e.g. ``(B, 1, H, W)``.
@@ -42,7 +78,9 @@ def psnr(
         >>> round(float(psnr((x + 0.1).clamp(0, 1), x)), 0) >= 20
         True
     """
-    _check(pred, target)
+    _check(pred, target, channel)
+    if channel == "y":
+        pred, target = luma(pred), luma(target)
     dtype = torch.promote_types(pred.dtype, torch.float32)
     error = (pred.to(dtype) - target.to(dtype)) ** 2
     if mask is None:
@@ -59,8 +97,18 @@ def psnr(
     return values.mean() if reduction == "mean" else values
 
 
-def ssim(pred: Tensor, target: Tensor, max_val: float = 1.0, reduction: str = "mean") -> Tensor:
+def ssim(
+    pred: Tensor,
+    target: Tensor,
+    max_val: float = 1.0,
+    reduction: str = "mean",
+    channel: str = "rgb",
+) -> Tensor:
     """SSIM (11x11 Gaussian window, sigma 1.5) per image, via ``kornia.metrics.ssim``.
+
+    The map is averaged where the window lies inside the image (``valid``, as Wang et al.'s
+    ``ssim.m`` and scikit-image), over the channels. ``channel="y"`` scores `luma`; it does not
+    emulate ``ssim.m``'s automatic downsampling of images whose short side is 384 px or more.
 
     Shape:
         - pred, target: ``(B, C, H, W)``.
@@ -70,7 +118,9 @@ def ssim(pred: Tensor, target: Tensor, max_val: float = 1.0, reduction: str = "m
         >>> float(ssim(x, x))
         1.0
     """
-    _check(pred, target)
+    _check(pred, target, channel)
+    if channel == "y":
+        pred, target = luma(pred), luma(target)
     dtype = torch.promote_types(pred.dtype, torch.float32)  # float64 stays float64
     # "valid": the window never leaves the image, as in scikit-image (they agree to 1e-9)
     ssim_map = kornia_ssim(

@@ -26,15 +26,15 @@ from kpn.engine import (
     unwrapped,
 )
 from kpn.engine.skeleton import Task, TrainConfig, fit
-from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_rain, held_out_scenes
+from kpn.evaluation import HELD_OUT_RAIN_SEED, held_out_scenes
 from kpn.losses import restoration_loss
 from kpn.metrics import psnr, ssim
 from kpn.models import DLKPN
+from kpn.pairs import PairedImages
 from kpn.pretrained import card, card_source, pretrained_state, without_absent_gate
+from kpn.rain import TrainingRain, held_out_mixed_rain, with_given_pairs
 from kpn.viz import write_grid
 from kpn.zoo import load_restorer
-from rainaug import RCFLaneAug, RCFLaneParams
-from rainaug.functional import rcflane
 
 # kornia ColorJitter ranges at color_jitter=1: brightness, contrast, saturation factors, hue shift.
 CLEAN_JITTER = {"brightness": 0.25, "contrast": 0.5, "saturation": 0.7, "hue": 0.05}
@@ -53,7 +53,11 @@ class RestorerTrainConfig(TrainConfig):
     # "deadleaves" (built in), "folder:PATH", a source passed to train() (the examples pass
     # "scenes": depth.data.LaneScenes), or several by weight: "3*scenes+deadleaves"
     data: str = "deadleaves"
+    # An RCFLane preset or mixture, a Photoshop style, or several by weight (kpn.rain)
     rain: str = "rainkitti"
+    # Held-out set: None (the first data source, rained with ``rain``) or "pairs:PATH" (the
+    # first ``eval_size`` pairs of a benchmark, cropped to ``crop``)
+    eval_data: str | None = None
     crop: tuple[int, int] = (128, 256)
     stage_targets: bool = False  # supervise DLKPN's layer 1 with RCFLane's o1 (rain only)
     # Share of training images left clean: the restorer learns to leave clean input alone, which
@@ -105,7 +109,12 @@ class RestorerTrainConfig(TrainConfig):
 def held_out_set(
     config: RestorerTrainConfig, device: torch.device, sources: Sources = None
 ) -> dict[str, Tensor]:
-    """Fixed clean images of the first data source, their fixed rain and RCFLane's layers."""
+    """Fixed clean images of the first data source, their fixed rain and RCFLane's layers.
+
+    With ``eval_data="pairs:PATH"``: fixed crops of a benchmark's first pairs, their own rain.
+    """
+    if config.eval_data is not None:
+        return _held_out_pairs(config, device)
     first = split_share(config.data.split("+")[0])[0]
     if first.startswith("folder:"):
         dataset = ImageFolderCrops(first.removeprefix("folder:"), tuple(config.crop))
@@ -117,7 +126,18 @@ def held_out_set(
         factory = source_factory(first, sources)
         size, count = tuple(config.crop), config.eval_size
         clean = held_out_scenes(factory, count, size, config.seed, device)[0]
-    return held_out_rain(clean, config.rain, return_layers=True) | {"clean": clean}
+    return held_out_mixed_rain(clean, config.rain) | {"clean": clean}
+
+
+def _held_out_pairs(config: RestorerTrainConfig, device: torch.device) -> dict[str, Tensor]:
+    if not config.eval_data.startswith("pairs:"):
+        raise ValueError(f"eval_data: expected 'pairs:PATH' or None, got {config.eval_data!r}")
+    pairs = PairedImages(config.eval_data.removeprefix("pairs:"), crop=tuple(config.crop))
+    with torch.random.fork_rng(devices=[]):  # fixed crops; the training RNG is left alone
+        torch.manual_seed(HELD_OUT_RAIN_SEED)
+        items = [pairs[i % len(pairs)] for i in range(config.eval_size)]
+    rainy, clean = (torch.stack(images).to(device) for images in zip(*items, strict=True))
+    return {"output": rainy, "clean": clean, "o1": rainy}
 
 
 def forward_stages(model, rainy: Tensor, dual: bool | None = None) -> dict[str, Tensor]:
@@ -200,9 +220,7 @@ class RestorerTask(Task):
             )
         _freeze_all_but(model, ("gate",) if config.gate_only else config.train_only, fresh)
         self.batches = clean_batches(config, dist, self.sources)
-        # Our sources render in [0, 1]: no pixel check (on the CPU it would read every batch).
-        rain = RCFLaneAug.from_preset(config.rain, p=1 - config.clean_fraction, validate=False)
-        self.rain = rain.to(dist.device)
+        self.rain = TrainingRain(config.rain, p=1 - config.clean_fraction).to(dist.device)
         self.jitter = clean_jitter(config.color_jitter)
         self.held_out = held_out_set(config, dist.device, self.sources) if dist.is_main else None
         self.dual = isinstance(model, DLKPN)
@@ -222,14 +240,16 @@ class RestorerTask(Task):
 
     def loss(self, step: int, forward) -> Tensor:
         """The recipe's loss on this step's batch, rained on the device."""
-        (clean,) = self.batches.get(step)
-        config = self.config
+        batch = self.batches.get(step)
+        clean, config = batch[0], self.config
         jitter_kept = self.jitter if config.jitter_kept_only else None
         if self.jitter is not None and jitter_kept is None:
             with torch.no_grad():
                 clean = self.jitter(clean)
         with_layers = config.stage_targets or config.streak_weight > 0 or self.gate_weight > 0
-        rainy, clean, layers = _rain(self.rain, clean, with_layers, jitter_kept)
+        rainy, clean, layers = self.rain(clean, with_layers, jitter_kept)
+        if len(batch) == 3:  # pairs: data: their own rain over the synthetic
+            rainy, clean, layers = with_given_pairs(batch, rainy, clean, layers)
         stages = forward_stages(forward, rainy, dual=self.dual)
         layer1_target = layers["o1"] if config.stage_targets else None
         weight = 1 + config.streak_weight * layers["rain"] if config.streak_weight > 0 else None
@@ -267,38 +287,6 @@ def clean_jitter(strength: float) -> nn.Module | None:
         return None
     ranges = {name: value * strength for name, value in CLEAN_JITTER.items()}
     return ColorJitter(**ranges, p=1.0)
-
-
-def _rain(
-    rain: RCFLaneAug, clean: Tensor, with_layers: bool, jitter_kept: nn.Module | None = None
-) -> tuple[Tensor, Tensor, dict[str, Tensor] | None]:
-    """Rainy batch, its target and, with ``with_layers``, RCFLane's ``o1`` and streak matte.
-
-    ``jitter_kept`` recolours only the samples that RCFLaneAug's ``p`` leaves clean; the target
-    is the clean batch after it. ``o1`` (rain only: layer 1's stage target) is the target and
-    the matte ``rain`` is 0 for the samples left clean; ``rained`` ``(B,)`` says which were
-    rained.
-    """
-    with torch.no_grad():
-        if not with_layers and jitter_kept is None:
-            return rain(clean), clean, None
-        drawn = rain.forward_parameters(clean.shape)
-        rained = (drawn["batch_prob"] > 0.5).to(clean.device).view(-1, 1, 1, 1)  # RCFLaneAug's p
-        if jitter_kept is not None:
-            clean = torch.where(rained, clean, jitter_kept(clean))
-        layers = rcflane(clean, RCFLaneParams.from_dict(drawn), return_layers=True, validate=False)
-        rainy = torch.where(rained, layers["output"], clean)
-        if not with_layers:
-            return rainy, clean, None
-        return (
-            rainy,
-            clean,
-            {
-                "o1": torch.where(rained, layers["o1"].clamp(0, 1), clean),
-                "rain": torch.where(rained, layers["rain"], 0.0),
-                "rained": rained.flatten(),
-            },
-        )
 
 
 def _initialise(model: nn.Module, config: RestorerTrainConfig) -> list[str]:

@@ -20,16 +20,14 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import torch
-from kornia.io import ImageLoadType, load_image, write_image
-from torch import Tensor
+from kornia.io import write_image
 
 from rainaug import functional as RF
 from rainaug.folders import check_folders
+from rainaug.images import JPEG_QUALITY, find_images, read_rgb, to_uint8, write_atomic
 from rainaug.params import REFERENCE_WIDTH, RCFLaneParams, preset_names, sample_preset
 from rainaug.seeds import derive_seed
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-JPEG_QUALITY = 95
 MANIFEST = "manifest.jsonl"
 PREVIEW_LAYERS = ("clean", "rain", "o1", "o2", "transmission", "output")
 
@@ -60,25 +58,6 @@ def draw_for(
     )
 
 
-def find_images(root: Path) -> list[str]:
-    """Relative POSIX paths of the PNG/JPEG files under ``root``, sorted."""
-    found = (p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
-    return sorted(p.relative_to(root).as_posix() for p in found)
-
-
-def to_uint8(image: Tensor) -> Tensor:
-    """A [0, 1] float image as uint8, rounded."""
-    return (image.clamp(0, 1) * 255).round().to(torch.uint8).cpu()
-
-
-def write_atomic(path: Path, image: Tensor) -> None:
-    """Write through a temporary name in the same folder, then rename: never a half-written file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.stem}.partial{path.suffix}")  # suffix picks the encoder
-    write_image(partial, to_uint8(image), quality=JPEG_QUALITY)
-    os.replace(partial, path)
-
-
 def load_manifest(path: Path, dst: Path) -> dict[str, dict]:
     """Entries of a previous run whose output exists; a torn last line (a crash) is dropped."""
     entries: dict[str, dict] = {}
@@ -106,7 +85,7 @@ def read_chunk(src: Path, names: list[str], failed: list[tuple[str, str]]) -> di
     groups: dict[tuple, list] = {}
     for name in names:
         try:
-            image = load_image(src / name, ImageLoadType.RGB32)
+            image = read_rgb(src / name)[0]
         except Exception as error:  # unreadable files are reported and skipped, never fatal
             failed.append((name, f"{type(error).__name__}: {error}"))
             continue
@@ -177,7 +156,7 @@ def synth(args: argparse.Namespace) -> int:
 
 def preview(args: argparse.Namespace) -> int:
     """Write a 2 x 3 grid: clean, rain layer, o1, o2, fog transmission, output."""
-    image = load_image(Path(args.image), ImageLoadType.RGB32)[None].to(args.device)
+    image = read_rgb(args.image)[0][None].to(args.device)
     height, width = image.shape[-2:]
     generator = torch.Generator().manual_seed(args.seed)
     params = sample_preset(

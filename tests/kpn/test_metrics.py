@@ -91,3 +91,33 @@ def test_weighted_l1_is_the_weighted_mean_and_weights_only_the_final_stage():
     torch.testing.assert_close(weighted_l1(noisy, clean, uniform), (noisy - clean).abs().mean())
     stages = {"om": noisy, "of": clean}  # of is perfect: the weight must change nothing
     torch.testing.assert_close(dlkpn_loss(stages, clean, weight=weight), dlkpn_loss(stages, clean))
+
+
+def test_luma_psnr_and_ssim_follow_the_benchmarks_matlab_convention():
+    """8-bit images, MATLAB rgb2ycbcr's Y (scikit-image's), PSNR/SSIM on Y as PReNet scores."""
+    from skimage.color import rgb2ycbcr
+
+    noisy, clean = pair(batch=2)
+    for i in range(2):
+        as_saved = [(x[i].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
+                    for x in (noisy, clean)]  # fmt: skip
+        y_noisy, y_clean = (rgb2ycbcr(x)[..., 0] for x in as_saved)  # Y in [16, 235]
+        expected_psnr = peak_signal_noise_ratio(y_clean, y_noisy, data_range=255)
+        expected_ssim = structural_similarity(y_clean, y_noisy, data_range=255,
+                                              gaussian_weights=True, sigma=1.5,
+                                              use_sample_covariance=False)  # fmt: skip
+        got_psnr = psnr(noisy[i : i + 1], clean[i : i + 1], channel="y")
+        got_ssim = ssim(noisy[i : i + 1], clean[i : i + 1], channel="y")
+        assert float(got_psnr) == pytest.approx(expected_psnr, abs=1e-9)
+        assert float(got_ssim) == pytest.approx(expected_ssim, abs=1e-8)
+    # luma is not RGB: a colour shift the eye barely sees in Y scores higher on it
+    shifted = clean.clone()
+    shifted[:, 2] = (shifted[:, 2] + 0.1).clamp(0, 1)
+    assert float(psnr(shifted, clean, channel="y")) > float(psnr(shifted, clean)) + 5
+
+
+def test_luma_needs_rgb_and_a_known_channel():
+    with pytest.raises(ValueError, match="channel: expected one of"):
+        psnr(torch.rand(1, 3, 8, 8), torch.rand(1, 3, 8, 8), channel="Y")
+    with pytest.raises(ValueError, match="needs RGB"):
+        ssim(torch.rand(1, 1, 16, 16), torch.rand(1, 1, 16, 16), channel="y")

@@ -1,15 +1,17 @@
 """The restorer trainer: held-out PSNR rises above the rainy input's; gating; resume; data."""
 
+from dataclasses import replace
+
 import pytest
 import torch
 from kornia.io import write_image
 
 from depth.data import DeadLeaves, LaneScenes
 from kpn.engine import Distributed, JsonlLogger, load_checkpoint
+from kpn.rain import TrainingRain, with_given_pairs
 from kpn.train import (
     RestorerTask,
     RestorerTrainConfig,
-    _rain,
     clean_batches,
     held_out_set,
     train,
@@ -169,9 +171,9 @@ def test_rain_layers_follow_rcflaneaugs_draw_and_p():
     torch.manual_seed(1)  # this draw rains three of the six
     expected = rain(clean)
     torch.manual_seed(1)
-    rainy, target, layers = _rain(rain, clean, with_layers=True)
+    rainy, target, layers = TrainingRain("rainkitti", p=0.5)(clean, with_layers=True)
     torch.testing.assert_close(rainy, expected)
-    assert target is clean
+    assert torch.equal(target, clean)
     kept = (rainy == clean).flatten(1).all(dim=1)
     assert 0 < int(kept.sum()) < 6  # p = 0.5 left some clean and rained others
     assert torch.equal(layers["o1"][kept], clean[kept])
@@ -185,7 +187,7 @@ def test_jitter_kept_only_recolours_only_the_samples_left_clean():
     expected = rain(clean)
     rained = ~(expected == clean).flatten(1).all(dim=1)
     torch.manual_seed(1)
-    rainy, target, _ = _rain(rain, clean, False, jitter_kept=lambda x: 1 - x)
+    rainy, target, _ = TrainingRain("rainkitti", p=0.5)(clean, jitter_kept=lambda x: 1 - x)
     torch.testing.assert_close(rainy[rained], expected[rained])  # the same rain, unjittered
     assert torch.equal(target[rained], clean[rained])
     assert torch.equal(target[~rained], 1 - clean[~rained])  # kept: recoloured, input = target
@@ -220,9 +222,8 @@ def test_streak_weight_trains_and_is_checked(tmp_path):
 
 def test_rain_labels_say_which_samples_were_rained():
     clean = LaneScenes(6, (32, 48)).batch(range(6))[0]
-    rain = RCFLaneAug.from_preset("rainkitti", p=0.5, validate=False)
     torch.manual_seed(1)  # rains three of the six, as above
-    rainy, _, layers = _rain(rain, clean, with_layers=True)
+    rainy, _, layers = TrainingRain("rainkitti", p=0.5)(clean, with_layers=True)
     changed = ~(rainy == clean).flatten(1).all(dim=1)
     assert layers["rained"].tolist() == changed.tolist()
 
@@ -354,3 +355,48 @@ def test_a_teacher_adds_the_loss_to_its_output_on_the_same_batch(tmp_path):
 def test_teacher_weight_is_checked(tmp_path):
     with pytest.raises(ValueError, match="teacher_weight: expected >= 0, got -1"):
         RestorerTask(tiny(tmp_path, teacher="pretrained:dlkpn_t", teacher_weight=-1.0))
+
+
+def pairs_folder(root, count=4, size=(40, 100)):
+    """A benchmark-style input/target folder, rained with the Photoshop recipe."""
+    from rainaug.images import write_atomic
+    from rainaug.photoshop import photoshop_rain, sample_photoshop
+
+    generator = torch.Generator().manual_seed(3)
+    clean = torch.rand(count, 3, *size, generator=generator)
+    rainy = photoshop_rain(clean, sample_photoshop("photoshop_heavy", count, *size))
+    for i in range(count):
+        write_atomic(root / "target" / f"{i}.png", clean[i])
+        write_atomic(root / "input" / f"{i}.png", rainy[i])
+    return root
+
+
+def test_pairs_share_batches_with_synthetic_rain_and_keep_their_own(tmp_path):
+    pairs = pairs_folder(tmp_path / "bench")
+    config = tiny(tmp_path, data=f"pairs:{pairs}+scenes", rain="rainkitti+photoshop_heavy",
+                  eval_data=f"pairs:{pairs}", workers=0, clean_fraction=0.0)  # fmt: skip
+    clean, given, paired = clean_batches(config, CPU, {"scenes": LaneScenes}).get(0)
+    assert paired.tolist() == [True, True, False, False] and clean.shape == (4, 3, 32, 96)
+    task = RestorerTask(config, LaneScenes)
+    task.build(CPU)
+    assert task.held_out["output"].shape == (4, 3, 32, 96)  # the benchmark's own rainy crops
+    synthetic = task.rain(clean, True, None)
+    rainy, target, layers = with_given_pairs((clean, given, paired), *synthetic)
+    assert torch.equal(rainy[:2], given[:2]) and torch.equal(target[:2], clean[:2])
+    assert layers["rained"].all() and not torch.equal(rainy[2:], clean[2:])
+    metrics = train(replace(config, steps=2, eval_every=2, ckpt_every=2), scene_factory=LaneScenes)
+    assert {"psnr_rainy", "psnr_of"} <= set(metrics)
+
+
+def test_rain_mixtures_split_each_batch_by_weight_and_check_names():
+    clean = LaneScenes(8, (32, 48)).batch(range(8))[0]
+    torch.manual_seed(0)
+    rainy, _, layers = TrainingRain("mixed+3*photoshop_heavy", p=1.0)(clean, with_layers=True)
+    assert layers["rained"].all() and rainy.shape == clean.shape
+    torch.manual_seed(0)
+    again, _, _ = TrainingRain("mixed+3*photoshop_heavy", p=1.0)(clean, with_layers=True)
+    assert torch.equal(rainy, again)  # seeded: a resumed run rains the same
+    with pytest.raises(ValueError, match="rain: expected names from"):
+        TrainingRain("mixed+rain100h", p=1.0)
+    with pytest.raises(ValueError, match="batch: expected a multiple of the 4 rain shares"):
+        TrainingRain("mixed+3*photoshop_heavy", p=1.0)(clean[:6])

@@ -1,0 +1,109 @@
+"""Any restorer on a paired benchmark: PSNR, SSIM and milliseconds per image, image by image.
+
+>>> import kpn
+>>> result = kpn.evaluate("kpn_t", "path/to/Rain100H")  # doctest: +SKIP
+>>> result["psnr"], result["ssim"], result["ms_per_image"]  # doctest: +SKIP
+
+The deraining papers' convention is the default: the restored image as saved (8-bit), scored on
+the BT.601 luma (``metric="y"``, `kpn.metrics.luma`); ``metric="rgb"`` is ours.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from kpn.inference import check_tiling, restore
+from kpn.metrics import CHANNELS, psnr, ssim
+from kpn.pairs import PairedImages
+from kpn.zoo import MODELS, create_model, load_restorer
+from rainaug.images import write_atomic
+
+COLUMNS = ("rainy", "clean", "height", "width", "psnr", "ssim", "ms", "psnr_input", "ssim_input")
+
+
+def resolve_model(model: nn.Module | str, device: torch.device | str = "cpu") -> nn.Module:
+    """A module as it is; a registered name as its shipped weights; else `load_restorer`'s spec."""
+    if isinstance(model, nn.Module):
+        return model.to(device).eval()
+    if model in MODELS.names():
+        return create_model(model, pretrained=True).to(device).eval()
+    return load_restorer(model, device)
+
+
+def evaluate(
+    model: nn.Module | str,
+    data: PairedImages | str | Path,
+    *,
+    metric: str = "y",
+    tile: int | None = None,
+    overlap: int = 32,
+    device: torch.device | str = "cpu",
+    save: str | Path | None = None,
+    progress: bool = False,
+) -> dict:
+    """Restore every rainy image of ``data`` and score it against its clean image.
+
+    Args:
+        model: a restorer module, a registered name (its shipped weights), ``pretrained:NAME``,
+            a weight card or a trainer checkpoint.
+        data: a `PairedImages` or what it takes as ``root`` (a benchmark folder or list).
+        metric: ``"y"`` (the benchmarks') or ``"rgb"``.
+        tile: restore in tiles of this size (large images); None: whole.
+        overlap: pixels shared by neighbouring tiles.
+        device: where the model runs.
+        save: a folder for the restored images (the rainy files' names, PNG).
+        progress: a tqdm bar (the [examples] extra).
+
+    Returns:
+        ``{"psnr", "ssim", "ms_per_image", "psnr_input", "ssim_input", "count", "metric",
+        "images": [per-image records with COLUMNS]}``; means over the images.
+    """
+    if metric not in CHANNELS:
+        raise ValueError(f"metric: expected one of {CHANNELS}, got {metric!r}")
+    check_tiling(tile, overlap)
+    data = data if isinstance(data, PairedImages) else PairedImages(data)
+    model = resolve_model(model, device)
+    records = []
+    for index in _progress(range(len(data)), progress):
+        rainy, clean = (t[None].to(device) for t in data[index])
+        if index == 0:  # untimed warm-up: one-time costs are not the model's speed
+            restore(model, rainy, tile=tile, overlap=overlap, batch=1)
+        start = time.perf_counter()
+        restored = restore(model, rainy, tile=tile, overlap=overlap, batch=1)
+        if torch.device(device).type == "cuda":
+            torch.cuda.synchronize()
+        seconds = time.perf_counter() - start
+        rainy_path, clean_path = data.pairs[index]
+        if save is not None:
+            write_atomic(Path(save) / f"{index:05d}_{Path(rainy_path).stem}.png", restored[0])
+        records.append(
+            {
+                "rainy": str(rainy_path),
+                "clean": str(clean_path),
+                "height": rainy.shape[-2],
+                "width": rainy.shape[-1],
+                "psnr": float(psnr(restored, clean, channel=metric)),
+                "ssim": float(ssim(restored, clean, channel=metric)),
+                "ms": 1e3 * seconds,
+                "psnr_input": float(psnr(rainy, clean, channel=metric)),
+                "ssim_input": float(ssim(rainy, clean, channel=metric)),
+            }
+        )
+    means = {k: sum(r[k] for r in records) / len(records) for k in COLUMNS[4:]}
+    summary = {k if k != "ms" else "ms_per_image": v for k, v in means.items()}
+    return summary | {"count": len(records), "metric": metric, "images": records}
+
+
+def _progress(items: Iterable, enabled: bool):
+    if enabled:
+        try:
+            from tqdm import tqdm
+        except ImportError:
+            return items
+        return tqdm(items, desc="evaluate", unit="image")
+    return items

@@ -1,0 +1,68 @@
+"""Image files for every tool of the project: one reader, one atomic writer, one file finder.
+
+``rainaug synth``, ``kpn derain``, ``kpn evaluate`` and the paired datasets all read through
+`read_rgb`, so an image means the same everywhere: 8-bit PNG/JPEG as float RGB in [0, 1].
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import torch
+from kornia.io import ImageLoadType, load_image, write_image
+from torch import Tensor
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+JPEG_QUALITY = 95
+
+
+def find_images(root: Path) -> list[str]:
+    """Relative POSIX paths of the PNG/JPEG files under ``root`` (recursive), sorted."""
+    root = Path(root)
+    found = (p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+    return sorted(p.relative_to(root).as_posix() for p in found)
+
+
+def read_rgb(path: str | Path) -> tuple[Tensor, list[str]]:
+    """An 8-bit image as float ``(3, H, W)`` in [0, 1], and the conversions made to get RGB.
+
+    Gray is repeated to RGB and RGBA loses its alpha (both listed); 16-bit images are refused
+    rather than misread as 8-bit.
+
+    Example:
+        >>> import tempfile
+        >>> path = Path(tempfile.mkdtemp()) / "gray.png"
+        >>> write_atomic(path, torch.full((1, 4, 6), 0.5))
+        >>> image, conversions = read_rgb(path)
+        >>> tuple(image.shape), conversions
+        ((3, 4, 6), ['gray -> RGB'])
+    """
+    image = load_image(str(path), ImageLoadType.UNCHANGED)  # (C, H, W) as stored
+    if image.dtype != torch.uint8:
+        raise ValueError(f"{path}: expected an 8-bit image, got {image.dtype}")
+    channels = image.shape[0]
+    if channels == 3:
+        return image.float() / 255, []
+    if channels == 1:
+        return image.expand(3, -1, -1).float() / 255, ["gray -> RGB"]
+    if channels == 4:
+        return image[:3].float() / 255, ["RGBA -> RGB (alpha dropped)"]
+    raise ValueError(f"{path}: expected 1, 3 or 4 channels, got {channels}")
+
+
+def to_uint8(image: Tensor) -> Tensor:
+    """A [0, 1] float image as uint8, rounded (what a saved PNG holds)."""
+    return (image.clamp(0, 1) * 255).round().to(torch.uint8).cpu()
+
+
+def write_atomic(path: str | Path, image: Tensor) -> None:
+    """Write a ``(C, H, W)`` [0, 1] image through a temporary name, then rename it.
+
+    Never a half-written file; the suffix picks the encoder (JPEG at quality 95).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{path.stem}.partial{path.suffix}")
+    write_image(partial, to_uint8(image), quality=JPEG_QUALITY)
+    os.replace(partial, path)
