@@ -3,13 +3,15 @@
     python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t [CKPT ...] \
         [--rain rainkitti] [--figure docs/real_photos.png] [--clean-figure F.png] [--device cpu]
     python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t --generator kornia
+    python examples/eval_real_photos.py pretrained:dlkpn_t --rain photoshop_heavy --metric y
 
 The photographs are scikit-image's bundled samples (astronaut, coffee, chelsea, rocket, the left
 view of stereo_motorcycle: real camera images, none used in training; ``pip install
 scikit-image``) or the PNG/JPEG files under ``--folder``. Each is rained with a fixed draw
-scaled to its width. Reported per restorer: PSNR of the rainy input, of the restored image and
-their gain, and the PSNR of the restored *clean* photo against itself (a restorer must leave
-clean input alone).
+scaled to its width (``--rain photoshop_heavy``/``photoshop_light``: the benchmarks'
+Photoshop recipe, `rainaug.photoshop`). Reported per restorer: PSNR of the rainy input, of the
+restored image and their gain, and the PSNR of the restored *clean* photo against itself (a
+restorer must leave clean input alone).
 
 ``--generator`` renders the rain with someone else's model instead of RCFLane, to see whether
 a restorer learned rain or only RCFLane's rain: ``kornia`` (``kornia.augmentation.RandomRain``:
@@ -23,13 +25,15 @@ import argparse
 from pathlib import Path
 
 import torch
-from kornia.io import ImageLoadType, load_image
 
 from kpn import load_restorer
 from kpn.metrics import psnr
+from kpn.rain import rain_names
 from kpn.viz import write_grid
-from rainaug import preset_names, sample_preset
+from rainaug import sample_preset
 from rainaug.functional import rcflane
+from rainaug.images import find_images, read_rgb
+from rainaug.photoshop import PHOTOSHOP_PRESETS, photoshop_rain, sample_photoshop
 
 SKIMAGE_PHOTOS = ("astronaut", "coffee", "chelsea", "rocket", "stereo_motorcycle")
 RAIN_SEED = 2024  # one fixed draw per photo
@@ -47,8 +51,7 @@ def skimage_photos() -> dict[str, torch.Tensor]:
 
 
 def folder_photos(folder: str) -> dict[str, torch.Tensor]:
-    files = sorted(p for p in Path(folder).rglob("*") if p.suffix.lower() in (".png", ".jpg"))
-    return {p.stem: load_image(p, ImageLoadType.RGB32)[None] for p in files}
+    return {Path(name).stem: read_rgb(Path(folder) / name)[0][None] for name in find_images(folder)}
 
 
 GENERATORS = ("rcflane", "kornia", "albumentations")
@@ -58,6 +61,9 @@ def render_rain(clean: torch.Tensor, generator: str, preset: str, seed: int) -> 
     """``clean`` ``(1, 3, H, W)`` rained by ``generator`` with a fixed draw of ``seed``."""
     height, width = clean.shape[-2:]
     scale = width / 1242  # the generators' pixel sizes are meant for KITTI-width frames
+    if generator == "rcflane" and preset in PHOTOSHOP_PRESETS:  # the benchmarks' recipe
+        draw = torch.Generator().manual_seed(seed)
+        return photoshop_rain(clean, sample_photoshop(preset, 1, height, width, generator=draw))
     if generator == "rcflane":
         draw = torch.Generator().manual_seed(seed)
         return rcflane(clean, sample_preset(preset, 1, height, width, generator=draw))
@@ -86,7 +92,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("restorers", nargs="+", help="checkpoints or pretrained:NAME")
     parser.add_argument("--folder", help="photos to use instead of scikit-image's samples")
-    parser.add_argument("--rain", default="rainkitti", choices=preset_names())
+    parser.add_argument("--rain", default="rainkitti", choices=rain_names())
+    parser.add_argument(
+        "--metric", default="rgb", choices=("rgb", "y"), help="y: the benchmarks' luma PSNR"
+    )
     parser.add_argument("--generator", default="rcflane", choices=GENERATORS)
     parser.add_argument("--figure", help="write rainy | restored... | clean rows here")
     parser.add_argument("--clean-figure", help="write clean | restored clean... rows here")
@@ -106,12 +115,12 @@ def main() -> None:
     for index, (name, clean) in enumerate(photos.items()):
         clean = clean.to(args.device)
         rainy = render_rain(clean, args.generator, args.rain, RAIN_SEED + index + 1000 * args.draw)
-        base = psnr(rainy, clean)
+        base = psnr(rainy, clean, channel=args.metric)
         cells, row, clean_row = [], [rainy], [clean]
         for model_name, model in models.items():
             restored, kept = model(rainy), model(clean)
-            score = psnr(restored, clean)
-            scores = torch.stack([score, score - base, psnr(kept, clean)])
+            score = psnr(restored, clean, channel=args.metric)
+            scores = torch.stack([score, score - base, psnr(kept, clean, channel=args.metric)])
             totals[model_name].append(scores)
             if model_name in gates:
                 gates[model_name].append(torch.sigmoid(_gate(model)(torch.cat([rainy, clean]))))
