@@ -16,6 +16,7 @@ nav:
   - Integrations: integrations.md
   - Restorers: restorers.md
   - Restorer results: restorer-results.md
+  - Benchmarks: benchmarks.md
   - depth: depth.md
   - Reproducing the paper: reproduce.md
   - Generated report: results/README.md

@@ -1,5 +1,5 @@
 """The documentation's figures, from the embedded data: LaneScenes, RCFLane's layers, the
-mixed rain, every preset on one scene, and the packages' layering.
+mixed rain, every preset on one scene, the packages' layering and the benchmarks' Photoshop rain.
 
 python examples/make_figures.py --out docs/img     (matplotlib for the last two: [examples])
 """
@@ -15,6 +15,7 @@ from depth.viz import colorize, depth_figure
 from kpn.engine import parse_size
 from rainaug import functional as RF
 from rainaug import preset_names, sample_preset
+from rainaug.photoshop import photoshop_rain, sample_photoshop
 
 
 def main() -> None:
@@ -46,7 +47,9 @@ def main() -> None:
     print(f"wrote {out / 'rcflane_layers.png'} (clean | rain | o1 / o2 | transmission | output)")
     preset_grid(out / "presets.png", images[1:2], args.seed)
     layering_figure(out / "layers.png")
+    photoshop_figure(out / "photoshop_rain.png", args.seed)
     print(f"wrote {out / 'presets.png'} (every preset, one scene, one seed)")
+    print(f"wrote {out / 'photoshop_rain.png'} (clean | photoshop_light | photoshop_heavy)")
     print(f"wrote {out / 'layers.png'} (the packages and what imports what)")
 
 
@@ -72,6 +75,23 @@ def preset_grid(path: Path, image: torch.Tensor, seed: int) -> None:
     figure.tight_layout()
     figure.savefig(path, dpi=80)
     plt.close(figure)
+
+
+def photoshop_figure(path: Path, seed: int) -> None:
+    """The benchmarks' Photoshop rain on a real photo at Rain100's 321 x 481: clean | light | heavy.
+
+    The photo is scikit-image's ``chelsea`` (the [dev] extra).
+    """
+    import skimage.data
+
+    photo = torch.from_numpy(skimage.data.chelsea()).permute(2, 0, 1).float()[None] / 255
+    photo = torch.nn.functional.interpolate(photo, size=(321, 481), mode="area")
+    tiles = [photo[0]]
+    for preset in ("photoshop_light", "photoshop_heavy"):
+        generator = torch.Generator().manual_seed(seed)
+        params = sample_photoshop(preset, 1, 321, 481, generator=generator)
+        tiles.append(photoshop_rain(photo, params)[0])
+    write_image(path, (torch.cat(tiles, dim=-1).clamp(0, 1) * 255).round().to(torch.uint8))
 
 
 def layering_figure(path: Path) -> None:
