@@ -21,6 +21,7 @@ from rainaug.params import (
     sample_mixture,
     sample_params,
 )
+from rainaug.visibility import sample_extinction, visibility_range
 
 __all__ = ["RCFLaneAug", "RCFLaneGenerator"]
 
@@ -35,10 +36,14 @@ class RCFLaneGenerator(RandomGeneratorBase):
     """
 
     def __init__(
-        self, components: tuple[RainComponent, ...], reference_width: float | None
+        self,
+        components: tuple[RainComponent, ...],
+        reference_width: float | None,
+        visibility: tuple[float, float] | None = None,
     ) -> None:
         super().__init__()
         self.components, self.reference_width = components, reference_width
+        self.visibility = visibility
 
     def __repr__(self) -> str:
         if len(self.components) > 1:
@@ -67,7 +72,11 @@ class RCFLaneGenerator(RandomGeneratorBase):
                 layers=only.layers,
                 **scaling,
             )
-            return params.to_dict()
+            drawn = params.to_dict()
+            if self.visibility is not None:  # fog_lambda from a visibility in metres
+                fog = sample_extinction(self.visibility, 1 if same_on_batch else batch)
+                drawn["fog_lambda"] = fog.expand(batch)
+            return drawn
         params = sample_mixture(
             1 if same_on_batch else batch, height, width, self.components, **scaling
         )
@@ -98,11 +107,17 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         beta: streak brightness in [0, 1].
         gamma: daylight kept in [0, 1].
         dark: darkening level in [0, 1].
-        fog_lambda: fog thickness >= 0.
+        fog_lambda: fog thickness >= 0 (central fog: the paper's formula; depth-guided fog:
+            the extinction per metre, ``td = exp(-fog_lambda * depth)``).
         fog_A: atmospheric light in [0, 1].
         fog_center_jitter: fog-centre jitter as a fraction of H and W, in [0, 0.5].
         opacity: streak opacity gain >= 1, ``R' = min(1, opacity * R)`` (1: the paper's rain
             layer, with faint streaks; 4 or more: solid drops).
+        visibility: instead of ``fog_lambda``, for depth-guided fog: the visibility in metres
+            (a number, a ``(min, max)`` range drawn uniformly, or a grade of
+            `rainaug.visibility.VISIBILITY_LADDER` such as ``"thick_fog"``), the distance at
+            which a black object keeps 5 % of its contrast: ``fog_lambda = -ln(0.05) / V``.
+            The call then needs ``depth=`` in metres.
         layers: streak layers per image, screen-blended (1: the paper's single layer).
         reference_width: image width the ranges are meant for; None: pixel units.
         p: probability of raining each sample.
@@ -136,6 +151,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         fog_A: RangeArg = None,
         fog_center_jitter: RangeArg = None,
         opacity: RangeArg = None,
+        visibility: RangeArg | str = None,
         layers: int = 1,
         reference_width: float | None = REFERENCE_WIDTH,
         p: float = 1.0,
@@ -150,9 +166,16 @@ class RCFLaneAug(IntensityAugmentationBase2D):
                 f"density: expected a number or a (min, max) pair, got {density!r}; for a "
                 f"preset use RCFLaneAug.from_preset({density!r})"
             )
+        if visibility is not None and fog_lambda is not None:
+            raise ValueError(
+                f"visibility and fog_lambda: give one (visibility={visibility!r} metres sets "
+                f"fog_lambda = -ln(0.05) / V), got fog_lambda={fog_lambda!r} too"
+            )
         super().__init__(p=p, same_on_batch=same_on_batch, keepdim=keepdim)
+        self.visibility = None if visibility is None else visibility_range(visibility)
         # The range arguments are exactly the preset keys; None means "use the preset".
         given = {k: v for k, v in locals().items() if k in PRESETS["none"] and v is not None}
+        given.pop("visibility", None)
         self.ranges = check_ranges(given)
         if isinstance(layers, bool) or not isinstance(layers, int) or layers < 1:
             raise ValueError(f"layers: expected an int >= 1, got {layers!r}")
@@ -161,7 +184,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
                 f"reference_width: expected a width > 0 or None, got {reference_width!r}"
             )
         self._param_generator = RCFLaneGenerator(
-            (RainComponent(self.ranges, layers),), reference_width
+            (RainComponent(self.ranges, layers),), reference_width, self.visibility
         )
         self.flags = {"depth": None, "validate": validate}
         # kornia rains the whole batch and keeps the drawn samples; where the input may be
@@ -172,8 +195,9 @@ class RCFLaneAug(IntensityAugmentationBase2D):
     def from_preset(cls, name: str, **kwargs: Any) -> RCFLaneAug:
         """Build from a preset of `rainaug.PRESETS` or a mixture of ``MIXTURES``.
 
-        Keyword arguments override a preset's ranges; a mixture takes only ``p``,
-        ``same_on_batch``, ``keepdim`` and ``reference_width``.
+        Keyword arguments override a preset's ranges (``visibility`` replaces its
+        ``fog_lambda``); a mixture takes only ``p``, ``same_on_batch``, ``keepdim`` and
+        ``reference_width``.
 
         Example:
             >>> RCFLaneAug.from_preset("light", p=0.5).p
@@ -186,7 +210,10 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         if name not in PRESETS:
             known = sorted(PRESETS) + sorted(MIXTURES)
             raise ValueError(f"name: expected a preset in {known}, got {name!r}")
-        return cls(**(dict(PRESETS[name]) | kwargs))
+        ranges = dict(PRESETS[name])
+        if kwargs.get("visibility") is not None:
+            ranges.pop("fog_lambda")
+        return cls(**(ranges | kwargs))
 
     @classmethod
     def from_mixture(
@@ -239,6 +266,11 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         transform: Tensor | None = None,
     ) -> Tensor:
         """Rain the batch with the drawn ``params``."""
+        if self.visibility is not None and flags["depth"] is None:
+            raise ValueError(
+                "visibility: fog from a visibility needs depth= in metres (depth-guided fog); "
+                "the paper's central fog takes fog_lambda"
+            )
         return RF.rcflane(
             input,
             RCFLaneParams.from_dict(params),

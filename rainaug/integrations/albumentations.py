@@ -1,0 +1,106 @@
+"""RCFLane as an albumentations transform: ``A.Compose([..., RCFLane("rainkitti")])``.
+
+>>> import albumentations as A
+>>> import numpy as np
+>>> pipeline = A.Compose([A.HorizontalFlip(), RCFLane("rainkitti", p=1.0)], seed=0)
+>>> pipeline(image=np.zeros((64, 96, 3), np.uint8))["image"].shape
+(64, 96, 3)
+
+Rain only changes the image: masks, bounding boxes and keypoints pass untouched. The draw comes
+from the transform's own seeded generator, so ``A.Compose(seed=...)`` makes a pipeline
+reproducible and the user's torch RNG is left alone; ``A.ReplayCompose`` replays it exactly
+(the drawn parameters, drop seeds included, are the replay's ``params``). uint8 and float32
+``(H, W, 3)`` or ``(H, W)`` images come back as they went in (float input in [0, 1] is clamped
+there, as kornia's intensity augmentations do). A per-sample depth map in metres, passed as an
+additional target (``A.Compose(..., additional_targets={"depth": "mask"})`` and
+``pipeline(image=..., depth=...)``), gives depth-guided fog; with ``visibility=`` it is required.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import albumentations as A
+import numpy as np
+import torch
+
+from rainaug.augmentation import RCFLaneAug
+from rainaug.params import REFERENCE_WIDTH
+
+__all__ = ["RCFLane"]
+
+
+class RCFLane(A.ImageOnlyTransform):
+    """RCFLane rain, darkening and fog (`rainaug.RCFLaneAug`) for albumentations pipelines.
+
+    Args:
+        preset: a preset or mixture of `rainaug.preset_names`.
+        p: probability of raining an image.
+        visibility: fog as a visibility in metres (see `rainaug.RCFLaneAug`), needs depth.
+        depth_key: the additional target holding a ``(H, W)`` depth map in metres.
+        reference_width: the width the preset is meant for (None: pixel units).
+        ranges: any of `rainaug.RCFLaneAug`'s ranges, over the preset's.
+
+    Shape:
+        - image: ``(H, W, 3)`` or ``(H, W)``, uint8 or float32; output: the same.
+    """
+
+    def __init__(
+        self,
+        preset: str = "rainkitti",
+        p: float = 0.5,
+        *,
+        visibility: Any = None,
+        depth_key: str = "depth",
+        reference_width: float | None = REFERENCE_WIDTH,
+        **ranges: Any,
+    ) -> None:
+        super().__init__(p=p)
+        if visibility is not None:
+            ranges["visibility"] = visibility
+        self.preset, self.depth_key = preset, depth_key
+        self.visibility, self.reference_width, self.ranges = visibility, reference_width, ranges
+        # p=1 inside: albumentations decides whether the image is rained
+        self.aug = RCFLaneAug.from_preset(preset, p=1.0, reference_width=reference_width, **ranges)
+
+    @property
+    def targets_as_params(self) -> list[str]:
+        """The depth map is read when drawing (it is optional unless ``visibility`` is set)."""
+        return []
+
+    def get_params_dependent_on_data(self, params: dict[str, Any], data: dict[str, Any]):
+        """One draw for this image, from the transform's seeded generator; its depth map."""
+        height, width = params["shape"][:2]
+        seed = int(self.random_generator.integers(0, 2**63 - 1))
+        with torch.random.fork_rng(devices=[]):  # the user's torch RNG is not consumed
+            torch.manual_seed(seed)
+            drawn = self.aug.forward_parameters((1, 3, height, width))
+        depth = data.get(self.depth_key)
+        if depth is None and self.visibility is not None:
+            raise ValueError(
+                f"{self.depth_key}: visibility fog needs a depth map in metres, passed as the "
+                f"additional target {self.depth_key!r}"
+            )
+        return {"rain": drawn, "depth": depth}
+
+    def apply(
+        self, img: np.ndarray, rain: dict[str, torch.Tensor], depth: Any = None, **params: Any
+    ) -> np.ndarray:
+        """Rain one image with its drawn parameters."""
+        if img.dtype not in (np.uint8, np.float32):
+            raise TypeError(f"image: expected uint8 or float32, got {img.dtype}")
+        if depth is None:
+            return self.aug(img, params=rain)
+        depth = np.asarray(depth, dtype=np.float32)
+        if depth.shape[:2] != img.shape[:2]:
+            raise ValueError(
+                f"{self.depth_key}: expected a depth map of the image's size {img.shape[:2]}, "
+                f"got {depth.shape}"
+            )
+        return self.aug(
+            img, params=rain, depth=torch.from_numpy(depth.reshape(1, 1, *img.shape[:2]))
+        )
+
+    def get_transform_init_args_names(self) -> tuple[str, ...]:
+        """What `A.to_dict` records (the ranges are kept in ``ranges``)."""
+        return ("preset", "visibility", "depth_key", "reference_width", "ranges")

@@ -1,0 +1,131 @@
+"""RCFLane in albumentations pipelines built as albumentations' docs build them; fog in metres."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from rainaug import RCFLaneAug
+from rainaug.functional import depth_fog
+from rainaug.visibility import VISIBILITY_LADDER, extinction
+
+A = pytest.importorskip("albumentations")
+from rainaug.integrations.albumentations import RCFLane  # noqa: E402
+
+
+def photo(dtype=np.uint8, size=(96, 160)):
+    pixels = np.random.default_rng(0).random((*size, 3))
+    return (pixels * 255).astype(np.uint8) if dtype == np.uint8 else pixels.astype(dtype)
+
+
+def pipeline(seed, **kwargs):
+    """As albumentations' docs build one: geometry first, the intensity transform, Normalize."""
+    return A.Compose(
+        [
+            A.HorizontalFlip(p=0.5),
+            A.RandomCrop(64, 128),
+            RCFLane("rainkitti", p=1.0),
+            A.Normalize(),
+        ],
+        bbox_params=A.BboxParams(format="pascal_voc", label_fields=["labels"]),
+        keypoint_params=A.KeypointParams(format="xy"),
+        seed=seed,
+        **kwargs,
+    )  # fmt: skip
+
+
+def test_a_seeded_compose_is_reproducible_and_leaves_torchs_rng_alone():
+    torch.manual_seed(5)
+    before = torch.get_rng_state()
+    first = pipeline(seed=3)(image=photo(), bboxes=[(10, 10, 50, 40)], labels=[1], keypoints=[])
+    assert torch.equal(torch.get_rng_state(), before)
+    second = pipeline(seed=3)(image=photo(), bboxes=[(10, 10, 50, 40)], labels=[1], keypoints=[])
+    other = pipeline(seed=4)(image=photo(), bboxes=[(10, 10, 50, 40)], labels=[1], keypoints=[])
+    assert np.array_equal(first["image"], second["image"])
+    assert not np.array_equal(first["image"], other["image"])
+
+
+def test_masks_boxes_and_keypoints_pass_untouched():
+    rain = A.Compose(
+        [RCFLane("heavy", p=1.0)],
+        bbox_params=A.BboxParams(format="pascal_voc", label_fields=["labels"]),
+        keypoint_params=A.KeypointParams(format="xy"),
+        seed=0,
+    )
+    mask = np.random.default_rng(1).integers(0, 2, (96, 160), dtype=np.uint8)
+    out = rain(image=photo(), mask=mask, bboxes=[(10, 12, 50, 40)], labels=[7], keypoints=[(5, 6)])
+    assert np.array_equal(out["mask"], mask)
+    np.testing.assert_allclose(out["bboxes"], [[10, 12, 50, 40]])
+    np.testing.assert_allclose(np.asarray(out["keypoints"])[:, :2], [[5, 6]])
+    assert not np.array_equal(out["image"], photo())
+
+
+def test_replay_compose_replays_the_rain_exactly():
+    replay = A.ReplayCompose([A.HorizontalFlip(), RCFLane("heavy", p=1.0)])
+    first = replay(image=photo())
+    again = A.ReplayCompose.replay(first["replay"], image=photo())
+    assert np.array_equal(first["image"], again["image"])
+
+
+def test_uint8_and_float32_in_and_out_match_the_kornia_module():
+    transform = RCFLane("rainkitti", p=1.0)
+    transform.set_random_seed(0)
+    as_uint8 = transform(image=photo())["image"]
+    transform.set_random_seed(0)
+    as_float = transform(image=photo().astype(np.float32) / 255)["image"]
+    assert as_uint8.dtype == np.uint8 and as_float.dtype == np.float32
+    np.testing.assert_allclose(as_float * 255, as_uint8, atol=0.51)
+    with pytest.raises(TypeError, match="image: expected uint8 or float32"):
+        transform(image=photo().astype(np.float64))
+
+
+def test_depth_as_an_additional_target_gives_depth_guided_fog_in_metres():
+    depth = np.tile(np.linspace(5, 200, 160, dtype=np.float32), (96, 1))
+    transform = RCFLane("rainkitti", p=1.0, visibility=100.0, density=0.0)
+    fog = A.Compose([transform], additional_targets={"depth": "mask"}, seed=0)
+    foggy = fog(image=photo(np.float32), depth=depth)["image"]
+    drawn = transform.aug.last_params
+    assert float(drawn.fog_lambda) == pytest.approx(-math.log(0.05) / 100)
+    torch.testing.assert_close(drawn.fog_lambda, torch.tensor([extinction(100.0)]))
+    change = np.abs(foggy - photo(np.float32))
+    assert change[:, -20:].mean() > 2 * change[:, :20].mean()  # far (right) foggier than near
+    with pytest.raises(ValueError, match="depth: visibility fog needs a depth map"):
+        fog(image=photo(np.float32))
+
+
+def test_a_black_object_at_the_visibility_keeps_five_percent_of_its_contrast():
+    for visibility in (50.0, 400.0, 1500.0):
+        black, sky = torch.zeros(1, 3, 1, 1), torch.ones(1, 3, 1, 1)
+        depth = torch.full((1, 1, 1, 1), visibility)
+        airlight = 1.0  # the horizon sky: contrast = (sky - object) / sky
+        seen = depth_fog(black, depth, extinction(visibility), airlight)
+        contrast = (depth_fog(sky, depth, extinction(visibility), airlight) - seen) / airlight
+        assert float(contrast.mean()) == pytest.approx(0.05, rel=1e-5)
+    assert list(VISIBILITY_LADDER) == [
+        "thin_fog",
+        "light_fog",
+        "moderate_fog",
+        "thick_fog",
+        "dense_fog",
+    ]
+
+
+def test_visibility_and_fog_lambda_are_exclusive_and_need_depth():
+    with pytest.raises(ValueError, match="visibility and fog_lambda: give one"):
+        RCFLaneAug(visibility=(50, 400), fog_lambda=0.05)
+    with pytest.raises(ValueError, match="visibility: expected metres or a grade"):
+        RCFLaneAug(visibility="fog")
+    with pytest.raises(ValueError, match="0 < min <= max"):
+        RCFLaneAug(visibility=(400, 50))
+    aug = RCFLaneAug.from_preset("rainkitti", visibility="thick_fog")  # replaces the preset's fog
+    depth = torch.full((2, 1, 16, 24), 80.0)
+    aug(torch.rand(2, 3, 16, 24), depth=depth)
+    low, high = (extinction(v) for v in VISIBILITY_LADDER["thick_fog"][::-1])
+    assert bool(
+        (
+            (aug.last_params.fog_lambda >= low - 1e-6) & (aug.last_params.fog_lambda <= high + 1e-6)
+        ).all()
+    )
+    with pytest.raises(ValueError, match="needs depth= in metres"):
+        aug(torch.rand(2, 3, 16, 24))
