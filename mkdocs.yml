@@ -13,7 +13,11 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - rainaug: rainaug.md
-  - Integrations: integrations.md
+  - Integrations:
+      - kornia: integrations/kornia.md
+      - albumentations: integrations/albumentations.md
+      - numpy and DataLoaders: integrations/numpy.md
+      - torchvision: integrations/torchvision.md
   - Restorers: restorers.md
   - Restorer results: restorer-results.md
   - Benchmarks: benchmarks.md

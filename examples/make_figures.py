@@ -1,5 +1,6 @@
 """The documentation's figures, from the embedded data: LaneScenes, RCFLane's layers, the
-mixed rain, every preset on one scene, the packages' layering and the benchmarks' Photoshop rain.
+mixed rain, every preset on one scene, the packages' layering, the benchmarks' Photoshop rain
+and the visibility ladder.
 
 python examples/make_figures.py --out docs/img     (matplotlib for the last two: [examples])
 """
@@ -13,9 +14,10 @@ from kornia.io import write_image
 from depth.data import LaneScenes
 from depth.viz import colorize, depth_figure
 from kpn.engine import parse_size
+from rainaug import RCFLaneAug, preset_names, sample_preset
 from rainaug import functional as RF
-from rainaug import preset_names, sample_preset
 from rainaug.photoshop import photoshop_rain, sample_photoshop
+from rainaug.visibility import VISIBILITY_LADDER
 
 
 def main() -> None:
@@ -48,8 +50,10 @@ def main() -> None:
     preset_grid(out / "presets.png", images[1:2], args.seed)
     layering_figure(out / "layers.png")
     photoshop_figure(out / "photoshop_rain.png", args.seed)
+    visibility_figure(out / "visibility_ladder.png", images[2:3], depths[2:3], args.seed)
     print(f"wrote {out / 'presets.png'} (every preset, one scene, one seed)")
     print(f"wrote {out / 'photoshop_rain.png'} (clean | photoshop_light | photoshop_heavy)")
+    print(f"wrote {out / 'visibility_ladder.png'} (one scene, one rain, each visibility grade)")
     print(f"wrote {out / 'layers.png'} (the packages and what imports what)")
 
 
@@ -92,6 +96,30 @@ def photoshop_figure(path: Path, seed: int) -> None:
         params = sample_photoshop(preset, 1, 321, 481, generator=generator)
         tiles.append(photoshop_rain(photo, params)[0])
     write_image(path, (torch.cat(tiles, dim=-1).clamp(0, 1) * 255).round().to(torch.uint8))
+
+
+def visibility_figure(path: Path, image: torch.Tensor, depth: torch.Tensor, seed: int) -> None:
+    """The same scene and rain under each grade of the visibility ladder (its geometric middle)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    grades = list(VISIBILITY_LADDER)
+    figure, axes = plt.subplots(len(grades), 1, figsize=(8, 1.75 * len(grades)))
+    for axis, grade in zip(axes, grades, strict=True):
+        low, high = VISIBILITY_LADDER[grade]
+        metres = (low * high) ** 0.5
+        aug = RCFLaneAug.from_preset("rainkitti", visibility=metres)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)  # the same streaks and darkening in every row
+            rainy = aug(image, depth=depth)
+        axis.imshow(rainy[0].permute(1, 2, 0).numpy())
+        axis.set_title(f"{grade}: visibility {metres:.0f} m ({low:.0f}-{high:.0f} m)", fontsize=9)
+        axis.axis("off")
+    figure.tight_layout()
+    figure.savefig(path, dpi=80)
+    plt.close(figure)
 
 
 def layering_figure(path: Path) -> None:

@@ -6,7 +6,12 @@ from pathlib import Path
 import pytest
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
-RUNNABLE = ("integrations.md",)  # pages whose every python block is self-contained
+# pages whose every python block is self-contained, and the extra each needs
+RUNNABLE = {
+    "integrations/kornia.md": None,
+    "integrations/numpy.md": None,
+    "integrations/albumentations.md": "albumentations",
+}
 
 
 def python_blocks(page: Path) -> list[str]:
@@ -15,6 +20,8 @@ def python_blocks(page: Path) -> list[str]:
 
 @pytest.mark.parametrize("page", RUNNABLE)
 def test_every_snippet_of_the_page_runs(page):
+    if RUNNABLE[page]:
+        pytest.importorskip(RUNNABLE[page])
     blocks = python_blocks(DOCS / page)
     assert blocks, f"{page}: no python snippet"
     for block in blocks:
