@@ -186,9 +186,10 @@ def streak_layers(
     kernel = streak_kernel(
         params.length.reshape(-1), angle, params.width.reshape(-1), canvas, max_width=max_width
     )
-    rain = rain_layer(noise, kernel).view(params.batch_size, params.layers, height, width)
-    opacity = params.opacity.to(device=device, dtype=dtype, non_blocking=True)
-    rain = (rain * opacity.view(-1, 1, 1, 1)).clamp(max=1)  # x1 and min(1, .) keep R exactly
+    # every layer of a sample at its opacity; x1 and min(1, .) keep R exactly
+    opacity = params.opacity.reshape(-1, 1).expand(-1, params.layers).reshape(-1)
+    rain = rain_layer(noise, kernel, opacity=opacity)
+    rain = rain.view(params.batch_size, params.layers, height, width)
     if params.layers == 1:
         return rain
     return 1 - (1 - rain).prod(dim=1, keepdim=True)
