@@ -45,9 +45,11 @@ from kpn.metrics import CHANNELS
 from kpn.models import DLKPN
 from kpn.pairs import PairedImages
 from kpn.zoo import load_restorer
+from rainaug.commands import USAGE_ERRORS, run_command
 from rainaug.folders import check_folders
 from rainaug.images import find_images, read_rgb, write_atomic
 
+KPN_ERRORS = (CheckpointError, ExportError)  # bad checkpoints and unexportable models: exit 2
 PRENET_FAMILY = ("prenet", "prenet_r", "prn", "prn_r")  # what from_official loads
 
 
@@ -201,6 +203,7 @@ def _progress(files: list[Path], enabled: bool):
 def parser() -> argparse.ArgumentParser:
     """The ``kpn`` command line."""
     top = argparse.ArgumentParser(prog="kpn", description="KPN/DLKPN restorers.")
+    top.add_argument("--debug", action="store_true", help="show tracebacks of failures")
     commands = top.add_subparsers(dest="command", required=True)
     run = commands.add_parser("derain", help="restore every PNG/JPEG under SRC into DST")
     run.add_argument("src")
@@ -251,11 +254,8 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``kpn`` console script."""
     args = parser().parse_args(argv)
-    try:
-        return {"derain": derain, "evaluate": evaluate, "export": export}[args.command](args)
-    except (ValueError, CheckpointError, ExportError) as error:
-        print(f"kpn {args.command}: {error}", file=sys.stderr)
-        return 2
+    command = {"derain": derain, "evaluate": evaluate, "export": export}[args.command]
+    return run_command(f"kpn {args.command}", args, command, USAGE_ERRORS + KPN_ERRORS)
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from rainaug.visibility import sample_extinction, visibility_range
 __all__ = ["RCFLaneAug", "RCFLaneGenerator"]
 
 RangeArg = float | tuple[float, float] | None
+MIXTURE_ARGUMENTS = frozenset({"p", "same_on_batch", "keepdim", "validate"})
 
 
 class RCFLaneGenerator(RandomGeneratorBase):
@@ -224,11 +225,20 @@ class RCFLaneAug(IntensityAugmentationBase2D):
     ) -> RCFLaneAug:
         """Each image rained by one component of a mixture, chosen by the component weights.
 
+        Only ``p``, ``same_on_batch``, ``keepdim``, ``validate`` and ``reference_width`` apply:
+        ranges, ``layers`` or ``visibility`` would be ignored by the components, so they raise.
+
         Example:
             >>> from rainaug.params import MIXTURES
             >>> len(RCFLaneAug.from_mixture(MIXTURES["mixed"]).components)
             4
         """
+        ignored = sorted(set(kwargs) - MIXTURE_ARGUMENTS)
+        if ignored:
+            raise ValueError(
+                f"{ignored[0]}: a mixture takes only {sorted(MIXTURE_ARGUMENTS)} and "
+                f"reference_width; its components fix the ranges, layers and fog (got {ignored})"
+            )
         aug = cls(reference_width=reference_width, **kwargs)
         for component in components:
             check_ranges(component.ranges)

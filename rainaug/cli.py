@@ -23,6 +23,7 @@ import torch
 from kornia.io import write_image
 
 from rainaug import functional as RF
+from rainaug.commands import run_command
 from rainaug.folders import check_folders
 from rainaug.images import JPEG_QUALITY, find_images, read_rgb, to_uint8, write_atomic
 from rainaug.params import REFERENCE_WIDTH, RCFLaneParams, preset_names, sample_preset
@@ -115,11 +116,7 @@ def _progress(total: int, initial: int):
 
 def synth(args: argparse.Namespace) -> int:
     """Rain every image under ``args.src`` into ``args.dst``; returns the exit code."""
-    try:
-        src, dst = check_folders(args.src, args.dst)
-    except ValueError as error:
-        print(f"rainaug synth: {error}", file=sys.stderr)
-        return 2
+    src, dst = check_folders(args.src, args.dst)
     dst.mkdir(parents=True, exist_ok=True)
     manifest_path = dst / MANIFEST
     done = load_manifest(manifest_path, dst)
@@ -176,6 +173,7 @@ def preview(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The ``rainaug`` argument parser."""
     parser = argparse.ArgumentParser(prog="rainaug", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of failures")
     commands = parser.add_subparsers(dest="command", required=True)
     for name, helptext in (("synth", "rain a folder of images"), ("preview", "grid of layers")):
         sub = commands.add_parser(name, help=helptext)
@@ -211,7 +209,8 @@ def _positive_int(text: str) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``rainaug`` console script."""
     args = build_parser().parse_args(argv)
-    return synth(args) if args.command == "synth" else preview(args)
+    command = synth if args.command == "synth" else preview
+    return run_command(f"rainaug {args.command}", args, command)
 
 
 if __name__ == "__main__":

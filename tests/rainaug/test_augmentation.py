@@ -188,3 +188,11 @@ def test_kornia_conventions_resize_overshoot_p0_and_empty_batch():
     assert torch.equal(RCFLaneAug(p=0.0)(odd), odd)
     for p in (0.0, 0.5, 1.0):
         assert RCFLaneAug(p=p)(torch.rand(0, 3, 8, 8)).shape == (0, 3, 8, 8)
+
+
+def test_a_mixture_refuses_settings_it_would_ignore():
+    with pytest.raises(ValueError, match="density: a mixture takes only"):
+        RCFLaneAug.from_preset("mixed", density=(0.1, 0.2))
+    with pytest.raises(ValueError, match="layers: a mixture takes only"):
+        RCFLaneAug.from_preset("mixed", layers=5)
+    assert RCFLaneAug.from_preset("mixed", p=0.5, same_on_batch=True).p == 0.5
