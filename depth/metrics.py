@@ -52,8 +52,15 @@ def per_image_metrics(
             f"gt: expected the shape of pred {tuple(pred.shape)}, got {tuple(gt.shape)}"
         )
     mask = valid_mask(gt, min_depth, max_depth, crop).flatten(1)
+    broken = mask & ~torch.isfinite(pred.detach().flatten(1))
+    if bool(broken.any()):  # evaluation only: one host read; a NaN would poison every mean
+        raise ValueError(
+            f"pred: {int(broken.sum())} NaN or infinite predictions at valid pixels "
+            "(a diverged model?)"
+        )
     pred = pred.detach().double().clamp(min_depth, max_depth).flatten(1)
-    gt = torch.where(mask, gt.detach().double().flatten(1), 1.0)  # invalid pixels: harmless values
+    pred = torch.where(mask, pred, 1.0)  # invalid pixels: harmless values (a NaN there too)
+    gt = torch.where(mask, gt.detach().double().flatten(1), 1.0)
     count = mask.sum(1)
 
     def mean(x: Tensor) -> Tensor:
@@ -87,7 +94,8 @@ def eigen_metrics(
 
     Valid pixels have finite gt in ``(min_depth, max_depth)`` (and inside ``crop``, ``"garg"`` or
     ``"eigen"``); predictions are clipped to ``[min_depth, max_depth]``. No median scaling. An
-    image with no valid pixel is skipped and counted in ``n_skipped``.
+    image with no valid pixel is skipped and counted in ``n_skipped``; a NaN or infinite
+    prediction at a valid pixel raises (it would make every mean NaN).
 
     Args:
         pred: predicted depth in metres.

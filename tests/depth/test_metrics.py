@@ -97,3 +97,13 @@ def test_bad_inputs():
         eigen_metrics(torch.rand(4, 4), torch.rand(4, 4))
     with pytest.raises(ValueError, match="crop"):
         eigen_metrics(torch.rand(1, 1, 4, 4), torch.rand(1, 1, 4, 4), crop="kb")
+
+
+def test_a_nan_prediction_at_a_valid_pixel_raises_instead_of_poisoning_the_means():
+    gt = torch.full((2, 1, 4, 4), 10.0)
+    pred = gt.clone()
+    pred[1, 0, 2, 2] = float("nan")
+    with pytest.raises(ValueError, match="pred: 1 NaN or infinite predictions at valid pixels"):
+        eigen_metrics(pred, gt)
+    gt[1, 0, 2, 2] = 0.0  # a missing gt pixel: its prediction is not scored
+    assert eigen_metrics(pred, gt)["abs_rel"] == 0.0
