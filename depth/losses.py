@@ -42,7 +42,8 @@ def silog_loss(pred: Tensor, gt: Tensor, variance_focus: float = SILOG_VARIANCE_
     g = torch.where(valid, g, 0.0)
     count = valid.sum().clamp_min(1)
     mean_sq, mean = (g**2).sum() / count, g.sum() / count
-    return SILOG_SCALE * torch.sqrt((mean_sq - variance_focus * mean**2).clamp_min(1e-12))
+    loss = SILOG_SCALE * torch.sqrt((mean_sq - variance_focus * mean**2).clamp_min(1e-12))
+    return torch.where(valid.any(), loss, torch.zeros_like(loss))  # no valid pixel: exactly 0
 
 
 def gradient_loss(pred: Tensor, gt: Tensor) -> Tensor:

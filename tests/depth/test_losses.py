@@ -38,3 +38,10 @@ def test_shape_errors():
         silog_loss(torch.rand(1, 3, 4, 4), torch.rand(1, 3, 4, 4))
     with pytest.raises(ValueError, match="gt"):
         silog_loss(torch.rand(1, 1, 4, 4), torch.rand(1, 1, 4, 5))
+
+
+def test_silog_without_a_valid_pixel_is_exactly_zero_with_zero_gradient():
+    pred = (torch.rand(2, 1, 4, 4) + 1).requires_grad_()
+    loss = silog_loss(pred, torch.zeros(2, 1, 4, 4))
+    loss.backward()
+    assert float(loss) == 0.0 and not pred.grad.any()
