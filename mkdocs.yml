@@ -25,6 +25,7 @@ nav:
   - Reproducing the paper: reproduce.md
   - Generated report: results/README.md
   - Speed: speed.md
+  - Reliability: reliability.md
   - Development: development.md
   - Training log: training-log.md
   - API:
