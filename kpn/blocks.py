@@ -149,6 +149,17 @@ def _check_image(x: Tensor, channels: int) -> None:
         raise ValueError(f"x: expected shape (B, {channels}, H, W), got {tuple(x.shape)}")
 
 
+def check_input_dtype(model: nn.Module, x: Tensor) -> None:
+    """Outside autocast, ``x`` must have the weights' dtype (`kpn.inference.restore` converts)."""
+    weight = next(model.parameters(), None)
+    if weight is None or x.dtype == weight.dtype or torch.is_autocast_enabled(x.device.type):
+        return
+    raise TypeError(
+        f"x: expected {weight.dtype} like the model's weights, got {x.dtype}; convert the model "
+        "(model.half()), use torch.autocast, or kpn.inference.restore (converts and back)"
+    )
+
+
 class KernelLayer(nn.Module):
     """Predict per-pixel kernels from ``guide``; apply them to ``source`` at each dilation; fuse.
 

@@ -251,10 +251,26 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+def check_arguments(args) -> None:
+    """Refuse a bad ``--device`` or ``--batch`` before any work (exit 2, the flag named)."""
+    try:
+        torch.empty(0, device=args.device)
+    except (RuntimeError, ValueError) as error:
+        raise ValueError(f"--device: {args.device!r} is not usable here ({error})") from None
+    if getattr(args, "batch", 1) < 1:
+        raise ValueError(f"--batch: expected an int >= 1, got {args.batch}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``kpn`` console script."""
     args = parser().parse_args(argv)
-    command = {"derain": derain, "evaluate": evaluate, "export": export}[args.command]
+    args.device = getattr(args, "device", "cpu")
+    run = {"derain": derain, "evaluate": evaluate, "export": export}[args.command]
+
+    def command(args) -> int:
+        check_arguments(args)
+        return run(args)
+
     return run_command(f"kpn {args.command}", args, command, USAGE_ERRORS + KPN_ERRORS)
 
 

@@ -108,7 +108,8 @@ def restore(
         batch: images (whole) or tiles per model call.
 
     Returns:
-        The restored images, of the input's kind, shape and dtype.
+        The restored images, of the input's kind, shape and dtype (float16/bfloat16 input is
+        computed in the model's dtype and converted back).
 
     Shape:
         - images: ``(B, 3, H, W)``, ``(3, H, W)`` or numpy ``(H, W, 3)``; Output: the same.
@@ -125,8 +126,16 @@ def restore(
     if not isinstance(images, Tensor) or images.ndim not in (3, 4) or images.shape[-3] != 3:
         got = tuple(images.shape) if isinstance(images, Tensor) else type(images).__name__
         raise ValueError(f"images: expected an RGB tensor (B, 3, H, W) or (3, H, W), got {got}")
+    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+        raise ValueError(f"batch: expected an int >= 1, got {batch!r}")
+    if images.shape[-2] == 0 or images.shape[-1] == 0 or (images.ndim == 4 and not len(images)):
+        raise ValueError(f"images: expected a non-empty image batch, got {tuple(images.shape)}")
     single = images.ndim == 3
     batched = images[None] if single else images
+    weight = next(model.parameters(), None)
+    given_dtype = batched.dtype
+    if weight is not None and given_dtype != weight.dtype:  # half input, float32 model: convert
+        batched = batched.to(weight.dtype)
     was_training = model.training
     model.eval()
     try:
@@ -137,7 +146,7 @@ def restore(
                 parts = [_tiled(model, image[None], tile, overlap, batch) for image in batched]
     finally:
         model.train(was_training)
-    out = torch.cat(parts)
+    out = torch.cat(parts).to(given_dtype)
     return out[0] if single else out
 
 

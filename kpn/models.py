@@ -9,7 +9,7 @@ from torch import Tensor, nn
 
 from kpn import recipes
 from kpn._moved import moved_names
-from kpn.blocks import KernelLayer, _check_image, _pad
+from kpn.blocks import KernelLayer, _check_image, _pad, check_input_dtype
 from kpn.zoo import register_model
 
 MODES = ("full", "single", "adaptive")
@@ -110,6 +110,7 @@ class KPN(nn.Module):
     def forward(self, x: Tensor) -> Tensor:
         """Restore ``x``."""
         _check_image(x, self.channels)
+        check_input_dtype(self, x)
         padded, (height, width) = _pad(x)
         out = self.layer(padded, padded)[..., :height, :width]
         return out if self.training else out.clamp(0, 1)
@@ -215,6 +216,7 @@ class DLKPN(nn.Module):
         """
         mode = self.mode if mode is None else _checked_mode(mode)
         _check_image(x, self.channels)
+        check_input_dtype(self, x)
         if gate_logit is not None:
             _check_given_gate_logit(gate_logit, x, self.gate is not None)
         padded, (height, width) = _pad(x)

@@ -11,6 +11,8 @@ MISTAKES = {
     "kpn derain": (kpn_main, ["derain", "{missing}", "{tmp}/out"]),
     "kpn evaluate": (kpn_main, ["evaluate", "{missing}"]),
     "kpn export": (kpn_main, ["export", "{tmp}/m.onnx", "--checkpoint", "{missing}.pt"]),
+    "kpn derain --batch 0": (kpn_main, ["derain", "{tmp}", "{tmp}/out", "--batch", "0"]),
+    "kpn evaluate --device bogus": (kpn_main, ["evaluate", "{tmp}", "--device", "bogus"]),
 }
 
 
@@ -23,7 +25,10 @@ def test_a_bad_input_is_one_line_and_exit_2(name, tmp_path, capsys):
     main, argv = MISTAKES[name]
     assert main(filled(argv, tmp_path)) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "Traceback" not in err and err.startswith(name)
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert err.startswith(" ".join(name.split()[:2]))
+    flag = name.split()[2:3]  # the flag at fault is named
+    assert not flag or flag[0] in err
 
 
 @pytest.mark.parametrize("name", sorted(MISTAKES))

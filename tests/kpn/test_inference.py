@@ -80,3 +80,23 @@ def test_a_gated_restorer_judges_the_whole_image_once_for_all_tiles():
     tiled = restore(gated, x, tile=48, overlap=16)
     expected = x + p * (restore(plain, x, tile=48, overlap=16) - x)  # blend is linear in tiles
     torch.testing.assert_close(tiled, expected, atol=1e-5, rtol=0)
+
+
+def test_half_precision_input_is_restored_in_the_models_dtype_and_returned_as_given():
+    model = kpn.create_model("kpn_t", pretrained=True)
+    x = torch.rand(1, 3, 32, 48)
+    expected = restore(model, x)
+    for dtype in (torch.float16, torch.bfloat16):
+        out = restore(model, x.to(dtype))
+        assert out.dtype == dtype
+        torch.testing.assert_close(out.float(), expected, atol=0.02, rtol=0)
+    with pytest.raises(TypeError, match="x: expected torch.float32 like the model's weights"):
+        model(x.half())
+
+
+def test_restore_names_an_empty_batch_and_a_bad_batch_size():
+    model = kpn.create_model("kpn_t")
+    with pytest.raises(ValueError, match="batch: expected an int >= 1, got 0"):
+        restore(model, torch.rand(1, 3, 16, 16), batch=0)
+    with pytest.raises(ValueError, match="images: expected a non-empty image batch"):
+        restore(model, torch.rand(0, 3, 16, 16))
