@@ -185,6 +185,8 @@ class LapDepth(nn.Module):
         """Run the module (see the class docstring for shapes)."""
         if x.ndim != 4 or x.shape[1] != 3:
             raise ValueError(f"x: expected an RGB batch (B, 3, H, W), got {tuple(x.shape)}")
+        if not x.is_floating_point():  # a uint8 batch would be normalised as 0-255 values
+            raise TypeError(f"x: expected a float image in [0, 1], got {x.dtype} (divide by 255)")
         height, width = x.shape[-2:]
         x = pad_to_multiple((x - self.mean) / self.std, PYRAMID_STRIDE)
         lap1, lap2, lap3, lap4 = laplacian_pyramid(x)

@@ -96,3 +96,9 @@ def test_imagenet_state_loads_every_key_or_fails_loudly():
         ResNetEncoder("resnet18").load_imagenet_state(reshaped)
     with pytest.raises(ValueError, match="GroupNorm"):
         ResNetEncoder("resnet18", norm="gn").load_imagenet_state(source)
+
+
+def test_lapdepth_refuses_an_integer_image_by_name():
+    model = create_model("lapdepth_r18")
+    with pytest.raises(TypeError, match=r"x: expected a float image in \[0, 1\], got torch.uint8"):
+        model(torch.zeros(1, 3, 32, 64, dtype=torch.uint8))
