@@ -133,6 +133,9 @@ def derain(args) -> int:
 def export(args) -> int:
     """The ``export`` command: write the ONNX graph, check it, print the report."""
     args.device = "cpu"
+    folder = Path(args.out).resolve().parent
+    if not folder.is_dir():  # before the export's seconds of tracing, not after
+        raise ValueError(f"out: the folder {folder} does not exist")
     model = build_model(args)
     try:
         report = export_onnx(model, args.out, size=(args.height, args.width), dynamic=args.dynamic)

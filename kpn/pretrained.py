@@ -44,7 +44,14 @@ def card(name: str, folder: Path = WEIGHTS_DIR) -> dict[str, Any]:
             f"pretrained: no shipped weights for {name!r}; variants with weights: "
             f"{available(Path(folder))}"
         )
-    return json.loads(path.read_text())
+    try:
+        record = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise CheckpointError(f"pretrained: the weight card {path} is not JSON ({error})") from None
+    missing = [key for key in ("model", "sha256") if key not in record]
+    if missing:
+        raise CheckpointError(f"pretrained: the weight card {path} has no {missing}")
+    return record
 
 
 def load_pretrained(model: nn.Module, name: str, folder: Path = WEIGHTS_DIR) -> nn.Module:

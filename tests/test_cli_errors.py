@@ -11,6 +11,7 @@ MISTAKES = {
     "kpn derain": (kpn_main, ["derain", "{missing}", "{tmp}/out"]),
     "kpn evaluate": (kpn_main, ["evaluate", "{missing}"]),
     "kpn export": (kpn_main, ["export", "{tmp}/m.onnx", "--checkpoint", "{missing}.pt"]),
+    "kpn export out": (kpn_main, ["export", "{missing}/m.onnx", "--model", "kpn_t"]),
     "kpn derain --batch 0": (kpn_main, ["derain", "{tmp}", "{tmp}/out", "--batch", "0"]),
     "kpn evaluate --device bogus": (kpn_main, ["evaluate", "{tmp}", "--device", "bogus"]),
 }

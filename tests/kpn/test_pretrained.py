@@ -161,3 +161,15 @@ def test_the_shipped_gate_can_be_left_out():
         stages, restored = gated(x, return_stages=True), plain(x)
     p = torch.sigmoid(stages["gate_logit"]).view(-1, 1, 1, 1)
     torch.testing.assert_close(stages["of"], x + p * (restored - x))
+
+
+def test_a_broken_weight_card_is_named(tmp_path):
+    from kpn.engine import CheckpointError
+    from kpn.pretrained import card
+
+    (tmp_path / "mine.json").write_text("{not json")
+    with pytest.raises(CheckpointError, match=r"weight card .*mine.json is not JSON"):
+        card("mine", tmp_path)
+    (tmp_path / "mine.json").write_text('{"model": "kpn_t"}')
+    with pytest.raises(CheckpointError, match=r"mine.json has no \['sha256'\]"):
+        card("mine", tmp_path)
