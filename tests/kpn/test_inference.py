@@ -90,7 +90,7 @@ def test_half_precision_input_is_restored_in_the_models_dtype_and_returned_as_gi
         out = restore(model, x.to(dtype))
         assert out.dtype == dtype
         torch.testing.assert_close(out.float(), expected, atol=0.02, rtol=0)
-    with pytest.raises(TypeError, match="x: expected torch.float32 like the model's weights"):
+    with pytest.raises(TypeError, match=r"x: expected torch\.float32 like the model's weights"):
         model(x.half())
 
 
