@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import os
+import struct
 from pathlib import Path
 
 import torch
@@ -27,7 +28,8 @@ def find_images(root: Path) -> list[str]:
 def read_rgb(path: str | Path) -> tuple[Tensor, list[str]]:
     """An 8-bit image as float ``(3, H, W)`` in [0, 1], and the conversions made to get RGB.
 
-    Gray is repeated to RGB and RGBA loses its alpha (both listed); 16-bit images are refused
+    Gray is repeated to RGB, a palette PNG's indices are looked up in its palette and RGBA
+    loses its alpha (each listed), as an image viewer shows them; 16-bit images are refused
     rather than misread as 8-bit.
 
     Example:
@@ -42,6 +44,11 @@ def read_rgb(path: str | Path) -> tuple[Tensor, list[str]]:
     if image.dtype != torch.uint8:
         raise ValueError(f"{path}: expected an 8-bit image, got {image.dtype}")
     channels = image.shape[0]
+    palette = _png_palette(path) if channels == 1 else None
+    if palette is not None:  # the decoder gives palette indices: look the colours up
+        if int(image.max()) >= len(palette):
+            raise ValueError(f"{path}: palette index beyond its {len(palette)} colours")
+        return palette[image[0].long()].permute(2, 0, 1).float() / 255, ["palette -> RGB"]
     if channels == 3:
         return image.float() / 255, []
     if channels == 1:
@@ -49,6 +56,25 @@ def read_rgb(path: str | Path) -> tuple[Tensor, list[str]]:
     if channels == 4:
         return image[:3].float() / 255, ["RGBA -> RGB (alpha dropped)"]
     raise ValueError(f"{path}: expected 1, 3 or 4 channels, got {channels}")
+
+
+def _png_palette(path: str | Path) -> Tensor | None:
+    """The ``(N, 3)`` uint8 colours of a palette PNG (colour type 3), else None."""
+    with open(path, "rb") as file:
+        if file.read(8) != b"\x89PNG\r\n\x1a\n":
+            return None
+        color_type = None
+        while header := file.read(8):
+            length, kind = struct.unpack(">I4s", header)
+            data = file.read(length)
+            file.read(4)  # CRC
+            if kind == b"IHDR":
+                color_type = data[9]
+            elif kind == b"PLTE" and color_type == 3:
+                return torch.frombuffer(bytearray(data), dtype=torch.uint8).view(-1, 3)
+            elif kind in (b"IDAT", b"IEND"):
+                return None
+    return None
 
 
 def to_uint8(image: Tensor) -> Tensor:
