@@ -94,6 +94,11 @@ class _Layer2Recorder(torch.nn.Module):
         self.model, self.used = model, False
 
     @property
+    def pad_multiple(self) -> int:
+        """The model's input multiple: tiled restoration pads the image alike."""
+        return self.model.pad_multiple
+
+    @property
     def gate(self) -> torch.nn.Module | None:
         """The model's rain gate: tiled restoration judges the whole image with it."""
         return self.model.gate

@@ -3,7 +3,10 @@
 A restorer with a rain gate (DLKPN's ``gate``) is judged once on the whole image, and every
 tile gets that decision.
 
-Tiles overlap by ``overlap`` pixels; in each overlap the two tiles are cross-faded by a linear
+The image is padded once as the model pads its whole-image input (KPN and DLKPN: replicate to a
+multiple of 16) and tiles are that multiple in size, so a border tile sees what the whole image
+shows there (before, kpn_t's tiles differed by 0.15 in the last columns). Tiles overlap by
+``overlap`` pixels; in each overlap the two tiles are cross-faded by a linear
 ramp over its central half, so every output pixel comes from tiles in which it lies at least
 ``overlap / 4`` from an inner tile edge. A model whose receptive radius is within that margin
 gives the whole-image output exactly (tested). Receptive radii (one output pixel's nonzero
@@ -20,6 +23,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 from torch import Tensor, nn
+
+from kpn.blocks import pad_to_multiple
 
 
 def _axis_starts(size: int, tile: int, overlap: int) -> list[int]:
@@ -62,7 +67,26 @@ def check_tiling(tile: int | None, overlap: int) -> None:
 
 @torch.no_grad()
 def _tiled(model: nn.Module, image: Tensor, tile: int, overlap: int, batch: int) -> Tensor:
-    """One ``(1, C, H, W)`` image through ``model`` tile by tile, cross-faded."""
+    """One ``(1, C, H, W)`` image through ``model`` tile by tile, cross-faded.
+
+    A model that pads its input to a multiple (``pad_multiple``: 16 for KPN and DLKPN) gets the
+    image padded once, the way its whole-image call pads it, and tiles of that multiple: a tile
+    at the border then sees what the whole image shows there, so tiles need no padding of
+    their own (a tile size is rounded down to the multiple).
+    """
+    multiple = getattr(model, "pad_multiple", 1)
+    gate = getattr(model, "gate", None)
+    whole_logit = None if gate is None else gate(image)  # before padding, as a whole call
+    height, width = image.shape[-2:]
+    image = pad_to_multiple(image, multiple)
+    tile = max(multiple, tile // multiple * multiple)
+    overlap = min(overlap, tile // 2)
+    restored = _tiles_blended(model, image, tile, overlap, batch, whole_logit)
+    return restored[..., :height, :width]
+
+
+def _tiles_blended(model, image: Tensor, tile: int, overlap: int, batch: int, whole_logit):
+    """The tiles of ``image`` through ``model``, cross-faded (the gate's logit given)."""
     _, channels, height, width = image.shape
     th, tw = min(tile, height), min(tile, width)
     rows, cols = _axis_starts(height, th, overlap), _axis_starts(width, tw, overlap)
@@ -73,8 +97,6 @@ def _tiled(model: nn.Module, image: Tensor, tile: int, overlap: int, batch: int)
     total = torch.zeros(height, width, dtype=image.dtype, device=image.device)
     # A rain gate judges the whole image once: a tile of clear sky must not go unrestored
     # beside a restored tile of rainy road.
-    gate = getattr(model, "gate", None)
-    whole_logit = None if gate is None else gate(image)
     for i in range(0, len(boxes), batch):
         chunk = boxes[i : i + batch]
         tiles = torch.cat([image[..., r : r + th, c : c + tw] for r, c in chunk])
@@ -102,8 +124,9 @@ def restore(
         model: a restorer (image -> image of the same shape).
         images: a float tensor ``(B, 3, H, W)`` / ``(3, H, W)`` in [0, 1] on the model's
             device, or one numpy ``(H, W, 3)`` uint8 or float image.
-        tile: tile size in pixels (None: the whole image in one call). Bounds the memory of a
-            large photo; see the module docstring for when tiles equal the whole image.
+        tile: tile size in pixels (None: the whole image in one call), rounded down to the
+            model's ``pad_multiple``. Bounds the memory of a large photo; see the module
+            docstring for when tiles equal the whole image.
         overlap: pixels shared by neighbouring tiles (at most ``tile / 2``).
         batch: images (whole) or tiles per model call.
 

@@ -9,7 +9,7 @@ from torch import Tensor, nn
 
 from kpn import recipes
 from kpn._moved import moved_names
-from kpn.blocks import KernelLayer, _check_image, _pad, check_input_dtype
+from kpn.blocks import PAD_MULTIPLE, KernelLayer, _check_image, _pad, check_input_dtype
 from kpn.zoo import register_model
 
 MODES = ("full", "single", "adaptive")
@@ -86,6 +86,8 @@ class KPN(nn.Module):
         torch.Size([1, 3, 30, 41])
     """
 
+    pad_multiple = PAD_MULTIPLE  # the input is padded to this inside (tiling pads alike)
+
     def __init__(
         self,
         widths: tuple[int, ...] = (32, 64, 128, 256, 256),
@@ -156,6 +158,8 @@ class DLKPN(nn.Module):
         >>> sorted(DLKPN(gate=True)(torch.rand(1, 3, 32, 48), return_stages=True))
         ['gate_logit', 'of', 'om', 'severity', 'used_layer2']
     """
+
+    pad_multiple = PAD_MULTIPLE  # the input is padded to this inside (tiling pads alike)
 
     def __init__(
         self,

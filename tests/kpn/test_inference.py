@@ -100,3 +100,16 @@ def test_restore_names_an_empty_batch_and_a_bad_batch_size():
         restore(model, torch.rand(1, 3, 16, 16), batch=0)
     with pytest.raises(ValueError, match="images: expected a non-empty image batch"):
         restore(model, torch.rand(0, 3, 16, 16))
+
+
+def test_border_tiles_see_what_the_whole_image_shows():
+    """Tiles are cut from the image padded as the whole-image call pads it: no seam at the edges."""
+    from depth.data import LaneScenes
+    from kpn.evaluation import held_out_rain
+
+    rainy = held_out_rain(LaneScenes(1, (200, 600), seed=5).batch([0])[0])  # not multiples of 16
+    model = kpn.create_model("kpn_t", pretrained=True)
+    whole, tiled = restore(model, rainy), restore(model, rainy, tile=250, overlap=64)
+    # the right border (one tile wide of the last seam): exact; before, 0.15 off in the last columns
+    torch.testing.assert_close(tiled[..., -8:], whole[..., -8:], atol=1e-5, rtol=0)
+    assert float((tiled - whole).abs().max()) < 0.1  # the receptive field's tail at the seams
