@@ -102,8 +102,25 @@ class KernelUNet(nn.Module):
         kernels, smooth = self.maps(x)
         return kernels if smooth is None else torch.cat([kernels, smooth], dim=1)
 
-    def maps(self, x: Tensor) -> tuple[Tensor, Tensor | None]:
+    def pooled_bottleneck(self, x: Tensor) -> Tensor | None:
+        """The image-wide context of ``x``: its mean bottleneck features ``(B, C, 1, 1)``.
+
+        None for a U-Net without ``global_context``. The encoder alone runs: what a tiled
+        restoration computes once on the whole image and gives every tile (`maps`'
+        ``context``).
+        """
+        if self.context is None:
+            return None
+        y = self.encoder[0](channels_last_on_cpu(x))
+        for block in self.encoder[1:]:
+            y = block(F.avg_pool2d(y, 2))
+        return y.mean(dim=(2, 3), keepdim=True)
+
+    def maps(self, x: Tensor, context: Tensor | None = None) -> tuple[Tensor, Tensor | None]:
         """The kernel maps and the smooth maps (None without), apart.
+
+        ``context`` replaces the image-wide mean of ``x``'s bottleneck (`pooled_bottleneck`
+        of the whole image, when ``x`` is one of its tiles).
 
         What `forward` returns, without the full-resolution copy that joining them costs:
         the kernels stay contiguous. Joining and re-slicing them had made DLKPN's layer 1 1.13x
@@ -114,7 +131,8 @@ class KernelUNet(nn.Module):
             features.append(block(F.avg_pool2d(features[-1], 2)))
         y = features[-1]
         if self.context is not None:
-            y = y + self.context(y.mean(dim=(2, 3), keepdim=True))
+            pooled = y.mean(dim=(2, 3), keepdim=True) if context is None else context.to(y)
+            y = y + self.context(pooled)
         smooth = None if self.smooth_head is None else _up(self.smooth_head(y).contiguous(), x)
         for block, skip in zip(self.decoder, reversed(features[1:-1]), strict=True):
             y = block(torch.cat([skip, _up(y, skip)], dim=1))
@@ -227,9 +245,12 @@ class KernelLayer(nn.Module):
             for c in range(channels):
                 self.fuse.weight[c, d * channels + c, tap, tap] = 1.0 / len(self.dilations)
 
-    def forward(self, guide: Tensor, source: Tensor) -> Tensor:
-        """Filter ``source`` with the kernels predicted from ``guide`` (same size, padded)."""
-        kernels, smooth = self.predictor.maps(guide)
+    def forward(self, guide: Tensor, source: Tensor, context: Tensor | None = None) -> Tensor:
+        """Filter ``source`` with the kernels predicted from ``guide`` (same size, padded).
+
+        ``context``: the whole image's `KernelUNet.pooled_bottleneck` for a tile of it.
+        """
+        kernels, smooth = self.predictor.maps(guide, context)
         filtered = pixel_filter_dilations(source, kernels, self.dilations)
         filtered = self.fuse(channels_last_on_cpu(filtered)).contiguous()
         if smooth is None:

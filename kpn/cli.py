@@ -93,6 +93,10 @@ class _Layer2Recorder(torch.nn.Module):
         super().__init__()
         self.model, self.used = model, False
 
+    def image_context(self, x: torch.Tensor) -> torch.Tensor | None:
+        """The model's image-wide context: tiled restoration shares it across tiles."""
+        return self.model.image_context(x)
+
     @property
     def pad_multiple(self) -> int:
         """The model's input multiple: tiled restoration pads the image alike."""

@@ -1,7 +1,11 @@
 """Whole-image or tiled inference with any restorer, on tensors or numpy images.
 
 A restorer with a rain gate (DLKPN's ``gate``) is judged once on the whole image, and every
-tile gets that decision.
+tile gets that decision; a restorer with image-wide context (DLKPN's layer 1 pools its
+bottleneck features over the image: ``image_context``) computes it once on the whole image
+(the encoder alone) and every tile restores with it. The shipped dlkpn_t on a rained 374x1238
+scene, tile 512: 25 dB from its whole-image output when each tile pooled its own context, now
+43.9 dB at overlap 128 and 53.9 dB at overlap 256 (kpn_t: 56.8 dB at 128).
 
 The image is padded once as the model pads its whole-image input (KPN and DLKPN: replicate to a
 multiple of 16) and tiles are that multiple in size, so a border tile sees what the whole image
@@ -12,9 +16,9 @@ ramp over its central half, so every output pixel comes from tiles in which it l
 gives the whole-image output exactly (tested). Receptive radii (one output pixel's nonzero
 input gradient, measured): ``prn*`` 72 px and ``prenet*`` 78 px (6 stages of 12-13 3x3 convs);
 ``kpn_*`` 157 px nominal, but 99.9 % of the sensitivity lies within 23 px (shipped kpn_t,
-tile 256: within 3e-3 of the whole image at ``overlap=128``, 9e-3 at 64); ``dlkpn_*`` and
-``drsformer*`` see the whole image (image-wide context in DLKPN's layer 1; channel attention and
-MEFC's pooled routing in DRSformer), so their tiles are close to, never equal to, the
+tile 256: within 3e-3 of the whole image at ``overlap=128``, 9e-3 at 64); ``dlkpn_*`` share
+the whole image's context and gate (above); ``drsformer*`` see the whole image (channel
+attention and MEFC's pooled routing), so their tiles are close to, never equal to, the
 whole-image output.
 """
 
@@ -76,17 +80,21 @@ def _tiled(model: nn.Module, image: Tensor, tile: int, overlap: int, batch: int)
     """
     multiple = getattr(model, "pad_multiple", 1)
     gate = getattr(model, "gate", None)
-    whole_logit = None if gate is None else gate(image)  # before padding, as a whole call
+    given = {} if gate is None else {"gate_logit": gate(image)}  # before padding, as a whole call
+    # DLKPN's layer 1 pools features over the image: each tile gets the whole image's pool
+    context = getattr(model, "image_context", lambda _: None)(image)
+    if context is not None:
+        given["context"] = context
     height, width = image.shape[-2:]
     image = pad_to_multiple(image, multiple)
     tile = max(multiple, tile // multiple * multiple)
     overlap = min(overlap, tile // 2)
-    restored = _tiles_blended(model, image, tile, overlap, batch, whole_logit)
+    restored = _tiles_blended(model, image, tile, overlap, batch, given)
     return restored[..., :height, :width]
 
 
-def _tiles_blended(model, image: Tensor, tile: int, overlap: int, batch: int, whole_logit):
-    """The tiles of ``image`` through ``model``, cross-faded (the gate's logit given)."""
+def _tiles_blended(model, image: Tensor, tile: int, overlap: int, batch: int, given: dict):
+    """The tiles of ``image`` through ``model``, cross-faded; ``given``: whole-image inputs."""
     _, channels, height, width = image.shape
     th, tw = min(tile, height), min(tile, width)
     rows, cols = _axis_starts(height, th, overlap), _axis_starts(width, tw, overlap)
@@ -100,8 +108,8 @@ def _tiles_blended(model, image: Tensor, tile: int, overlap: int, batch: int, wh
     for i in range(0, len(boxes), batch):
         chunk = boxes[i : i + batch]
         tiles = torch.cat([image[..., r : r + th, c : c + tw] for r, c in chunk])
-        given = {} if whole_logit is None else {"gate_logit": whole_logit.expand(len(chunk))}
-        for (r, c), restored in zip(chunk, model(tiles, **given), strict=True):
+        shared = {k: v.expand(len(chunk), *v.shape[1:]) for k, v in given.items()}
+        for (r, c), restored in zip(chunk, model(tiles, **shared), strict=True):
             wy = _ramp(th, r > 0, r + th < height, overlap)
             wx = _ramp(tw, c > 0, c + tw < width, overlap)
             weight = (wy[:, None] * wx[None, :]).to(image.device, image.dtype)

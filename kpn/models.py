@@ -109,13 +109,21 @@ class KPN(nn.Module):
             global_context=global_context,
         )
 
-    def forward(self, x: Tensor) -> Tensor:
-        """Restore ``x``."""
+    def forward(self, x: Tensor, *, context: Tensor | None = None) -> Tensor:
+        """Restore ``x``; ``context``: the whole image's `image_context` when ``x`` is a tile."""
         _check_image(x, self.channels)
         check_input_dtype(self, x)
         padded, (height, width) = _pad(x)
-        out = self.layer(padded, padded)[..., :height, :width]
+        out = self.layer(padded, padded, context)[..., :height, :width]
         return out if self.training else out.clamp(0, 1)
+
+    def image_context(self, x: Tensor) -> Tensor | None:
+        """The image-wide context (``global_context``) of ``x``, padded as `forward` pads it.
+
+        `kpn.inference.restore` computes it once on the whole image and gives it to every
+        tile, so tiles restore with the whole image's context. None without global context.
+        """
+        return self.layer.predictor.pooled_bottleneck(_pad(x)[0])
 
 
 class DLKPN(nn.Module):
@@ -191,6 +199,10 @@ class DLKPN(nn.Module):
     def mode(self, value: str) -> None:
         self._mode = _checked_mode(value)
 
+    def image_context(self, x: Tensor) -> Tensor | None:
+        """Layer 1's image-wide context of ``x`` (`KPN.image_context`), shared by its tiles."""
+        return self.layer1.image_context(_pad(x)[0])
+
     def _refine_severe(self, padded: Tensor, om: Tensor, use: Tensor) -> Tensor:
         """Layer 2 on the samples flagged in ``use`` only, in one batched call (one host sync)."""
         index = use.nonzero().flatten()
@@ -208,6 +220,7 @@ class DLKPN(nn.Module):
         mode: str | None = None,
         return_stages: bool = False,
         gate_logit: Tensor | None = None,
+        context: Tensor | None = None,
     ) -> Tensor | dict[str, Tensor]:
         """Restore ``x``; with ``return_stages`` also ``om``, ``severity`` and ``used_layer2``.
 
@@ -226,7 +239,7 @@ class DLKPN(nn.Module):
         padded, (height, width) = _pad(x)
         # Layer 1 through KPN's public forward: in eval mode layer 2 refines exactly the clamped
         # image that mode "single" returns (the input is padded already: no second pad).
-        om = self.layer1(padded)
+        om = self.layer1(padded, context=context)
         if gate_logit is None and self.gate is not None:
             gate_logit = self.gate(x)
         if gate_logit is None:

@@ -113,3 +113,17 @@ def test_border_tiles_see_what_the_whole_image_shows():
     # the right border (one tile wide of the last seam): exact; before, 0.15 off in the last columns
     torch.testing.assert_close(tiled[..., -8:], whole[..., -8:], atol=1e-5, rtol=0)
     assert float((tiled - whole).abs().max()) < 0.1  # the receptive field's tail at the seams
+
+
+def test_dlkpn_tiles_share_the_whole_images_context_and_gate():
+    """Layer 1's image-wide pool is computed once on the whole image and given to every tile."""
+    from depth.data import LaneScenes
+    from kpn.evaluation import held_out_rain
+
+    rainy = held_out_rain(LaneScenes(1, (200, 600), seed=5).batch([0])[0])
+    model = kpn.create_model("dlkpn_t", pretrained=True)
+    whole = restore(model, rainy)
+    shared = kpn.metrics.psnr(restore(model, rainy, tile=320, overlap=128), whole)
+    model.image_context = lambda image: None  # each tile pools its own context, as before
+    own = kpn.metrics.psnr(restore(model, rainy, tile=320, overlap=128), whole)
+    assert float(shared) > 42 and float(shared) > float(own) + 10  # measured: 44.8 vs 28.7 dB
