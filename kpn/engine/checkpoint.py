@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import random
 import warnings
@@ -32,11 +33,39 @@ def save_checkpoint(folder: str | Path, state: Mapping[str, Any], keep: int = 3)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"ckpt_{int(state.get('step', 0)):08d}.pt"
     tmp = folder / f".{path.name}.tmp"
-    torch.save(dict(state), tmp)
+    state = {k: v for k, v in state.items() if k != CHECKSUM}
+    torch.save(state | {CHECKSUM: tensor_checksum(state)}, tmp)
     os.replace(tmp, path)
     for old in _readable(sorted(folder.glob("ckpt_*.pt")))[:-keep] if keep > 0 else []:
         old.unlink(missing_ok=True)
     return path
+
+
+CHECKSUM = "checksum"  # SHA-256 of every tensor's bytes, in key order: verified on a full load
+
+
+def tensor_checksum(state: Any) -> str:
+    """SHA-256 over the bytes of every tensor in ``state`` (nested dicts and lists, key order).
+
+    A flipped byte inside a tensor leaves the archive readable; this catches it.
+    """
+    digest = hashlib.sha256()
+
+    def visit(value: Any) -> None:
+        if isinstance(value, torch.Tensor):
+            flat = value.detach().cpu().contiguous().reshape(-1)
+            digest.update(str((value.dtype, tuple(value.shape))).encode())
+            digest.update(flat.view(torch.uint8).numpy().tobytes() if flat.numel() else b"")
+        elif isinstance(value, Mapping):
+            for key in sorted(value, key=str):
+                digest.update(str(key).encode())
+                visit(value[key])
+        elif isinstance(value, list | tuple):
+            for item in value:
+                visit(item)
+
+    visit(state)
+    return digest.hexdigest()
 
 
 def _readable(paths: list[Path]) -> list[Path]:
@@ -67,6 +96,10 @@ def load_checkpoint(
         raise CheckpointError(f"checkpoint: {path} is corrupt or truncated ({error})") from error
     if not isinstance(state, dict):
         raise CheckpointError(f"checkpoint: {path} holds a {type(state).__name__}, expected a dict")
+    saved = state.get(CHECKSUM)
+    content = {k: v for k, v in state.items() if k != CHECKSUM}
+    if saved is not None and not mmap and saved != tensor_checksum(content):
+        raise CheckpointError(f"checkpoint: {path} is corrupt (its tensors fail their checksum)")
     return state
 
 
@@ -153,8 +186,15 @@ def resume_state(
     """The checkpoint to resume from: a path, ``"auto"`` (newest in ``out/checkpoints``) or None."""
     if resume is None:
         return None
-    path = latest_checkpoint(Path(out) / "checkpoints") if resume == "auto" else Path(resume)
-    return None if path is None else load_checkpoint(path, map_location=device)
+    if resume != "auto":
+        return load_checkpoint(resume, map_location=device)
+    folder = Path(out) / "checkpoints"
+    for path in sorted(folder.glob("ckpt_*.pt"), reverse=True):  # newest first
+        try:
+            return load_checkpoint(path, map_location=device)  # read whole: checksum verified
+        except CheckpointError as error:
+            warnings.warn(f"skipping an unreadable checkpoint: {error}", stacklevel=2)
+    return None
 
 
 def restore_training(

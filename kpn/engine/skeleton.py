@@ -158,6 +158,7 @@ def _resume(config, task, model, optimizer, scheduler, dist, precision) -> int:
         raise ValueError(
             f"resume: the checkpoint holds a {state.get('model')!r} model, not {config.model!r}"
         )
+    _check_same_schedule(state.get("config", {}), config)
     task.load_state(state, model)
     return restore_training(
         state,
@@ -169,6 +170,21 @@ def _resume(config, task, model, optimizer, scheduler, dist, precision) -> int:
         precision.scaler,
         dist.world_size,
     )
+
+
+def _check_same_schedule(saved: dict, config: TrainConfig) -> None:
+    """A resumed run keeps its learning-rate schedule: a changed ``steps`` or ``lr`` refuses.
+
+    The schedule is fixed by both at the start; changed on a resume it would jump (back to the
+    peak for more steps). A longer run from these weights is a fine-tune: ``--init``.
+    """
+    for name in ("steps", "lr"):
+        if name in saved and saved[name] != getattr(config, name):
+            raise ValueError(
+                f"{name}: the run was started with --{name} {saved[name]} and its schedule "
+                f"ends there; resume with --{name} {saved[name]}, or fine-tune from the "
+                f"checkpoint (--init) with --{name} {getattr(config, name)}"
+            )
 
 
 def _forward(wrapped: nn.Module, config: TrainConfig, precision: Precision):

@@ -152,3 +152,23 @@ def test_rotation_counts_only_real_checkpoints(tmp_path):
     assert names == ["ckpt_00000003.pt", "ckpt_99999999.pt"]  # the stray: neither kept nor lost
     with pytest.warns(UserWarning, match="unreadable"):
         assert latest_checkpoint(tmp_path).name == "ckpt_00000003.pt"
+
+
+def test_flipped_bytes_inside_a_tensor_fail_the_checksum_and_resume_falls_back(tmp_path):
+    from kpn.engine.checkpoint import resume_state
+
+    folder = tmp_path / "checkpoints"
+    for step in (1, 2):
+        save_checkpoint(folder, {"step": step, "w": torch.arange(4096.0) * step}, keep=3)
+    newest = folder / "ckpt_00000002.pt"
+    data = bytearray(newest.read_bytes())
+    payload = bytes(torch.arange(4096.0).mul(2)[1000:1016].numpy().tobytes())
+    at = data.find(payload)  # inside the tensor's bytes: the archive stays readable
+    assert at > 0
+    data[at : at + 64] = bytes(64)
+    newest.write_bytes(bytes(data))
+    load_checkpoint(newest, mmap=True)  # the structure is whole
+    with pytest.raises(CheckpointError, match="fail their checksum"):
+        load_checkpoint(newest)
+    with pytest.warns(UserWarning, match="skipping an unreadable checkpoint"):
+        assert resume_state("auto", tmp_path, torch.device("cpu"))["step"] == 1

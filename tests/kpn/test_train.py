@@ -75,6 +75,10 @@ def test_resume_reproduces_the_uninterrupted_run(tmp_path):
     b = load_checkpoint(resumed / "checkpoints" / "ckpt_00000004.pt")["state_dict"]
     for name in a:
         torch.testing.assert_close(a[name], b[name], rtol=0, atol=0, msg=name)
+    # a resume with another schedule would jump the learning rate: refused, the flag named
+    with pytest.raises(ValueError, match="steps: the run was started with --steps 4"):
+        train(tiny(resumed, steps=8, ckpt_every=2, eval_every=100, resume="auto"),
+              scene_factory=LaneScenes)  # fmt: skip
 
 
 def test_folder_data_and_stage_targets(tmp_path):
