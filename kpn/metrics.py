@@ -119,6 +119,11 @@ def ssim(
         1.0
     """
     _check(pred, target, channel)
+    if min(pred.shape[-2:]) < SSIM_WINDOW:
+        raise ValueError(
+            f"pred: SSIM needs images of at least {SSIM_WINDOW}x{SSIM_WINDOW} (its window), "
+            f"got {tuple(pred.shape[-2:])}"
+        )
     if channel == "y":
         pred, target = luma(pred), luma(target)
     dtype = torch.promote_types(pred.dtype, torch.float32)  # float64 stays float64

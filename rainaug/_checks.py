@@ -25,6 +25,8 @@ def check_image(img: object, name: str = "img", channels: tuple[int, ...] = (1, 
         raise ValueError(
             f"{name}: expected {channels} channels, got {img.shape[1]} ({tuple(img.shape)})"
         )
+    if img.shape[-2] == 0 or img.shape[-1] == 0:
+        raise ValueError(f"{name}: expected an image of at least 1x1, got {tuple(img.shape)}")
     return img
 
 

@@ -169,7 +169,7 @@ def _on_host(value: object) -> bool:
 def _gaussian_taps(widths: np.ndarray, dtype: torch.dtype, device: torch.device | None) -> Tensor:
     """OpenCV ``getGaussianKernel(w, sigma=0)`` taps per sample, zero-padded to the widest."""
     rows = torch.from_numpy((widths - 1) // 2).to(device)
-    return _taps_table(int(widths.max()), dtype, device)[rows]
+    return _taps_table(int(widths.max(initial=1)), dtype, device)[rows]
 
 
 def _taps_table(longest: int, dtype: torch.dtype, device: torch.device | None) -> Tensor:

@@ -108,6 +108,11 @@ def rcflane(
         raise TypeError(f"params: expected RCFLaneParams, got {type(params).__name__}")
     if params.batch_size != img.shape[0]:
         raise ValueError(f"params: expected batch size {img.shape[0]}, got {params.batch_size}")
+    if img.shape[0] == 0:  # an empty batch stays empty, as in kornia
+        if not return_layers:
+            return img.clone()
+        single = img[:, :1]
+        return {"rain": single, "o1": img, "o2": img, "transmission": single, "output": img}
     with torch.autocast(img.device.type, enabled=False):  # float32 inside autocast too
         return _rcflane(img, params, return_layers, depth, bounds)
 

@@ -366,6 +366,9 @@ def sample_mixture(
     if min(weights) < 0 or sum(weights) <= 0 or not all(map(math.isfinite, weights)):
         raise ValueError(f"components: expected weights >= 0 with a positive sum, got {weights}")
     layers = max(c.layers for c in components)
+    if batch_size == 0:  # an empty batch: an empty draw of the mixture's shape
+        options = {"reference_width": reference_width, "device": device, "dtype": dtype}
+        return sample_params(0, height, width, components[0].ranges, layers=layers, **options)
     choice = torch.multinomial(
         torch.tensor(weights, dtype=torch.float64),
         batch_size,

@@ -24,6 +24,13 @@ def pytest_addoption(parser):
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "slow: subprocess/integration tests (run with --slow)")
+    try:  # the fuzz suite (tests/test_fuzz.py): a few examples, more with --slow
+        from hypothesis import settings
+    except ImportError:
+        return
+    settings.register_profile("quick", max_examples=15, deadline=None, print_blob=True)
+    settings.register_profile("slow", max_examples=40, deadline=None, print_blob=True)
+    settings.load_profile("slow" if config.getoption("--slow") else "quick")
 
 
 def pytest_collection_modifyitems(config, items):
