@@ -29,6 +29,7 @@ import torch
 from torch import Tensor, nn
 
 from kpn.blocks import pad_to_multiple
+from rainaug._checks import check_unit_range, should_validate
 
 
 def _axis_starts(size: int, tile: int, overlap: int) -> list[int]:
@@ -125,6 +126,7 @@ def restore(
     tile: int | None = None,
     overlap: int = 32,
     batch: int = 4,
+    validate: bool | None = None,
 ) -> Tensor | np.ndarray:
     """Restore images with ``model`` (eval mode, no gradients), whole or in tiles.
 
@@ -137,6 +139,9 @@ def restore(
             docstring for when tiles equal the whole image.
         overlap: pixels shared by neighbouring tiles (at most ``tile / 2``).
         batch: images (whole) or tiles per model call.
+        validate: check that ``images`` are finite and on a [0, 1] scale (one NaN pixel would
+            spread through a restorer's image-wide context; a 0-255 image is refused); None:
+            on CPU input only (free there), as rainaug checks, ``True`` on a GPU costs one sync.
 
     Returns:
         The restored images, of the input's kind, shape and dtype (float16/bfloat16 input is
@@ -161,6 +166,8 @@ def restore(
         raise ValueError(f"batch: expected an int >= 1, got {batch!r}")
     if images.shape[-2] == 0 or images.shape[-1] == 0 or (images.ndim == 4 and not len(images)):
         raise ValueError(f"images: expected a non-empty image batch, got {tuple(images.shape)}")
+    if should_validate(validate, images):
+        check_unit_range(images, "images")
     single = images.ndim == 3
     batched = images[None] if single else images
     weight = next(model.parameters(), None)

@@ -127,3 +127,14 @@ def test_dlkpn_tiles_share_the_whole_images_context_and_gate():
     model.image_context = lambda image: None  # each tile pools its own context, as before
     own = kpn.metrics.psnr(restore(model, rainy, tile=320, overlap=128), whole)
     assert float(shared) > 42 and float(shared) > float(own) + 10  # measured: 44.8 vs 28.7 dB
+
+
+def test_restore_refuses_nan_and_0_255_input_on_the_cpu():
+    model = kpn.create_model("kpn_t")
+    broken = torch.rand(1, 3, 16, 16)
+    broken[0, 0, 3, 3] = float("nan")
+    with pytest.raises(ValueError, match="images: expected finite pixel values"):
+        restore(model, broken)
+    with pytest.raises(ValueError, match="a 0-255 image"):
+        restore(model, torch.rand(1, 3, 16, 16) * 255)
+    assert restore(model, broken, validate=False).shape == broken.shape  # the caller's choice
