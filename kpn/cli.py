@@ -8,7 +8,8 @@ Outputs keep their relative paths under DST (PNG in, PNG out; JPEG in, JPEG out)
 resumable (existing outputs are skipped), each file is written to a temporary name and renamed,
 and ``DST/manifest.jsonl`` gets one line per restored file: size, seconds, conversions (gray or
 RGBA input is converted to RGB) and, in adaptive mode, whether DLKPN's layer 2 ran. Unreadable
-files are reported, skipped and listed at the end, with exit code 1.
+files are reported, skipped and listed at the end, with exit code 1. ``DST/run_settings.json``
+records the model, checkpoint, mode and tiling: a rerun into DST with other ones is refused.
 
     kpn export dlkpn_t.onnx --model dlkpn_t --height 384 --width 1248   # fixed size
     kpn export dlkpn_t.onnx --model dlkpn_t --dynamic                   # any batch and size
@@ -46,7 +47,7 @@ from kpn.models import DLKPN
 from kpn.pairs import PairedImages
 from kpn.zoo import load_restorer
 from rainaug.commands import USAGE_ERRORS, run_command
-from rainaug.folders import check_folders
+from rainaug.folders import check_folders, check_settings
 from rainaug.images import find_images, read_rgb, write_atomic
 
 KPN_ERRORS = (CheckpointError, ExportError)  # bad checkpoints and unexportable models: exit 2
@@ -117,6 +118,11 @@ def derain(args) -> int:
     """The ``derain`` command; returns the exit code."""
     src, dst = check_folders(args.src, args.dst)
     check_tiling(args.tile, args.overlap)
+    # what decides the restored files: another model or tiling into the same DST is refused
+    decisive = ("model", "checkpoint", "mode", "tile", "overlap")
+    check_settings(
+        dst, {key: getattr(args, key) for key in decisive} | {"model": args.model or "dlkpn_t"}
+    )
     model = build_model(args)
     files = find_images(src)
     failed: list[str] = []

@@ -7,7 +7,8 @@
 ``DST/manifest.jsonl``: one line per image with its path, seed and RCFLane parameters. Each
 image's draw depends only on ``--seed`` and its relative path, so reruns give the same bytes
 for the same ``--batch``, and an interrupted run resumes where it stopped with the same bytes
-as an uninterrupted one.
+as an uninterrupted one. ``DST/run_settings.json`` records the preset, seed and units: a rerun
+into DST with other ones is refused, so DST never mixes two draws.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from kornia.io import write_image
 
 from rainaug import functional as RF
 from rainaug.commands import run_command
-from rainaug.folders import check_folders
+from rainaug.folders import check_folders, check_settings
 from rainaug.images import JPEG_QUALITY, find_images, read_rgb, to_uint8, write_atomic
 from rainaug.params import REFERENCE_WIDTH, RCFLaneParams, preset_names, sample_preset
 from rainaug.seeds import derive_seed
@@ -117,6 +118,7 @@ def _progress(total: int, initial: int):
 def synth(args: argparse.Namespace) -> int:
     """Rain every image under ``args.src`` into ``args.dst``; returns the exit code."""
     src, dst = check_folders(args.src, args.dst)
+    check_settings(dst, {"preset": args.preset, "seed": args.seed, "pixel_units": args.pixel_units})
     dst.mkdir(parents=True, exist_ok=True)
     manifest_path = dst / MANIFEST
     done = load_manifest(manifest_path, dst)

@@ -6,7 +6,12 @@ their folders here first, with symlinks resolved, so that no run can change a by
 
 from __future__ import annotations
 
+import json
+import os
 from pathlib import Path
+from typing import Any
+
+SETTINGS = "run_settings.json"
 
 
 def check_folders(src: str | Path, dst: str | Path) -> tuple[Path, Path]:
@@ -33,3 +38,36 @@ def check_folders(src: str | Path, dst: str | Path) -> tuple[Path, Path]:
     if target in source.parents:
         raise ValueError(f"DST: must not hold SRC ({str(src)!r} lies inside {str(dst)!r})")
     return source, target
+
+
+def check_settings(dst: Path, settings: dict[str, Any]) -> None:
+    """Record the settings that decide DST's files; a rerun with other ones raises.
+
+    DST then always holds the output of one set of settings: resuming with the same ones goes
+    on, another seed, preset or model into the same DST stops before any file is written,
+    naming the first setting that differs (the error names it as its flag).
+
+    Example:
+        >>> import tempfile
+        >>> dst = Path(tempfile.mkdtemp())
+        >>> check_settings(dst, {"seed": 0})
+        >>> check_settings(dst, {"seed": 1})  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        ValueError: --seed: DST was made with 0, this run asks for 1; use another DST, ...
+    """
+    path = Path(dst) / SETTINGS
+    if path.is_file():
+        recorded = json.loads(path.read_text())
+        for key, value in settings.items():
+            if key in recorded and recorded[key] != value:
+                flag = "--" + key.replace("_", "-")
+                raise ValueError(
+                    f"{flag}: DST was made with {recorded[key]!r}, this run asks for {value!r}; "
+                    f"use another DST, or the same {flag} to resume"
+                )
+        settings = recorded | settings
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f".{SETTINGS}.partial")
+    partial.write_text(json.dumps(settings, indent=2, sort_keys=True) + "\n")
+    os.replace(partial, path)

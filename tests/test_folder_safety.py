@@ -58,3 +58,21 @@ def test_no_folder_tool_writes_under_its_source(tmp_path, capsys, tool, layout):
     assert TOOLS[tool](src, LAYOUTS[layout](src)) == 2
     assert tree_digest(src) == before
     assert "DST" in capsys.readouterr().err
+
+
+def test_a_rerun_with_other_settings_into_the_same_dst_is_refused(tmp_path, capsys):
+    """DST holds the output of one set of settings: another seed or model stops, naming it."""
+    from rainaug.images import write_atomic
+
+    write_atomic(tmp_path / "src" / "a.png", torch.rand(3, 24, 32))
+    dst = str(tmp_path / "rainy")
+    assert rainaug_main(["synth", str(tmp_path / "src"), dst, "--seed", "1"]) == 0
+    before = (tmp_path / "rainy" / "a.png").read_bytes()
+    assert rainaug_main(["synth", str(tmp_path / "src"), dst, "--seed", "2"]) == 2
+    assert "--seed: DST was made with 1, this run asks for 2" in capsys.readouterr().err
+    assert (tmp_path / "rainy" / "a.png").read_bytes() == before  # nothing mixed in
+    assert rainaug_main(["synth", str(tmp_path / "src"), dst, "--seed", "1"]) == 0  # resumes
+    derained = str(tmp_path / "derained")
+    assert kpn_main(["derain", dst, derained, "--model", "kpn_t", "--quiet"]) == 0
+    assert kpn_main(["derain", dst, derained, "--model", "dlkpn_t", "--quiet"]) == 2
+    assert "--model: DST was made with 'kpn_t'" in capsys.readouterr().err

@@ -34,7 +34,7 @@ def test_synth_mirrors_tree_with_manifest(tmp_path):
     make_tree(tmp_path / "src")
     assert main(["synth", str(tmp_path / "src"), str(tmp_path / "out"), "--batch", "2"]) == 0
     written = tree_bytes(tmp_path / "out")
-    assert set(written) == set(NAMES) | {"manifest.jsonl"}
+    assert set(written) == set(NAMES) | {"manifest.jsonl", "run_settings.json"}
     entries = [json.loads(line) for line in written["manifest.jsonl"].decode().splitlines()]
     assert sorted(e["path"] for e in entries) == sorted(NAMES)
     # The manifest holds everything needed to regenerate an image.
@@ -78,7 +78,7 @@ def test_synth_reports_unreadable_files(tmp_path, capsys):
     code = main(["synth", str(tmp_path / "src"), str(tmp_path / "out")])
     assert code == 1
     assert "broken.png" in capsys.readouterr().err
-    assert set(tree_bytes(tmp_path / "out")) == set(NAMES) | {"manifest.jsonl"}
+    assert set(tree_bytes(tmp_path / "out")) == set(NAMES) | {"manifest.jsonl", "run_settings.json"}
     assert main(["synth", str(tmp_path / "src"), str(tmp_path / "out")]) == 1  # still reported
     lines = (tmp_path / "out" / "manifest.jsonl").read_text().splitlines()
     assert sorted(json.loads(line)["path"] for line in lines) == sorted(NAMES)  # no duplicates
