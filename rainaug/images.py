@@ -28,8 +28,9 @@ def find_images(root: Path) -> list[str]:
 def read_rgb(path: str | Path) -> tuple[Tensor, list[str]]:
     """An 8-bit image as float ``(3, H, W)`` in [0, 1], and the conversions made to get RGB.
 
-    Gray is repeated to RGB, a palette PNG's indices are looked up in its palette and RGBA
-    loses its alpha (each listed), as an image viewer shows them; 16-bit images are refused
+    A JPEG is turned upright by its EXIF orientation, gray is repeated to RGB, a palette PNG's
+    indices are looked up in its palette and RGBA loses its alpha (each listed), as an image
+    viewer shows them; 16-bit images are refused
     rather than misread as 8-bit.
 
     Example:
@@ -43,19 +44,71 @@ def read_rgb(path: str | Path) -> tuple[Tensor, list[str]]:
     image = load_image(str(path), ImageLoadType.UNCHANGED)  # (C, H, W) as stored
     if image.dtype != torch.uint8:
         raise ValueError(f"{path}: expected an 8-bit image, got {image.dtype}")
+    image, conversions = _exif_oriented(image, path)
     channels = image.shape[0]
     palette = _png_palette(path) if channels == 1 else None
     if palette is not None:  # the decoder gives palette indices: look the colours up
         if int(image.max()) >= len(palette):
             raise ValueError(f"{path}: palette index beyond its {len(palette)} colours")
-        return palette[image[0].long()].permute(2, 0, 1).float() / 255, ["palette -> RGB"]
+        rgb = palette[image[0].long()].permute(2, 0, 1).float() / 255
+        return rgb, [*conversions, "palette -> RGB"]
     if channels == 3:
-        return image.float() / 255, []
+        return image.float() / 255, conversions
     if channels == 1:
-        return image.expand(3, -1, -1).float() / 255, ["gray -> RGB"]
+        return image.expand(3, -1, -1).float() / 255, [*conversions, "gray -> RGB"]
     if channels == 4:
-        return image[:3].float() / 255, ["RGBA -> RGB (alpha dropped)"]
+        return image[:3].float() / 255, [*conversions, "RGBA -> RGB (alpha dropped)"]
     raise ValueError(f"{path}: expected 1, 3 or 4 channels, got {channels}")
+
+
+# EXIF orientation (tag 0x0112) -> how to turn the stored (C, H, W) pixels upright
+_ORIENTATIONS = {
+    2: lambda x: x.flip(-1),
+    3: lambda x: x.flip(-1, -2),
+    4: lambda x: x.flip(-2),
+    5: lambda x: x.transpose(-1, -2),
+    6: lambda x: x.rot90(-1, dims=(-2, -1)),
+    7: lambda x: x.transpose(-1, -2).flip(-1, -2),
+    8: lambda x: x.rot90(1, dims=(-2, -1)),
+}
+
+
+def _exif_oriented(image: Tensor, path: str | Path) -> tuple[Tensor, list[str]]:
+    """A JPEG turned upright by its EXIF orientation, as a viewer shows it (recorded)."""
+    orientation = _jpeg_orientation(path)
+    if orientation not in _ORIENTATIONS:
+        return image, []
+    return _ORIENTATIONS[orientation](image).contiguous(), [f"EXIF orientation {orientation}"]
+
+
+def _jpeg_orientation(path: str | Path) -> int | None:
+    """The EXIF orientation of a JPEG file (APP1 ``Exif`` IFD0 tag 0x0112), else None."""
+    with open(path, "rb") as file:
+        if file.read(2) != b"\xff\xd8":
+            return None
+        while (marker := file.read(4)) and len(marker) == 4 and marker[0] == 0xFF:
+            size = struct.unpack(">H", marker[2:])[0]
+            segment = file.read(size - 2)
+            if marker[1] == 0xE1 and segment.startswith(b"Exif\x00\x00"):
+                return _tiff_orientation(segment[6:])
+            if marker[1] in (0xDA, 0xD9):  # image data or the end: no EXIF before it
+                return None
+    return None
+
+
+def _tiff_orientation(tiff: bytes) -> int | None:
+    order = {b"II": "<", b"MM": ">"}.get(tiff[:2])
+    if order is None or len(tiff) < 8:
+        return None
+    (first,) = struct.unpack(order + "I", tiff[4:8])
+    if first + 2 > len(tiff):
+        return None
+    (count,) = struct.unpack(order + "H", tiff[first : first + 2])
+    for i in range(count):
+        entry = tiff[first + 2 + 12 * i : first + 14 + 12 * i]
+        if len(entry) == 12 and struct.unpack(order + "H", entry[:2])[0] == 0x0112:
+            return struct.unpack(order + "H", entry[8:10])[0]
+    return None
 
 
 def _png_palette(path: str | Path) -> Tensor | None:

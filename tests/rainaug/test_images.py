@@ -50,3 +50,18 @@ def test_every_tool_reads_through_the_one_reader():
 def test_write_atomic_leaves_no_partial_file(tmp_path):
     write_atomic(tmp_path / "a" / "x.png", torch.rand(3, 4, 6))
     assert [p.name for p in (tmp_path / "a").iterdir()] == ["x.png"]
+
+
+@pytest.mark.parametrize("orientation", range(1, 9))
+def test_jpeg_exif_orientation_is_applied_as_pillow_shows_it(tmp_path, orientation):
+    from PIL import ImageOps
+
+    pixels = (np.random.default_rng(0).random((4, 6, 3)) * 255).astype(np.uint8)
+    exif = Image.Exif()
+    exif[0x0112] = orientation
+    Image.fromarray(pixels).save(tmp_path / "o.jpg", exif=exif.tobytes(), quality=100)
+    upright = np.asarray(ImageOps.exif_transpose(Image.open(tmp_path / "o.jpg")).convert("RGB"))
+    image, conversions = read_rgb(tmp_path / "o.jpg")
+    ours = (image.permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
+    assert np.array_equal(ours, upright)
+    assert conversions == ([] if orientation == 1 else [f"EXIF orientation {orientation}"])
