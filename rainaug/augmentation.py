@@ -276,6 +276,15 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         transform: Tensor | None = None,
     ) -> Tensor:
         """Rain the batch with the drawn ``params``."""
+        drawn_for = params.get("forward_input_shape")
+        on_host = drawn_for is not None and drawn_for.device.type == "cpu"  # no sync to read it
+        if on_host and tuple(drawn_for.tolist()[-2:]) != tuple(input.shape[-2:]):
+            # streak lengths, widths and the drop hash are sized for the drawn image: replaying
+            # them on another size would silently give other rain
+            raise ValueError(
+                f"params: drawn for {tuple(drawn_for.tolist()[-2:])} images, given "
+                f"{tuple(input.shape[-2:])}; draw again for this size"
+            )
         if self.visibility is not None and flags["depth"] is None:
             raise ValueError(
                 "visibility: fog from a visibility needs depth= in metres (depth-guided fog); "

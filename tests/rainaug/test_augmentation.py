@@ -196,3 +196,13 @@ def test_a_mixture_refuses_settings_it_would_ignore():
     with pytest.raises(ValueError, match="layers: a mixture takes only"):
         RCFLaneAug.from_preset("mixed", layers=5)
     assert RCFLaneAug.from_preset("mixed", p=0.5, same_on_batch=True).p == 0.5
+
+
+def test_a_draw_replays_only_on_the_size_it_was_drawn_for():
+    aug = RCFLaneAug.from_preset("light")
+    params = aug.forward_parameters((2, 3, 64, 96))
+    assert aug(torch.rand(2, 3, 64, 96), params=params).shape == (2, 3, 64, 96)
+    with pytest.raises(
+        ValueError, match=r"params: drawn for \(64, 96\) images, given \(128, 192\)"
+    ):
+        aug(torch.rand(2, 3, 128, 192), params=params)
