@@ -11,28 +11,19 @@ the BT.601 luma (``metric="y"``, `kpn.metrics.luma`); ``metric="rgb"`` is ours.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
 from pathlib import Path
 
 import torch
 from torch import nn
 
+from kpn.engine.logs import progress_over
 from kpn.inference import check_tiling, restore
 from kpn.metrics import CHANNELS, psnr, ssim
 from kpn.pairs import PairedImages
-from kpn.zoo import MODELS, create_model, load_restorer
+from kpn.zoo import load_restorer
 from rainaug.images import write_atomic
 
 COLUMNS = ("rainy", "clean", "height", "width", "psnr", "ssim", "ms", "psnr_input", "ssim_input")
-
-
-def resolve_model(model: nn.Module | str, device: torch.device | str = "cpu") -> nn.Module:
-    """A module as it is; a registered name as its shipped weights; else `load_restorer`'s spec."""
-    if isinstance(model, nn.Module):
-        return model.to(device).eval()
-    if model in MODELS.names():
-        return create_model(model, pretrained=True).to(device).eval()
-    return load_restorer(model, device)
 
 
 def evaluate(
@@ -67,14 +58,15 @@ def evaluate(
         raise ValueError(f"metric: expected one of {CHANNELS}, got {metric!r}")
     check_tiling(tile, overlap)
     data = data if isinstance(data, PairedImages) else PairedImages(data)
-    model = resolve_model(model, device)
+    model = model.to(device) if isinstance(model, nn.Module) else load_restorer(model, device)
     records = []
-    for index in _progress(range(len(data)), progress):
+    for index in progress_over(range(len(data)), progress, "evaluate"):
         rainy, clean = (t[None].to(device) for t in data[index])
         if index == 0:  # untimed warm-up: one-time costs are not the model's speed
-            restore(model, rainy, tile=tile, overlap=overlap, batch=1)
+            restore(model, rainy, tile=tile, overlap=overlap, batch=1, validate=False)
         start = time.perf_counter()
-        restored = restore(model, rainy, tile=tile, overlap=overlap, batch=1)
+        # read by rainaug.images, so in [0, 1]: no range check inside the timing
+        restored = restore(model, rainy, tile=tile, overlap=overlap, batch=1, validate=False)
         if torch.device(device).type == "cuda":
             torch.cuda.synchronize()
         seconds = time.perf_counter() - start
@@ -97,13 +89,3 @@ def evaluate(
     means = {k: sum(r[k] for r in records) / len(records) for k in COLUMNS[4:]}
     summary = {k if k != "ms" else "ms_per_image": v for k, v in means.items()}
     return summary | {"count": len(records), "metric": metric, "images": records}
-
-
-def _progress(items: Iterable, enabled: bool):
-    if enabled:
-        try:
-            from tqdm import tqdm
-        except ImportError:
-            return items
-        return tqdm(items, desc="evaluate", unit="image")
-    return items

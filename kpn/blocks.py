@@ -111,10 +111,14 @@ class KernelUNet(nn.Module):
         """
         if self.context is None:
             return None
-        y = self.encoder[0](channels_last_on_cpu(x))
+        return self._encode(x)[-1].mean(dim=(2, 3), keepdim=True)
+
+    def _encode(self, x: Tensor) -> list[Tensor]:
+        """The encoder's features, full resolution to the bottleneck."""
+        features = [self.encoder[0](channels_last_on_cpu(x))]
         for block in self.encoder[1:]:
-            y = block(F.avg_pool2d(y, 2))
-        return y.mean(dim=(2, 3), keepdim=True)
+            features.append(block(F.avg_pool2d(features[-1], 2)))
+        return features
 
     def maps(self, x: Tensor, context: Tensor | None = None) -> tuple[Tensor, Tensor | None]:
         """The kernel maps and the smooth maps (None without), apart.
@@ -126,9 +130,7 @@ class KernelUNet(nn.Module):
         the kernels stay contiguous. Joining and re-slicing them had made DLKPN's layer 1 1.13x
         kpn_t's time; apart, 1.01x (``experiments/restorers/probe_shipped.py``, 1238x374, CPU).
         """
-        features = [self.encoder[0](channels_last_on_cpu(x))]
-        for block in self.encoder[1:]:
-            features.append(block(F.avg_pool2d(features[-1], 2)))
+        features = self._encode(x)
         y = features[-1]
         if self.context is not None:
             pooled = y.mean(dim=(2, 3), keepdim=True) if context is None else context.to(y)

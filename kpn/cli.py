@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -40,6 +39,7 @@ from kpn.baselines.prenet import from_official
 from kpn.benchmark import COLUMNS
 from kpn.benchmark import evaluate as kpn_evaluate
 from kpn.engine import CheckpointError
+from kpn.engine.logs import progress_over
 from kpn.export import ExportError, export_onnx
 from kpn.inference import check_tiling, restore
 from kpn.metrics import CHANNELS
@@ -48,7 +48,7 @@ from kpn.pairs import PairedImages
 from kpn.zoo import load_restorer
 from rainaug.commands import USAGE_ERRORS, run_command
 from rainaug.folders import check_folders, check_settings
-from rainaug.images import find_images, read_rgb, write_atomic
+from rainaug.images import find_images, read_rgb, write_atomic, write_text_atomic
 
 KPN_ERRORS = (CheckpointError, ExportError)  # bad checkpoints and unexportable models: exit 2
 PRENET_FAMILY = ("prenet", "prenet_r", "prn", "prn_r")  # what from_official loads
@@ -128,7 +128,7 @@ def derain(args) -> int:
     failed: list[str] = []
     dst.mkdir(parents=True, exist_ok=True)
     with open(dst / "manifest.jsonl", "a") as manifest:
-        for relative in _progress(files, enabled=not args.quiet):
+        for relative in progress_over(files, not args.quiet, "derain"):
             target = dst / relative
             if target.exists():
                 continue  # resumable: done in an earlier run
@@ -163,15 +163,13 @@ def export(args) -> int:
 
 
 def evaluation_model(args) -> torch.nn.Module:
-    """``--official`` (an authors' PReNet-family checkpoint), ``--checkpoint`` or ``--model``."""
+    """``--official`` (an authors' PReNet-family checkpoint), else as `build_model`."""
     if args.official:
         if args.model not in PRENET_FAMILY:
             raise ValueError(f"--official: needs --model in {PRENET_FAMILY}, got {args.model!r}")
         state = torch.load(args.official, map_location="cpu", weights_only=True)
         return from_official(kpn.create_model(args.model), state).to(args.device).eval()
-    if args.checkpoint:
-        return load_restorer(args.checkpoint, args.device)
-    return kpn.create_model(args.model or "dlkpn_t", pretrained=True).to(args.device).eval()
+    return build_model(args)
 
 
 def evaluate(args) -> int:
@@ -188,9 +186,9 @@ def evaluate(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     lines = [",".join(COLUMNS)]
     lines += [",".join(str(record[k]) for k in COLUMNS) for record in result["images"]]
-    _write_text(out / "per_image.csv", "\n".join(lines) + "\n")
+    write_text_atomic(out / "per_image.csv", "\n".join(lines) + "\n")
     summary = {k: v for k, v in result.items() if k != "images"} | {"model": name}
-    _write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     print(f"{len(data)} pairs ({data.layout} layout), metric {args.metric}")
     print("| method | SSIM | PSNR (dB) | ms / image |\n|---|---:|---:|---:|")
     print(f"| rainy input | {result['ssim_input']:.4f} | {result['psnr_input']:.2f} | – |")
@@ -199,23 +197,6 @@ def evaluate(args) -> int:
     )
     print(f"per-image scores: {out / 'per_image.csv'}")
     return 0
-
-
-def _write_text(path: Path, text: str) -> None:
-    partial = path.with_name(f".{path.name}.partial")
-    partial.write_text(text)
-    os.replace(partial, path)
-
-
-def _progress(files: list[Path], enabled: bool):
-    """A tqdm bar over ``files`` when tqdm is installed (the [examples] extra) and wanted."""
-    if enabled:
-        try:
-            from tqdm import tqdm
-        except ImportError:
-            return files
-        return tqdm(files, desc="derain", unit="image")
-    return files
 
 
 def parser() -> argparse.ArgumentParser:
@@ -246,6 +227,7 @@ def parser() -> argparse.ArgumentParser:
     bench.add_argument("--checkpoint", help="a trainer checkpoint instead of shipped weights")
     bench.add_argument("--official", help="an authors' PReNet/PRN checkpoint (with --model)")
     bench.add_argument("--metric", choices=CHANNELS[::-1], default="y", help="y: the papers'")
+    bench.add_argument("--mode", choices=("full", "single", "adaptive"), help="DLKPN's mode")
     bench.add_argument("--tile", type=int, help="tile size for large images (default: whole)")
     bench.add_argument("--overlap", type=int, default=32, help="pixels shared by tiles")
     bench.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")

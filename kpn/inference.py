@@ -80,8 +80,10 @@ def _tiled(model: nn.Module, image: Tensor, tile: int, overlap: int, batch: int)
     their own (a tile size is rounded down to the multiple).
     """
     multiple = getattr(model, "pad_multiple", 1)
+    # A rain gate judges the whole image once (before padding, as a whole call): a tile of clear
+    # sky must not go unrestored beside a restored tile of rainy road.
     gate = getattr(model, "gate", None)
-    given = {} if gate is None else {"gate_logit": gate(image)}  # before padding, as a whole call
+    given = {} if gate is None else {"gate_logit": gate(image)}
     # DLKPN's layer 1 pools features over the image: each tile gets the whole image's pool
     context = getattr(model, "image_context", lambda _: None)(image)
     if context is not None:
@@ -104,8 +106,6 @@ def _tiles_blended(model, image: Tensor, tile: int, overlap: int, batch: int, gi
     # missing on some devices); blend weights sum to at most 4, well within float32.
     out = torch.zeros(channels, height, width, dtype=image.dtype, device=image.device)
     total = torch.zeros(height, width, dtype=image.dtype, device=image.device)
-    # A rain gate judges the whole image once: a tile of clear sky must not go unrestored
-    # beside a restored tile of rainy road.
     for i in range(0, len(boxes), batch):
         chunk = boxes[i : i + batch]
         tiles = torch.cat([image[..., r : r + th, c : c + tw] for r, c in chunk])

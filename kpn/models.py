@@ -201,7 +201,7 @@ class DLKPN(nn.Module):
 
     def image_context(self, x: Tensor) -> Tensor | None:
         """Layer 1's image-wide context of ``x`` (`KPN.image_context`), shared by its tiles."""
-        return self.layer1.image_context(_pad(x)[0])
+        return self.layer1.image_context(x)  # layer 1 pads as DLKPN does
 
     def _refine_severe(self, padded: Tensor, om: Tensor, use: Tensor) -> Tensor:
         """Layer 2 on the samples flagged in ``use`` only, in one batched call (one host sync)."""

@@ -152,16 +152,19 @@ def _by_name(rainy_dir: Path, clean_dir: Path) -> tuple[list[Pair], list[Path]]:
     stems: dict[str, list[PurePosixPath]] = {}
     for p in clean_files:
         stems.setdefault(p.stem, []).append(p)
-    pairs, unmatched, used = [], [], set()
-    for relative in map(PurePosixPath, find_images(rainy_dir)):
-        match = None
-        for rule in _CLEAN_NAME_RULES:
-            name = rule(relative.stem)
+
+    def clean_of(relative: PurePosixPath) -> PurePosixPath | None:
+        for name in (rule(relative.stem) for rule in _CLEAN_NAME_RULES):
             match = by_path.get(str(relative.parent / name))
             if match is None and len(stems.get(name, ())) == 1:  # Rain200H: rain/X2/ vs norain/
                 match = stems[name][0]
             if match is not None:
-                break
+                return match
+        return None
+
+    pairs, unmatched, used = [], [], set()
+    for relative in map(PurePosixPath, find_images(rainy_dir)):
+        match = clean_of(relative)
         if match is None:
             unmatched.append(rainy_dir / relative)
         else:

@@ -100,8 +100,7 @@ class TrainingRain(nn.Module):
         if jitter_kept is not None:
             clean = torch.where(rained, clean, jitter_kept(clean))
         if name in PHOTOSHOP_PRESETS:
-            layers = photoshop_rain(clean, params, return_layers=True)
-            layers["o1"] = layers["output"]  # no darkening or fog: the rain alone
+            layers = _photoshop_layers(clean, params)
         else:
             layers = rcflane(clean, params, return_layers=True, validate=False)
         rainy = torch.where(rained, layers["output"], clean)
@@ -114,6 +113,12 @@ class TrainingRain(nn.Module):
                 "rained": rained.flatten(),
             },
         )
+
+
+def _photoshop_layers(clean: Tensor, params) -> Layers:
+    """Photoshop rain's layers as RCFLane's: no darkening or fog, so ``o1`` is the output."""
+    layers = photoshop_rain(clean, params, return_layers=True)
+    return layers | {"o1": layers["output"]}
 
 
 def held_out_mixed_rain(clean: Tensor, spec: str) -> Layers:
@@ -131,8 +136,7 @@ def held_out_mixed_rain(clean: Tensor, spec: str) -> Layers:
         if name in PHOTOSHOP_PRESETS:
             generator = torch.Generator().manual_seed(HELD_OUT_RAIN_SEED)
             params = sample_photoshop(name, chunk.shape[0], *chunk.shape[-2:], generator=generator)
-            layers = photoshop_rain(chunk, params, return_layers=True)
-            layers["o1"] = layers["output"]
+            layers = _photoshop_layers(chunk, params)
         else:
             layers = held_out_rain(chunk, name, return_layers=True)
         pieces.append(layers)

@@ -90,15 +90,16 @@ def _load_checkpoint_weights(model: nn.Module, name: str, path: str | Path, kwar
 def load_restorer(spec: str | Path, device: torch.device | str = "cpu") -> nn.Module:
     """A restorer in eval mode from a command line's spec, through `create_model`.
 
-    ``pretrained:NAME`` is the shipped weights of ``NAME``; ``FOLDER/NAME.json`` a weight card;
-    anything else a trainer checkpoint, rebuilt with the settings it was trained with.
+    ``pretrained:NAME`` (or a registered ``NAME`` alone) is the shipped weights of ``NAME``;
+    ``FOLDER/NAME.json`` a weight card; anything else a trainer checkpoint, rebuilt with the
+    settings it was trained with.
 
     Example:
         >>> load_restorer("pretrained:kpn_t").training
         False
     """
     spec = str(spec)
-    if spec.startswith("pretrained:"):
+    if spec.startswith("pretrained:") or spec in MODELS.names():
         return create_model(spec.removeprefix("pretrained:"), pretrained=True).to(device)
     if card_source(spec) is not None:
         name, folder = card_source(spec)

@@ -26,7 +26,14 @@ from kornia.io import write_image
 from rainaug import functional as RF
 from rainaug.commands import run_command
 from rainaug.folders import check_folders, check_settings
-from rainaug.images import JPEG_QUALITY, find_images, read_rgb, to_uint8, write_atomic
+from rainaug.images import (
+    JPEG_QUALITY,
+    find_images,
+    read_rgb,
+    to_uint8,
+    write_atomic,
+    write_text_atomic,
+)
 from rainaug.params import REFERENCE_WIDTH, RCFLaneParams, preset_names, sample_preset
 from rainaug.seeds import derive_seed
 
@@ -77,9 +84,7 @@ def load_manifest(path: Path, dst: Path) -> dict[str, dict]:
 
 def rewrite_manifest(path: Path, entries: Iterable[dict]) -> None:
     """Atomically replace the manifest with ``entries`` (one JSON object per line)."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("".join(json.dumps(e, sort_keys=True) + "\n" for e in entries))
-    os.replace(tmp, path)
+    write_text_atomic(path, "".join(json.dumps(e, sort_keys=True) + "\n" for e in entries))
 
 
 def read_chunk(src: Path, names: list[str], failed: list[tuple[str, str]]) -> dict[tuple, list]:

@@ -7,9 +7,10 @@ their folders here first, with symlinks resolved, so that no run can change a by
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
+
+from rainaug.images import write_text_atomic
 
 SETTINGS = "run_settings.json"
 
@@ -68,6 +69,4 @@ def check_settings(dst: Path, settings: dict[str, Any]) -> None:
                 )
         settings = recorded | settings
     path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{SETTINGS}.partial")
-    partial.write_text(json.dumps(settings, indent=2, sort_keys=True) + "\n")
-    os.replace(partial, path)
+    write_text_atomic(path, json.dumps(settings, indent=2, sort_keys=True) + "\n")

@@ -135,6 +135,14 @@ def to_uint8(image: Tensor) -> Tensor:
     return (image.clamp(0, 1) * 255).round().to(torch.uint8).cpu()
 
 
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` through a temporary name in the same folder, then rename it."""
+    path = Path(path)
+    partial = path.with_name(f".{path.name}.partial")
+    partial.write_text(text)
+    os.replace(partial, path)
+
+
 def write_atomic(path: str | Path, image: Tensor) -> None:
     """Write a ``(C, H, W)`` [0, 1] image through a temporary name, then rename it.
 

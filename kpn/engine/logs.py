@@ -39,3 +39,14 @@ def progress_bar(total: int, initial: int, enabled: bool, desc: str):
     except ImportError:
         return None
     return tqdm(total=total, initial=initial, desc=desc, unit="step")
+
+
+def progress_over(items, enabled: bool, desc: str, unit: str = "image"):
+    """``items`` under a tqdm bar when wanted and tqdm is installed (the [examples] extra)."""
+    if not enabled:
+        return items
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return items
+    return tqdm(items, desc=desc, unit=unit)

@@ -56,17 +56,13 @@ class RCFLane(A.ImageOnlyTransform):
         **ranges: Any,
     ) -> None:
         super().__init__(p=p)
-        if visibility is not None:
-            ranges["visibility"] = visibility
         self.preset, self.depth_key = preset, depth_key
         self.visibility, self.reference_width, self.ranges = visibility, reference_width, ranges
+        fog = {} if visibility is None else {"visibility": visibility}  # a mixture takes none
         # p=1 inside: albumentations decides whether the image is rained
-        self.aug = RCFLaneAug.from_preset(preset, p=1.0, reference_width=reference_width, **ranges)
-
-    @property
-    def targets_as_params(self) -> list[str]:
-        """The depth map is read when drawing (it is optional unless ``visibility`` is set)."""
-        return []
+        self.aug = RCFLaneAug.from_preset(
+            preset, p=1.0, reference_width=reference_width, **ranges, **fog
+        )
 
     def get_params_dependent_on_data(self, params: dict[str, Any], data: dict[str, Any]):
         """One draw for this image, from the transform's seeded generator; its depth map."""
