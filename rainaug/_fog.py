@@ -120,8 +120,11 @@ def fog_transmission(
     s = math.sqrt(max(height, width)) if scale is None else scale
     rows = torch.arange(height, device=like.device, dtype=dtype).view(1, 1, -1, 1)
     cols = torch.arange(width, device=like.device, dtype=dtype).view(1, 1, 1, -1)
-    distance = torch.sqrt((rows - row) ** 2 + (cols - col) ** 2)
-    return torch.exp(-lam_ * (s - coeff * distance))
+    distance = ((rows - row) ** 2 + (cols - col) ** 2).sqrt_()
+    # exp(-lam * (s - coeff * distance)) in place (fresh pages cost more than the passes)
+    if lam_.requires_grad:
+        return torch.addcmul(-lam_ * s, distance, lam_ * coeff).exp_()
+    return distance.mul_(lam_ * coeff).sub_(lam_ * s).exp_()
 
 
 def _fog_center(center: object, height: int, width: int, batch: int, like: Tensor):

@@ -20,6 +20,7 @@ from rainaug._checks import (
     host_floats,
     integer_param,
 )
+from rainaug._filter2d import filter2d_reflect101, reflect101
 
 # OpenCV's getGaussianKernel uses these fixed taps when sigma <= 0 and ksize <= 7
 # (modules/imgproc/src/smooth.dispatch.cpp, "small_gaussian_tab").
@@ -50,14 +51,6 @@ _GOLDEN32 = (
 def _compute_dtype(dtype: torch.dtype) -> torch.dtype:
     """float16/bfloat16 are computed in float32 (FFT and min-max need the range)."""
     return dtype if dtype in (torch.float32, torch.float64) else torch.float32
-
-
-def _reflect101(index: Tensor, size: Tensor | int) -> Tensor:
-    """Map any integer index into ``[0, size)`` by reflect-101 (``dcb|abcd|cba``, as OpenCV)."""
-    size = torch.as_tensor(size, device=index.device)
-    period = (2 * (size - 1)).clamp(min=1)
-    index = index.abs() % period
-    return torch.where(index >= size, period - index, index)
 
 
 def _mul32(x: Tensor, c: int) -> Tensor:
@@ -197,7 +190,7 @@ def _blur_last_axis_in_window(kernel: Tensor, taps: Tensor, start: Tensor, size:
     cols = torch.arange(canvas, device=kernel.device)[None, :, None]
     offsets = torch.arange(-radius, radius + 1, device=kernel.device)[None, None, :]
     start, size = start[:, None, None], size[:, None, None]
-    source = (_reflect101(cols + offsets - start, size) + start).clamp(0, canvas - 1)
+    source = (reflect101(cols + offsets - start, size) + start).clamp(0, canvas - 1)
     index = source.reshape(batch, 1, -1).expand(batch, canvas, -1)
     gathered = kernel.gather(2, index).view(batch, canvas, canvas, -1)
     return (gathered * taps[:, None, None, :]).sum(-1)
@@ -308,50 +301,6 @@ def _static_sizes(length, width, batch, size, max_width, dtype, device):
     return size, lengths, taps
 
 
-def _fast_len(n: int) -> int:
-    """Smallest m >= n whose only prime factors are 2, 3 and 5 (fast FFT sizes)."""
-    while True:
-        m = n
-        for p in (2, 3, 5):
-            while m % p == 0:
-                m //= p
-        if m == 1:
-            return n
-        n += 1
-
-
-def _pad_reflect101(x: Tensor, top: int, bottom: int, left: int, right: int) -> Tensor:
-    """Reflect-101 padding of any width (torch's ``reflect`` needs pads smaller than the image)."""
-    height, width = x.shape[-2:]
-    if max(top, bottom) < height and max(left, right) < width:
-        return F.pad(x, (left, right, top, bottom), mode="reflect")
-    rows = _reflect101(torch.arange(-top, height + bottom, device=x.device), height)
-    cols = _reflect101(torch.arange(-left, width + right, device=x.device), width)
-    return x[..., rows, :][..., cols]
-
-
-def _correlate_reflect101(x: Tensor, kernel: Tensor) -> Tensor:
-    """Per-sample ``filter2D(x, kernel)``: correlation, anchor ``S // 2``, reflect-101, by FFT.
-
-    The cost does not depend on the kernel size: one FFT of the padded image per sample. The
-    correlation is computed as a convolution with the flipped kernel (no complex conjugate).
-    The kernel's spectrum is taken in two passes, along the width over its S rows only, then
-    along the height; the inverse goes along the height first and keeps only the H rows the
-    output needs before the last pass (together about 15 % faster than ``rfft2``/``irfft2``).
-    """
-    (height, width), canvas = x.shape[-2:], kernel.shape[-1]
-    anchor = canvas // 2
-    far = canvas - 1 - anchor
-    padded = _pad_reflect101(x, anchor, far, anchor, far)
-    rows, cols = _fast_len(padded.shape[-2]), _fast_len(padded.shape[-1])
-    flipped = kernel.flip(-1, -2)[:, None]
-    kernel_spectrum = torch.fft.fft(torch.fft.rfft(flipped, n=cols, dim=-1), n=rows, dim=-2)
-    spectrum = torch.fft.rfft2(padded, s=(rows, cols)).mul_(kernel_spectrum)
-    kept_rows = torch.fft.ifft(spectrum, dim=-2)[..., canvas - 1 : canvas - 1 + height, :]
-    full = torch.fft.irfft(kept_rows, n=cols, dim=-1)
-    return full[..., canvas - 1 : canvas - 1 + width]
-
-
 def _minmax(x: Tensor, opacity: Tensor | None = None) -> Tensor:
     """Per-image min-max normalisation to [0, 1]; a constant image becomes 0.
 
@@ -360,9 +309,11 @@ def _minmax(x: Tensor, opacity: Tensor | None = None) -> Tensor:
     """
     low = x.amin(dim=(1, 2, 3), keepdim=True)
     span = (x.amax(dim=(1, 2, 3), keepdim=True) - low).clamp_min(torch.finfo(x.dtype).eps)
-    if opacity is None:
-        return (x - low) / span
-    return ((x - low) / (span / opacity.view(-1, 1, 1, 1))).clamp(max=1)
+    if opacity is not None:
+        span = span / opacity.view(-1, 1, 1, 1)
+    # x is our own intermediate: in place (no fresh pages) unless autograd needs it kept
+    normalised = (x - low) / span if x.requires_grad else x.sub_(low).div_(span)
+    return normalised if opacity is None else normalised.clamp_(max=1)
 
 
 def rain_layer(noise: Tensor, kernel: Tensor, *, opacity: Tensor | None = None) -> Tensor:
@@ -401,7 +352,7 @@ def rain_layer(noise: Tensor, kernel: Tensor, *, opacity: Tensor | None = None) 
     kernel = _with_drop_spread(kernel.to(dtype)).expand(noise.shape[0], -1, -1)
     if opacity is not None:
         opacity = opacity.to(device=noise.device, dtype=dtype, non_blocking=True)
-    smeared = _correlate_reflect101(noise.to(dtype), kernel)
+    smeared = filter2d_reflect101(noise.to(dtype), kernel)
     return _minmax(smeared, opacity).to(noise.dtype)
 
 

@@ -140,7 +140,7 @@ def _rcflane(
         output = _haze(o2, td, p.fog_A).clamp(0, 1)
         layers = {"rain": rain, "o1": o1, "o2": o2, "transmission": td, "output": output}
         return {k: v.to(img.dtype) for k, v in layers.items()}
-    return _compose_fused(x, rain, td, p).clamp_(0, 1).to(img.dtype)
+    return _compose_fused(x, rain, td, p).to(img.dtype)
 
 
 def streak_layers(
@@ -201,7 +201,7 @@ def streak_layers(
 
 
 def _compose_fused(img: Tensor, rain: Tensor, td: Tensor, p: RCFLaneParams) -> Tensor:
-    """Eqs. 1-3 in one pass over the image.
+    """Eqs. 1-3 in one pass over the image, clamped to [0, 1].
 
     They are affine in the image, ``out = img * keep + offset``, with single-channel ``keep`` and
     ``offset`` maps: the C-channel batch is traversed once instead of three times.
@@ -211,7 +211,25 @@ def _compose_fused(img: Tensor, rain: Tensor, td: Tensor, p: RCFLaneParams) -> T
         batch_param(v, name, batch, img)
         for v, name in ((p.beta, "beta"), (p.gamma, "gamma"), (p.dark, "dark"), (p.fog_A, "fog_A"))
     )
+    needs_grad = any(t.requires_grad for t in (img, rain, td, beta, gamma, dark, airlight))
+    if img.device.type == "cpu" and not needs_grad and not torch.compiler.is_compiling():
+        return _compose_in_cache(img, rain, td, beta, gamma, dark, airlight)
     kept = td * gamma  # daylight kept through the fog
     rained = kept * rain
     offset = torch.addcmul(airlight + td * ((1 - gamma) * dark - airlight), rained, beta)
-    return torch.addcmul(offset, img, kept - rained)
+    return torch.addcmul(offset, img, kept - rained).clamp_(0, 1)
+
+
+def _compose_in_cache(img, rain, td, beta, gamma, dark, airlight) -> Tensor:
+    """`_compose_fused` on the CPU: the same maps, one sample at a time, in our own buffers.
+
+    On the CPU fresh pages cost more than the passes, and a sample's maps and output are still in
+    cache for the next pass; ``rain`` is overwritten.
+    """
+    out = torch.empty_like(img)
+    for i in range(len(img)):
+        offset = torch.addcmul((1 - gamma[i]) * dark[i] - airlight[i], rain[i], beta[i] * gamma[i])
+        keep = rain[i].mul_(-gamma[i]).add_(gamma[i]).mul_(td[i])  # gamma * td * (1 - rain)
+        offset.mul_(td[i]).add_(airlight[i])
+        torch.addcmul(offset, img[i], keep, out=out[i]).clamp_(0, 1)
+    return out

@@ -36,7 +36,8 @@ from kornia.geometry.transform import rotate
 from torch import Tensor
 
 from rainaug._checks import check_image
-from rainaug._streaks import _GOLDEN32, _MASK32, _correlate_reflect101, _hash32, _mul32
+from rainaug._filter2d import filter2d_reflect101
+from rainaug._streaks import _GOLDEN32, _MASK32, _hash32, _mul32
 
 __all__ = [
     "PHOTOSHOP_PRESETS",
@@ -204,7 +205,7 @@ def photoshop_streaks(
     noise = gaussian_blur2d(noise, 2 * radius + 1, sigma, border_type="reflect")
     specks = ((noise - column["black"]) / (column["white"] - column["black"])).clamp(0, 1)
     kernels = _motion_kernels(flat["length"], flat["angle"], dtype, device)
-    streaks = (column["gain"] * _correlate_reflect101(specks, kernels)).clamp(0, 1)
+    streaks = (column["gain"] * filter2d_reflect101(specks, kernels)).clamp(0, 1)
     streaks = (column["opacity"] * streaks).view(batch, layers, height, width)
     return 1 - (1 - streaks).prod(dim=1, keepdim=True)
 

@@ -200,6 +200,16 @@ def test_rcflane_layers_follow_the_equations(device, dtype):
     assert fused.min() >= 0 and fused.max() <= 1 and fused.dtype == dtype
 
 
+def test_cpu_fast_path_equals_the_differentiable_one_and_keeps_the_input():
+    img = torch.rand(3, 3, 40, 56)
+    before = img.clone()
+    params = make_params(3, 40, 56)
+    fast = RF.rcflane(img, params)  # in our own buffers, one sample at a time
+    assert torch.equal(img, before)
+    tracked = RF.rcflane(img.clone().requires_grad_(), params)  # out of place, whole batch
+    torch.testing.assert_close(fast, tracked.detach(), atol=1e-6, rtol=0)
+
+
 def test_rcflane_clamps():
     img = torch.ones(1, 3, 16, 16)
     params = make_params(1, 16, 16, preset="heavy").to_dict() | {"beta": torch.tensor([1.5])}

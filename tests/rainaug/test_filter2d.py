@@ -1,0 +1,73 @@
+"""The two ways of filtering sparse drops (scatter, FFT) against OpenCV's filter2D."""
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from rainaug import _filter2d
+from rainaug._filter2d import filter2d_fft, filter2d_reflect101
+
+
+def sparse_noise(batch, height, width, density, seed=0):
+    """Drops anywhere, including every border row/column and corner (where the mirroring is)."""
+    rng = np.random.default_rng(seed)
+    noise = (rng.random((batch, 1, height, width)) < density).astype(np.float64)
+    noise[:, :, [0, -1], :: max(1, width // 5)] = 1
+    noise[:, :, :: max(1, height // 4), [0, 1, -1]] = 1
+    return torch.from_numpy(noise)
+
+
+def line_kernels(batch, size, seed=0):
+    """Sparse kernels like streaks: a few random lines of taps, exact zeros elsewhere."""
+    rng = np.random.default_rng(seed)
+    kernels = np.zeros((batch, size, size))
+    for k in kernels:
+        rows = rng.integers(0, size, size)
+        k[rows, np.arange(size)] = rng.random(size) + 0.1
+    return torch.from_numpy(kernels)
+
+
+def opencv_filter2d(noise, kernels):
+    anchor = kernels.shape[-1] // 2
+    return np.stack(
+        [
+            cv2.filter2D(
+                n[0], -1, k, anchor=(anchor, anchor), borderType=cv2.BORDER_REFLECT_101
+            )[None]
+            for n, k in zip(noise.numpy(), kernels.numpy(), strict=True)
+        ]
+    )
+
+
+@pytest.mark.parametrize(("height", "width", "size"), [(40, 57, 9), (31, 44, 12), (7, 9, 15)])
+def test_scatter_and_fft_match_opencv(height, width, size):
+    noise, kernels = sparse_noise(3, height, width, 0.02), line_kernels(3, size)
+    expected = opencv_filter2d(noise, kernels)
+    scattered = filter2d_reflect101(noise, kernels)  # sparse, on the CPU: scattered
+    np.testing.assert_allclose(scattered.numpy(), expected, atol=1e-12)
+    np.testing.assert_allclose(filter2d_fft(noise, kernels).numpy(), expected, atol=1e-9)
+
+
+def test_path_choice(monkeypatch):
+    calls = []
+    scatter = _filter2d.filter2d_scatter
+    monkeypatch.setattr(
+        _filter2d, "filter2d_scatter", lambda *a: calls.append("scatter") or scatter(*a)
+    )
+    kernels = line_kernels(2, 9)
+    sparse, dense = sparse_noise(2, 30, 40, 0.01), torch.rand(2, 1, 30, 40, dtype=torch.float64)
+    filter2d_reflect101(sparse, kernels)
+    assert calls == ["scatter"]
+    filter2d_reflect101(dense, kernels)  # 9 taps at every pixel: the FFT is cheaper
+    filter2d_reflect101(sparse.clone().requires_grad_(), kernels)  # zeros need a gradient too
+    filter2d_reflect101(sparse, kernels.clone().requires_grad_())
+    assert calls == ["scatter"]
+
+
+def test_scatter_is_deterministic_and_empty_noise_is_zero():
+    noise, kernels = sparse_noise(4, 50, 60, 0.05).float(), line_kernels(4, 11).float()
+    first, second = filter2d_reflect101(noise, kernels), filter2d_reflect101(noise, kernels)
+    assert torch.equal(first, second)
+    empty = filter2d_reflect101(torch.zeros(2, 1, 8, 9), kernels[:2])
+    assert empty.shape == (2, 1, 8, 9) and not empty.any()
