@@ -32,9 +32,9 @@ def opencv_filter2d(noise, kernels):
     anchor = kernels.shape[-1] // 2
     return np.stack(
         [
-            cv2.filter2D(
-                n[0], -1, k, anchor=(anchor, anchor), borderType=cv2.BORDER_REFLECT_101
-            )[None]
+            cv2.filter2D(n[0], -1, k, anchor=(anchor, anchor), borderType=cv2.BORDER_REFLECT_101)[
+                None
+            ]
             for n, k in zip(noise.numpy(), kernels.numpy(), strict=True)
         ]
     )
