@@ -10,6 +10,7 @@ from torch import Tensor, nn
 import kpn
 from depth.models import MODELS
 from kpn import load_restorer
+from kpn.blocks import check_model_input
 from kpn.engine import load_checkpoint, load_model
 
 
@@ -18,7 +19,9 @@ class KPNDepth(nn.Module):
 
     ``restorer=None`` is the plain depth baseline; a KPN gives KPNDepth(S) and a DLKPN
     KPNDepth(D). A frozen restorer (the default, as in the paper) stays in eval mode and
-    out of autograd while the depth model trains.
+    out of autograd while the depth model trains. KPNDepth checks its input (`validate`) and
+    turns its parts' own checks off: the restorer would check the same pixels again, and the
+    depth model sees the restorer's output, which may leave [0, 1] while it trains.
 
     Args:
         depth_model: image ``(B, 3, H, W)`` -> depth ``(B, 1, H, W)``.
@@ -36,6 +39,10 @@ class KPNDepth(nn.Module):
         torch.Size([1, 1, 32, 48])
     """
 
+    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
+    # the network); True checks on a GPU too (one host sync a call), False never.
+    validate: bool | None = None
+
     def __init__(
         self,
         depth_model: nn.Module,
@@ -45,6 +52,9 @@ class KPNDepth(nn.Module):
         super().__init__()
         if isinstance(restorer, str | Path):  # "pretrained:NAME", a card or a checkpoint
             restorer = load_restorer(restorer)
+        for part in (depth_model, restorer):
+            if hasattr(part, "validate"):
+                part.validate = False  # KPNDepth checks its input once
         self.depth_model = depth_model
         self.restorer = restorer
         self.freeze_restorer = freeze_restorer
@@ -76,8 +86,7 @@ class KPNDepth(nn.Module):
         self, x: Tensor, *, return_restored: bool = False
     ) -> Tensor | tuple[Tensor, Tensor]:
         """Depth of ``x``; with ``return_restored`` also the restored image (one pass)."""
-        if x.ndim != 4 or x.shape[1] != 3:
-            raise ValueError(f"x: expected an RGB batch (B, 3, H, W), got {tuple(x.shape)}")
+        check_model_input(self, x)
         restored = self.restore(x)
         depth = self.depth_model(restored)
         return (depth, restored) if return_restored else depth

@@ -45,7 +45,10 @@ def per_image_metrics(
     Shape:
         - pred, gt: ``(B, 1, H, W)`` or ``(B, H, W)``.
     """
-    if pred.ndim not in (3, 4):
+    for name, value in (("pred", pred), ("gt", gt)):
+        if not isinstance(value, Tensor):
+            raise TypeError(f"{name}: expected a torch.Tensor, got {type(value).__name__}")
+    if pred.ndim not in (3, 4) or (pred.ndim == 4 and pred.shape[1] != 1):
         raise ValueError(f"pred: expected (B, 1, H, W) or (B, H, W), got {tuple(pred.shape)}")
     if pred.shape != gt.shape:
         raise ValueError(

@@ -12,6 +12,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from kpn.filtering import DEFAULT_DILATIONS, pixel_filter_dilations
+from rainaug._checks import check_pixels
 
 PAD_MULTIPLE = 16  # four 2x poolings in the U-Net
 # Largest gain of the degradation layer: exp(3) ~ 20 undoes a transmission x daylight product
@@ -160,13 +161,23 @@ def _pad(x: Tensor) -> tuple[Tensor, tuple[int, int]]:
     return pad_to_multiple(x, PAD_MULTIPLE), (x.shape[-2], x.shape[-1])
 
 
-def _check_image(x: Tensor, channels: int) -> None:
-    if not isinstance(x, Tensor) or not x.is_floating_point():
-        raise TypeError(
-            f"x: expected a float image tensor, got {getattr(x, 'dtype', type(x).__name__)}"
-        )
+def check_model_input(model: nn.Module, x: object, channels: int = 3) -> Tensor:
+    """The input contract of every model: a float ``(B, channels, H, W)`` image, H, W >= 1.
+
+    Then `check_input_dtype`, and the pixels (finite, on a [0, 1] scale) where
+    ``model.validate`` says so (`rainaug._checks.should_validate`: None checks CPU input).
+    """
+    if not isinstance(x, Tensor):
+        raise TypeError(f"x: expected a torch.Tensor image batch, got {type(x).__name__}")
+    if not x.is_floating_point():  # a uint8 batch would be read as 0-255 values
+        raise TypeError(f"x: expected a float image in [0, 1], got {x.dtype} (divide by 255)")
     if x.ndim != 4 or x.shape[1] != channels:
         raise ValueError(f"x: expected shape (B, {channels}, H, W), got {tuple(x.shape)}")
+    if x.shape[-2] == 0 or x.shape[-1] == 0:
+        raise ValueError(f"x: expected an image of at least 1x1, got {tuple(x.shape)}")
+    check_input_dtype(model, x)
+    check_pixels(x, getattr(model, "validate", None), "x")
+    return x
 
 
 def check_input_dtype(model: nn.Module, x: Tensor) -> None:

@@ -12,6 +12,8 @@ import torch
 from kornia.metrics import ssim as kornia_ssim
 from torch import Tensor
 
+from rainaug._checks import check_unit_range, should_validate
+
 SSIM_WINDOW = 11  # Wang et al.'s Gaussian window (sigma 1.5), as in skimage's gaussian_weights mode
 
 
@@ -21,7 +23,14 @@ CHANNELS = ("rgb", "y")
 _BT601_Y = (65.481, 128.553, 24.966)
 
 
-def _check(pred: Tensor, target: Tensor, channel: str = "rgb") -> None:
+def _check(pred: Tensor, target: Tensor, channel: str = "rgb", max_val: float = 1.0) -> None:
+    for name, image in (("pred", pred), ("target", target)):
+        if not isinstance(image, Tensor):
+            raise TypeError(f"{name}: expected a torch.Tensor, got {type(image).__name__}")
+        if not image.is_floating_point():
+            raise TypeError(
+                f"{name}: expected a float image, got {image.dtype} (divide 0-255 images by 255)"
+            )
     if pred.shape != target.shape or pred.ndim != 4:
         raise ValueError(
             f"target: expected the shape of pred {tuple(pred.shape)} (B, C, H, W), "
@@ -31,6 +40,9 @@ def _check(pred: Tensor, target: Tensor, channel: str = "rgb") -> None:
         raise ValueError(f"channel: expected one of {CHANNELS}, got {channel!r}")
     if channel == "y" and pred.shape[1] != 3:
         raise ValueError(f"channel: 'y' needs RGB images, got {pred.shape[1]} channels")
+    for name, image in (("pred", pred), ("target", target)):
+        if should_validate(None, image):  # free on the CPU: finite, on the max_val scale
+            check_unit_range(image / max_val if max_val != 1 else image, name)
 
 
 def luma(img: Tensor) -> Tensor:
@@ -78,7 +90,7 @@ def psnr(
         >>> round(float(psnr((x + 0.1).clamp(0, 1), x)), 0) >= 20
         True
     """
-    _check(pred, target, channel)
+    _check(pred, target, channel, max_val)
     if channel == "y":
         pred, target = luma(pred), luma(target)
     dtype = torch.promote_types(pred.dtype, torch.float32)
@@ -118,7 +130,7 @@ def ssim(
         >>> float(ssim(x, x))
         1.0
     """
-    _check(pred, target, channel)
+    _check(pred, target, channel, max_val)
     if min(pred.shape[-2:]) < SSIM_WINDOW:
         raise ValueError(
             f"pred: SSIM needs images of at least {SSIM_WINDOW}x{SSIM_WINDOW} (its window), "

@@ -9,7 +9,7 @@ from torch import Tensor, nn
 
 from kpn import recipes
 from kpn._moved import moved_names
-from kpn.blocks import PAD_MULTIPLE, KernelLayer, _check_image, _pad, check_input_dtype
+from kpn.blocks import PAD_MULTIPLE, KernelLayer, _pad, check_model_input
 from kpn.zoo import register_model
 
 MODES = ("full", "single", "adaptive")
@@ -87,6 +87,9 @@ class KPN(nn.Module):
     """
 
     pad_multiple = PAD_MULTIPLE  # the input is padded to this inside (tiling pads alike)
+    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
+    # the network); True checks on a GPU too (one host sync a call), False never.
+    validate: bool | None = None
 
     def __init__(
         self,
@@ -111,8 +114,7 @@ class KPN(nn.Module):
 
     def forward(self, x: Tensor, *, context: Tensor | None = None) -> Tensor:
         """Restore ``x``; ``context``: the whole image's `image_context` when ``x`` is a tile."""
-        _check_image(x, self.channels)
-        check_input_dtype(self, x)
+        check_model_input(self, x, self.channels)
         padded, (height, width) = _pad(x)
         out = self.layer(padded, padded, context)[..., :height, :width]
         return out if self.training else out.clamp(0, 1)
@@ -168,6 +170,9 @@ class DLKPN(nn.Module):
     """
 
     pad_multiple = PAD_MULTIPLE  # the input is padded to this inside (tiling pads alike)
+    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
+    # the network); True checks on a GPU too (one host sync a call), False never.
+    validate: bool | None = None
 
     def __init__(
         self,
@@ -184,6 +189,7 @@ class DLKPN(nn.Module):
         if gate_pool not in GATE_POOLS:
             raise ValueError(f"gate_pool must be one of {GATE_POOLS}, got {gate_pool!r}")
         self.layer1 = KPN(widths, kernel_size, channels, affine=True, global_context=True)
+        self.layer1.validate = False  # DLKPN checks the input once, before layer 1 sees it
         self.layer2 = KernelLayer(2 * channels, tuple(light_widths), kernel_size, channels)
         self.gate = RainGate(channels=channels, pool=gate_pool) if gate else None
         self.channels = channels
@@ -232,8 +238,7 @@ class DLKPN(nn.Module):
         whole image's, when it is restored in tiles (`kpn.inference.restore`).
         """
         mode = self.mode if mode is None else _checked_mode(mode)
-        _check_image(x, self.channels)
-        check_input_dtype(self, x)
+        check_model_input(self, x, self.channels)
         if gate_logit is not None:
             _check_given_gate_logit(gate_logit, x, self.gate is not None)
         padded, (height, width) = _pad(x)
@@ -258,6 +263,8 @@ class DLKPN(nn.Module):
         if gate_logit is not None:  # x + p (of - x): the restoration as far as the gate trusts it
             p = torch.sigmoid(gate_logit).view(-1, 1, 1, 1).to(x.dtype)  # autocast: bf16
             of = torch.lerp(x, of.to(x.dtype), p).contiguous()
+            if not self.training:  # the input may overshoot [0, 1] a little: eval stays inside
+                of = of.clamp(0, 1)
         stages = {"om": om, "of": of, "severity": severity, "used_layer2": use}
         if not return_stages:
             return of

@@ -53,17 +53,25 @@ UNIT_RANGE_SLACK = 0.5
 def should_validate(validate: bool | None, img: Tensor) -> bool:
     """``validate``, or for None: check CPU input (no device to wait for), not accelerator input.
 
-    None is also False while ``torch.compile`` traces: a graph cannot branch on pixel values.
+    None is also False while ``torch.compile``, ``torch.export`` or ``torch.jit.trace`` traces: a
+    graph cannot branch on pixel values.
     """
     if validate is None:
-        return img.device.type == "cpu" and not torch.compiler.is_compiling()
+        tracing = torch.compiler.is_compiling() or torch.jit.is_tracing()
+        return img.device.type == "cpu" and not tracing
     return bool(validate)
+
+
+def check_pixels(img: Tensor, validate: bool | None, name: str = "img") -> None:
+    """`check_unit_range` where `should_validate` says so: the one pixel check of every model."""
+    if should_validate(validate, img):
+        check_unit_range(img, name)
 
 
 def check_unit_range(img: Tensor, name: str = "img") -> None:
     """Raise if any pixel is NaN or infinite, or the values are not on a [0, 1] scale.
 
-    Values up to `UNIT_RANGE_SLACK` outside [0, 1] pass (the output is clamped); a
+    Values up to `UNIT_RANGE_SLACK` outside [0, 1] pass (augmentations clamp their output); a
     0-255 image fails with a hint. One device-to-host copy: a sync on an accelerator.
     """
     if img.numel() == 0:
@@ -75,7 +83,7 @@ def check_unit_range(img: Tensor, name: str = "img") -> None:
         raise ValueError(f"{name}: expected finite pixel values, got NaN or inf")
     hint = " (a 0-255 image? divide it by 255)" if hi > 2 else ""
     raise ValueError(
-        f"{name}: expected pixel values in [0, 1] (within {UNIT_RANGE_SLACK} of it is clamped), "
+        f"{name}: expected pixel values in [0, 1] (up to {UNIT_RANGE_SLACK} beyond it pass), "
         f"got range [{lo:.4g}, {hi:.4g}]{hint}"
     )
 

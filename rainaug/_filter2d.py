@@ -79,8 +79,7 @@ def filter2d_reflect101(x: Tensor, kernel: Tensor) -> Tensor:
     a device sync), and skips the zeros, so anything that needs a gradient (which also flows to its
     zeros) takes the FFT path.
     """
-    needs_grad = x.requires_grad or kernel.requires_grad
-    if x.device.type != "cpu" or needs_grad or torch.compiler.is_compiling() or not len(x):
+    if not can_scatter(x, kernel):
         return filter2d_fft(x, kernel)
     anchor, far = kernel.shape[-1] // 2, kernel.shape[-1] - 1 - kernel.shape[-1] // 2
     padded = pad_reflect101(x, anchor, far, anchor, far)[:, 0]
@@ -88,6 +87,13 @@ def filter2d_reflect101(x: Tensor, kernel: Tensor) -> Tensor:
     if drops[0].shape[1] * taps[0].shape[1] > _SCATTER_PAIRS_PER_PIXEL * padded[0].numel():
         return filter2d_fft(x, kernel)
     return filter2d_scatter(drops, taps, padded.shape[-2:], kernel.shape[-1], x.shape[-2:])
+
+
+def can_scatter(x: Tensor, kernel: Tensor) -> bool:
+    """CPU input outside tracing, no gradient, not empty: the drop lists are free to read."""
+    needs_grad = x.requires_grad or kernel.requires_grad
+    on_host = x.device.type == "cpu" and not torch.compiler.is_compiling()
+    return on_host and not needs_grad and len(x) > 0
 
 
 def filter2d_scatter(drops, taps, padded_size, canvas, size) -> Tensor:

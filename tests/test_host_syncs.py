@@ -14,10 +14,17 @@ import depth
 import kpn
 import kpn.train as restorer_trainer
 from depth import train as depth_trainer
-from rainaug import RCFLaneAug, sample_preset
+from rainaug import RCFLaneAug, _filter2d, sample_preset
 from rainaug import functional as RF
 from rainaug._checks import should_validate
 from tests.host_syncs import HostSyncCounter
+
+
+@pytest.fixture(autouse=True)
+def accelerator_path(monkeypatch):
+    """Every test here follows the path an accelerator takes (the CPU's own sparse-drop path
+    reads its drop lists, free on the host, and is checked in tests/rainaug/test_filter2d.py)."""
+    monkeypatch.setattr(_filter2d, "can_scatter", lambda *_: False)
 
 
 def syncs(fn) -> list[str]:

@@ -18,7 +18,7 @@ from torch import Tensor, nn
 
 from depth.models.encoders import ResNetEncoder, norm_factory
 from depth.zoo import MODELS
-from kpn.blocks import pad_to_multiple
+from kpn.blocks import check_model_input, pad_to_multiple
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -159,6 +159,10 @@ class LapDepth(nn.Module):
         torch.Size([1, 1, 50, 70])
     """
 
+    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
+    # the network); True checks on a GPU too (one host sync a call), False never.
+    validate: bool | None = None
+
     def __init__(
         self,
         encoder: str = "resnet50",
@@ -183,10 +187,7 @@ class LapDepth(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         """Run the module (see the class docstring for shapes)."""
-        if x.ndim != 4 or x.shape[1] != 3:
-            raise ValueError(f"x: expected an RGB batch (B, 3, H, W), got {tuple(x.shape)}")
-        if not x.is_floating_point():  # a uint8 batch would be normalised as 0-255 values
-            raise TypeError(f"x: expected a float image in [0, 1], got {x.dtype} (divide by 255)")
+        check_model_input(self, x)
         height, width = x.shape[-2:]
         x = pad_to_multiple((x - self.mean) / self.std, PYRAMID_STRIDE)
         lap1, lap2, lap3, lap4 = laplacian_pyramid(x)

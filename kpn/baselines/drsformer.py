@@ -17,6 +17,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from kpn import recipes
+from kpn.blocks import check_model_input
 from kpn.zoo import register_model
 
 TOP_K_RATIOS = (1 / 2, 2 / 3, 3 / 4, 4 / 5)
@@ -196,6 +197,10 @@ class DRSformer(nn.Module):
         torch.Size([1, 3, 20, 30])
     """
 
+    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
+    # the network); True checks on a GPU too (one host sync a call), False never.
+    validate: bool | None = None
+
     def __init__(
         self,
         dim: int = 48,
@@ -234,10 +239,16 @@ class DRSformer(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         """Derain ``x``."""
-        if not isinstance(x, Tensor) or x.ndim != 4 or x.shape[1] != 3:
-            raise ValueError(f"x: expected an RGB batch (B, 3, H, W), got {getattr(x, 'shape', x)}")
+        check_model_input(self, x)
         height, width = x.shape[-2:]
         multiple = 2 ** (LEVELS - 1)
+        if -height % multiple >= height or -width % multiple >= width:  # reflect needs pad < size
+            raise ValueError(
+                f"x: expected H, W >= {multiple // 2 + 1} (DRSformer pads by reflection to a "
+                f"multiple of {multiple}), got {height}x{width}"
+            )
+        if not len(x):
+            return x.clone()
         padded = F.pad(x, (0, -width % multiple, 0, -height % multiple), mode="reflect")
         features = self.encoders[0](self.compensate_in(self.embed(padded)))
         skips = [features]

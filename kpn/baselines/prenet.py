@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from kpn import recipes
-from kpn.blocks import channels_last_on_cpu
+from kpn.blocks import channels_last_on_cpu, check_model_input
 from kpn.engine import CheckpointError
 from kpn.zoo import register_model
 
@@ -48,6 +48,10 @@ class PReNet(nn.Module):
         torch.Size([1, 3, 20, 30])
     """
 
+    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
+    # the network); True checks on a GPU too (one host sync a call), False never.
+    validate: bool | None = None
+
     def __init__(
         self,
         stages: int = 6,
@@ -73,8 +77,7 @@ class PReNet(nn.Module):
 
     def forward(self, x: Tensor, *, return_stages: bool = False) -> Tensor | list[Tensor]:
         """Derain ``x`` in ``stages`` recursive steps."""
-        if not isinstance(x, Tensor) or x.ndim != 4 or x.shape[1] != 3:
-            raise ValueError(f"x: expected an RGB batch (B, 3, H, W), got {_shape(x)}")
+        check_model_input(self, x)
         out, outputs = x, []
         memory = None
         for _ in range(self.stages):

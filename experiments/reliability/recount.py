@@ -1,0 +1,251 @@
+"""Recount issue 29: every image-taking entry point x every kind of bad or unusual input.
+
+    python experiments/reliability/recount.py [--list]
+
+Each case either returns or raises. A raise counts as a *named error* when it is a ValueError or
+TypeError whose message starts with the argument's name ("img: ...", "x: ..."); any other raise
+is a *raw error*. A return is *correct* when the output has the expected shape and dtype and is
+finite in [0, 1] for an image (NaN input may come back as NaN from a metric: visible, not
+silent); a return for an input that must be refused (NaN, 0-255, uint8, wrong layout, ...), or
+a finite metric for NaN input, is *silently wrong*. Every case runs under a 20 s alarm
+(*resource*). The CLI mistakes are counted by tests/test_cli_errors.py, not here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import re
+import signal
+
+import numpy as np
+import torch
+
+import kpn
+from depth import create_model as create_depth_model
+from depth.framework import KPNDepth
+from depth.metrics import eigen_metrics
+from kpn.inference import restore
+from kpn.metrics import psnr, ssim
+from rainaug import RCFLaneAug, sample_preset
+from rainaug.functional import rcflane
+
+H, W = 24, 40
+
+
+def image(dtype=torch.float32, shape=(2, 3, H, W)):
+    return torch.rand(shape, generator=torch.Generator().manual_seed(0)).to(dtype)
+
+
+def with_value(value):
+    x = image()
+    x[0, 0, 3, 4] = value
+    return x
+
+
+# name -> (input, what a correct entry point does: "refuse", "accept" or "either")
+INPUTS = {
+    "float32": (image(), "accept"),
+    "float64": (image(torch.float64), "accept"),
+    "float16": (image(torch.float16), "either"),
+    "bfloat16": (image(torch.bfloat16), "either"),
+    "channels_last": (image().to(memory_format=torch.channels_last), "accept"),
+    "requires_grad": (image().requires_grad_(), "accept"),
+    "overshoot 1.2": (image() * 1.3 - 0.1, "accept"),
+    "batch of 1": (image(shape=(1, 3, H, W)), "accept"),
+    "1x1 image": (image(shape=(2, 3, 1, 1)), "either"),
+    "empty batch": (image(shape=(0, 3, H, W)), "either"),
+    "0x0 image": (image(shape=(2, 3, 0, 0)), "refuse"),
+    "NaN pixel": (with_value(float("nan")), "refuse"),
+    "inf pixel": (with_value(float("inf")), "refuse"),
+    "0-255 float": (image() * 255, "refuse"),
+    "uint8": ((image() * 255).to(torch.uint8), "refuse"),
+    "int64": ((image() * 255).long(), "refuse"),
+    "(C, H, W)": (image()[0], "refuse"),
+    "5-D": (image()[None], "refuse"),
+    "2 channels": (image()[:, :2], "refuse"),
+    "4 channels": (torch.cat([image(), image()[:, :1]], 1), "refuse"),
+    "numpy HWC": (image()[0].permute(1, 2, 0).numpy(), "either"),
+    "list": (image().tolist(), "refuse"),
+    "None": (None, "refuse"),
+}
+
+
+def like(x):
+    """A valid partner (reference image, gt, params) shaped like ``x`` where ``x`` has a shape."""
+    shape = tuple(x.shape) if hasattr(x, "shape") and len(x.shape) == 4 else (2, 3, H, W)
+    return image(shape=shape)
+
+
+def build_targets():
+    """name -> (names an error may start with, call(x), kind of output, expectation overrides)."""
+    aug = RCFLaneAug.from_preset("rainkitti", p=1.0)
+    restorers = {n: kpn.create_model(n).eval() for n in ("kpn_t", "dlkpn_t", "prn", "drsformer_t")}
+    lapdepth = create_depth_model("lapdepth_r18").eval()
+    kpndepth = KPNDepth(create_depth_model("lapdepth_r18"), kpn.create_model("kpn_t")).eval()
+    kornia_layouts = {"(C, H, W)": "accept"}  # kornia's convention: a single image is a batch
+    # metres: any scale, and whole metres, are depths
+    depth_values = {"0-255 float": "accept", "uint8": "either", "int64": "either"}
+    any_channels = {"2 channels": "accept", "4 channels": "accept"}  # PSNR/SSIM of any channels
+
+    def params_for(x):
+        batch = like(x).shape[0]
+        return sample_preset("rainkitti", batch, H, W, generator=torch.Generator().manual_seed(1))
+
+    def depth_pair(x):
+        pred = x * 80 if isinstance(x, torch.Tensor) and x.ndim == 4 else x
+        gt = like(x)[:, :1] * 80 + 1
+        return eigen_metrics(
+            pred[:, :1]
+            if hasattr(pred, "shape") and pred.ndim == 4 and pred.shape[1] == 3
+            else pred,
+            gt,
+        )
+
+    return {
+        "rcflane": (("img", "params"), lambda x: rcflane(x, params_for(x)), "image", {}),
+        "RCFLaneAug": (("input", "img"), aug, "image", kornia_layouts | {"numpy HWC": "accept"}),
+        "restore(kpn_t)": (
+            ("images",),
+            lambda x: restore(restorers["kpn_t"], x),
+            "image",
+            kornia_layouts,
+        ),
+        "psnr": (("pred", "target"), lambda x: psnr(x, like(x)), "metric", any_channels),
+        "ssim": (("pred", "target"), lambda x: ssim(x, like(x)), "metric", any_channels),
+        "eigen_metrics": (("pred", "gt"), depth_pair, "metric", depth_values),
+        "LapDepth": (("x",), lapdepth, "depth", {}),
+        "KPNDepth": (("x",), kpndepth, "depth", {}),
+    } | {name: (("x",), model, "image", {}) for name, model in restorers.items()}
+
+
+def settings_cases():
+    """Settings a user gets wrong: name -> (call, names an error may start with, expectation)."""
+    img = image()
+    depth_map = image()[:, :1] * 80 + 1
+
+    def aug(preset="rainkitti", depth=None, **kwargs):
+        return lambda: RCFLaneAug.from_preset(preset, p=1.0, **kwargs)(img, depth=depth)
+
+    refuse = {
+        "density 2": aug(density=(2.0, 2.0)),
+        "density -0.1": aug(density=(-0.1, 0.0)),
+        "length 0": aug(length=(0, 0)),
+        "length 500": aug(length=(500, 500)),
+        "width 4 (even)": aug(width=(4, 4)),
+        "angle NaN": aug(angle=(float("nan"), 0.0)),
+        "beta reversed": aug(beta=(0.9, 0.6)),
+        "gamma 1.5": aug(gamma=(1.5, 1.5)),
+        "fog_lambda -1": aug(fog_lambda=(-1.0, -1.0)),
+        "reference_width 0": aug(reference_width=0),
+        "unknown preset": aug(preset="drizzle"),
+        "mixed + density": aug(preset="mixed", density=(0.5, 0.5)),
+        "mixed + layers": aug(preset="mixed", layers=5),
+        "visibility without depth": aug(visibility=(50, 400)),
+        "visibility + fog_lambda": aug(visibility=(50, 400), fog_lambda=(0.1, 0.1)),
+        "visibility 0 m": aug(visibility=(0, 0), depth=depth_map),
+        "depth wrong size": aug(visibility=(50, 400), depth=depth_map[..., :10]),
+        "p 1.5": lambda: RCFLaneAug.from_preset("rainkitti", p=1.5)(img),
+        "layers 0": aug(layers=0),
+    }
+    accept = {
+        "visibility with depth": aug(visibility=(50, 400), depth=depth_map),
+        "light fog grade": aug(visibility="light fog", depth=depth_map),
+        "mixed": aug(preset="mixed"),
+        "layers 3": aug(layers=3),
+        # documented: scaled lengths and blur widths stay in 1-99 px (memory stays bounded)
+        "reference_width 1e-3": aug(reference_width=1e-3),
+    }
+    names = (
+        "density",
+        "length",
+        "width",
+        "angle",
+        "beta",
+        "gamma",
+        "fog_lambda",
+        "name",
+        "reference_width",
+        "visibility",
+        "depth",
+        "p",
+        "layers",
+        "mixture",
+        "kwargs",
+    )
+    cases = {name: (call, names, "refuse") for name, call in refuse.items()}
+    return cases | {name: (call, names, "accept") for name, call in accept.items()}
+
+
+class Timeout(Exception):
+    pass
+
+
+def _alarm(*_):
+    raise Timeout
+
+
+def run_case(arguments, call, kind, x, expected):
+    signal.signal(signal.SIGALRM, _alarm)
+    signal.alarm(20)
+    try:
+        with torch.no_grad():
+            out = call(x)
+    except Timeout:
+        return "resource", "over 20 s"
+    except (ValueError, TypeError) as error:
+        message = str(error)
+        named = any(word in arguments for word in re.findall(r"\w+", message.split(":")[0]))
+        kornia = type(error).__name__ == "InputRankError"  # kornia's own shape error, by name
+        outcome = "named error" if named or kornia else "raw error"
+        return outcome, f"{type(error).__name__}: {message}"
+    except Exception as error:
+        return "raw error", f"{type(error).__name__}: {error}"
+    finally:
+        signal.alarm(0)
+    return judge(out, kind, x, expected)
+
+
+def judge(out, kind, x, expected):
+    if kind == "metric":
+        values = np.array(list(out.values()) if isinstance(out, dict) else [float(out)])
+        bad_input = expected == "refuse"
+        if bad_input and np.isfinite(values).all():
+            return "silently wrong", f"finite metric {values[:3]} for a refused input"
+        return "correct", ""
+    if expected == "refuse":
+        return "silently wrong", f"returned {type(out).__name__} for an input to refuse"
+    out_t = torch.as_tensor(out) if isinstance(out, np.ndarray) else out
+    if out_t.numel() and not torch.isfinite(out_t.float()).all():
+        return "silently wrong", "non-finite output"
+    if kind == "image" and out_t.numel() and (out_t.min() < 0 or out_t.max() > 1):
+        return "silently wrong", f"output outside [0, 1]: [{out_t.min():.3g}, {out_t.max():.3g}]"
+    in_dtype = x.dtype if isinstance(x, torch.Tensor) else None
+    if in_dtype is not None and isinstance(out, torch.Tensor) and out.dtype != in_dtype:
+        return "silently wrong", f"dtype {out.dtype} for {in_dtype} input"
+    return "correct", ""
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--list", action="store_true", help="print every case, not only misses")
+    args = parser.parse_args()
+    counts, misses = collections.Counter(), []
+    for target, (arguments, call, kind, overrides) in build_targets().items():
+        for name, (x, expected) in INPUTS.items():
+            expected = overrides.get(name, expected)
+            outcome, detail = run_case(arguments, call, kind, x, expected)
+            counts[outcome] += 1
+            if args.list or outcome not in ("named error", "correct"):
+                misses.append(f"{outcome:15s} {target:15s} {name:14s} {detail[:110]}")
+    for name, (call, arguments, expected) in settings_cases().items():
+        outcome, detail = run_case(arguments, lambda _, call=call: call(), "image", None, expected)
+        counts[outcome] += 1
+        if args.list or outcome not in ("named error", "correct"):
+            misses.append(f"{outcome:15s} {'RCFLaneAug':15s} {name:14s} {detail[:110]}")
+    print(f"{sum(counts.values())} cases: " + ", ".join(f"{n} {k}" for k, n in counts.items()))
+    print("\n".join(misses))
+
+
+if __name__ == "__main__":
+    main()

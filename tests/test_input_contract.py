@@ -1,0 +1,60 @@
+"""Every model checks its input the same way: NaN/inf and 0-255 images are named errors."""
+
+import pytest
+import torch
+
+import kpn
+from depth import create_model as create_depth_model
+from depth.framework import KPNDepth
+
+RESTORERS = ("kpn_t", "dlkpn_t", "prn", "drsformer_t")
+
+
+def models():
+    yield from ((name, kpn.create_model(name)) for name in RESTORERS)
+    yield "lapdepth_r18", create_depth_model("lapdepth_r18")
+    yield "kpndepth", KPNDepth(create_depth_model("lapdepth_r18"), kpn.create_model("kpn_t"))
+
+
+def with_nan(x):
+    x = x.clone()
+    x[0, 1, 5, 7] = float("nan")
+    return x
+
+
+@pytest.mark.parametrize(("name", "model"), list(models()), ids=lambda v: getattr(v, "__name__", v))
+def test_bad_pixels_are_named_errors_and_validate_false_skips_them(name, model):
+    model.eval()
+    x = torch.rand(2, 3, 32, 48)
+    with pytest.raises(ValueError, match="x: expected finite pixel values"):
+        model(with_nan(x))
+    with pytest.raises(ValueError, match=r"x: .*a 0-255 image"):
+        model(x * 255)
+    model(x.clamp(0, 1) * 1.2 - 0.1)  # a small overshoot passes
+    model.validate = False
+    with torch.no_grad():
+        assert model(with_nan(x)).isnan().any()  # unchecked: NaN spreads, as the issue found
+
+
+def test_inner_models_are_not_checked_twice():
+    dlkpn = kpn.create_model("dlkpn_t")
+    assert dlkpn.layer1.validate is False  # DLKPN checks once, before layer 1
+    lapdepth, restorer = create_depth_model("lapdepth_r18"), kpn.create_model("kpn_t")
+    KPNDepth(lapdepth, restorer)
+    assert lapdepth.validate is False  # it sees restorer output, which may leave [0, 1]
+    assert restorer.validate is False  # KPNDepth checked the same pixels
+
+
+def test_gpu_input_is_not_checked_unless_asked(monkeypatch):
+    from rainaug import _checks
+
+    calls = []
+    monkeypatch.setattr(_checks, "check_unit_range", lambda *a: calls.append(a))
+    x = torch.rand(1, 3, 8, 8)
+    _checks.check_pixels(x, None, "x")
+    assert len(calls) == 1  # CPU input: checked for free
+    meta = torch.empty(1, 3, 8, 8, device="meta")
+    _checks.check_pixels(meta, None, "x")  # an accelerator-like device: no sync by default
+    assert len(calls) == 1
+    _checks.check_pixels(meta, True, "x")
+    assert len(calls) == 2
