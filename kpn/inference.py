@@ -24,6 +24,8 @@ whole-image output.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import numpy as np
 import torch
 from torch import Tensor, nn
@@ -174,18 +176,29 @@ def restore(
     given_dtype = batched.dtype
     if weight is not None and given_dtype != weight.dtype:  # half input, float32 model: convert
         batched = batched.to(weight.dtype)
-    was_training = model.training
-    model.eval()
-    try:
-        with torch.no_grad():
-            if tile is None:
-                parts = [model(batched[i : i + batch]) for i in range(0, len(batched), batch)]
-            else:
-                parts = [_tiled(model, image[None], tile, overlap, batch) for image in batched]
-    finally:
-        model.train(was_training)
+    with _evaluating(model), torch.no_grad():
+        if tile is None:
+            parts = [model(batched[i : i + batch]) for i in range(0, len(batched), batch)]
+        else:
+            parts = [_tiled(model, image[None], tile, overlap, batch) for image in batched]
     out = torch.cat(parts).to(given_dtype)
     return out[0] if single else out
+
+
+@contextmanager
+def _evaluating(model: nn.Module):
+    """Eval mode, and the model's own pixel check off (`restore` checked, or was told not to)."""
+    was_training, checks = model.training, "validate" in dir(model)
+    was_validating = getattr(model, "validate", None)
+    model.eval()
+    if checks:
+        model.validate = False
+    try:
+        yield
+    finally:
+        model.train(was_training)
+        if checks:
+            model.validate = was_validating
 
 
 def _restore_numpy(model, image: np.ndarray, tile, overlap, batch) -> np.ndarray:

@@ -4,6 +4,7 @@ import pytest
 import torch
 
 import kpn
+import kpn.metrics
 from depth import create_model as create_depth_model
 from depth.framework import KPNDepth
 
@@ -58,3 +59,29 @@ def test_gpu_input_is_not_checked_unless_asked(monkeypatch):
     assert len(calls) == 1
     _checks.check_pixels(meta, True, "x")
     assert len(calls) == 2
+
+
+@pytest.mark.parametrize("metric", [kpn.metrics.psnr, kpn.metrics.ssim])
+def test_metrics_refuse_what_would_score_silently_wrong(metric):
+    x = torch.rand(1, 3, 16, 16)
+    with pytest.raises(ValueError, match=r"pred: .*a 0-255 image"):
+        metric(x * 255, x)  # max_val=1 on 0-255 values: a meaningless -43 dB
+    with pytest.raises(TypeError, match=r"target: expected a float image, got torch\.uint8"):
+        metric(x, (x * 255).to(torch.uint8))
+    with pytest.raises(TypeError, match=r"pred: expected a torch\.Tensor, got list"):
+        metric(x.tolist(), x)
+    with pytest.raises(ValueError, match="target: expected finite"):
+        metric(x, x * float("nan"))
+    y = x.flip(-1)
+    on_255 = float(metric(x * 255, y * 255, max_val=255.0))
+    assert on_255 == pytest.approx(float(metric(x, y)), rel=1e-4)  # the same score, in scale
+
+
+def test_depth_metrics_want_one_channel_tensors():
+    from depth.metrics import eigen_metrics
+
+    gt = torch.full((1, 1, 4, 4), 10.0)
+    with pytest.raises(ValueError, match=r"pred: expected \(B, 1, H, W\)"):
+        eigen_metrics(gt.expand(1, 3, 4, 4), gt.expand(1, 3, 4, 4))
+    with pytest.raises(TypeError, match=r"gt: expected a torch\.Tensor, got NoneType"):
+        eigen_metrics(gt, None)

@@ -88,7 +88,7 @@ def test_shape_mismatch_errors():
     model = KPNDepth(create_model("lapdepth_r18"), nn.Conv2d(3, 1, 1))
     with pytest.raises(ValueError, match="restorer"):
         model(torch.rand(1, 3, 32, 32))
-    with pytest.raises(ValueError, match="RGB"):
+    with pytest.raises(ValueError, match=r"x: expected shape \(B, 3, H, W\)"):
         model(torch.rand(1, 1, 32, 32))
 
 

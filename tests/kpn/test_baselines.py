@@ -98,7 +98,7 @@ def test_official_checkpoint_of_another_variant_is_refused():
 
 def test_prenet_stages_and_eval_clamp():
     model = PReNet(stages=3).eval()
-    stages = model(torch.rand(1, 3, 9, 11) * 2, return_stages=True)
+    stages = model(torch.rand(1, 3, 9, 11) * 1.5, return_stages=True)  # overshoot: clamped
     assert len(stages) == 3 and all(0 <= s.min() and s.max() <= 1 for s in stages)
     with pytest.raises(ValueError, match="x: expected"):
         model(torch.rand(1, 4, 9, 11))
