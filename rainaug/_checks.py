@@ -76,7 +76,7 @@ def check_unit_range(img: Tensor, name: str = "img") -> None:
     """
     if img.numel() == 0:
         return
-    lo, hi = torch.stack(torch.aminmax(img)).double().tolist()
+    lo, hi = torch.stack(torch.aminmax(_in_memory_order(img))).double().tolist()
     if lo >= -UNIT_RANGE_SLACK and hi <= 1 + UNIT_RANGE_SLACK:  # False for NaN too
         return
     if not bool(torch.isfinite(img).all()):
@@ -86,6 +86,16 @@ def check_unit_range(img: Tensor, name: str = "img") -> None:
         f"{name}: expected pixel values in [0, 1] (up to {UNIT_RANGE_SLACK} beyond it pass), "
         f"got range [{lo:.4g}, {hi:.4g}]{hint}"
     )
+
+
+def _in_memory_order(img: Tensor) -> Tensor:
+    """``img`` with its dims permuted into memory order (contiguous where it is dense).
+
+    A reduction then reads channels-last input in place; torch would first copy it to NCHW.
+    """
+    order = sorted(range(img.ndim), key=lambda dim: -img.stride(dim))
+    permuted = img.permute(order)
+    return permuted if permuted.is_contiguous() else img
 
 
 def batch_param(value: Scalar, name: str, batch: int, like: Tensor) -> Tensor:

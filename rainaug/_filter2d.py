@@ -67,10 +67,6 @@ def filter2d_fft(x: Tensor, kernel: Tensor) -> Tensor:
 # CPU cores: about 3 ns per scatter-add against 6.5 ns per pixel for the FFT path).
 _SCATTER_PAIRS_PER_PIXEL = 2
 
-# Samples are scattered in groups of at most this many drop-tap pairs (8 bytes of index each):
-# small enough for the allocator to reuse the memory, large enough for both cores to share.
-_SCATTER_GROUP_PAIRS = 2_000_000
-
 
 def filter2d_reflect101(x: Tensor, kernel: Tensor) -> Tensor:
     """``filter2D`` by whichever way is cheaper: sparse drops scattered on the CPU, else the FFT.
@@ -83,8 +79,9 @@ def filter2d_reflect101(x: Tensor, kernel: Tensor) -> Tensor:
         return filter2d_fft(x, kernel)
     anchor, far = kernel.shape[-1] // 2, kernel.shape[-1] - 1 - kernel.shape[-1] // 2
     padded = pad_reflect101(x, anchor, far, anchor, far)[:, 0]
-    drops, taps = nonzero_lists(padded.flatten(1)), nonzero_lists(kernel.flatten(1))
-    if drops[0].shape[1] * taps[0].shape[1] > _SCATTER_PAIRS_PER_PIXEL * padded[0].numel():
+    drops, taps = sparse_rows(padded.flatten(1)), sparse_rows(kernel.flatten(1))
+    pairs = max(len(d) * len(t) for d, t in zip(drops[0], taps[0], strict=True))
+    if pairs > _SCATTER_PAIRS_PER_PIXEL * padded[0].numel():
         return filter2d_fft(x, kernel)
     return filter2d_scatter(drops, taps, padded.shape[-2:], kernel.shape[-1], x.shape[-2:])
 
@@ -101,11 +98,12 @@ def filter2d_scatter(drops, taps, padded_size, canvas, size) -> Tensor:
 
     A drop at padded ``(i, j)`` reaches output ``(i - a, j - b)`` with weight ``kernel[a, b]``;
     the sums go onto an output canvas with an ``S - 1`` margin on each side (no index leaves it),
-    whose middle ``H x W`` is the result. Exact zeros (drops and taps) cost nothing.
+    whose middle ``H x W`` is the result. Exact zeros (drops and taps) cost nothing. One sample
+    at a time: its index list (8 bytes a pair) stays small enough to reuse freed memory.
 
     Args:
-        drops: the padded noise's nonzeros per sample, ``(B, N)`` flat indices and values.
-        taps: the kernel's nonzeros per sample, ``(B, T)`` flat indices and values.
+        drops: the padded noise's nonzeros, per sample (`sparse_rows`).
+        taps: the kernel's nonzeros, per sample.
         padded_size: ``(H + S - 1, W + S - 1)``.
         canvas: the kernel size S.
         size: the output size ``(H, W)``.
@@ -113,30 +111,22 @@ def filter2d_scatter(drops, taps, padded_size, canvas, size) -> Tensor:
     Shape:
         - Output: ``(B, 1, H, W)``.
     """
-    (drop_index, drop_value), (tap_index, tap_value) = drops, taps
     (height, width), padded_width = size, padded_size[1]
     out_height, out_width = padded_size[0] + canvas - 1, padded_width + canvas - 1
-    rows, cols = drop_index // padded_width, drop_index % padded_width
-    drop_at = (rows + canvas - 1) * out_width + cols + canvas - 1
-    tap_shift = (tap_index // canvas) * out_width + tap_index % canvas
-    out = drop_value.new_zeros(len(drop_index), out_height * out_width)
-    group = max(1, _SCATTER_GROUP_PAIRS // max(1, drop_index.shape[1] * tap_index.shape[1]))
-    for start in range(0, len(out), group):
-        part = slice(start, start + group)
-        index = (drop_at[part, :, None] - tap_shift[part, None, :]).flatten(1)
-        value = (drop_value[part, :, None] * tap_value[part, None, :]).flatten(1)
-        out[part].scatter_add_(1, index, value)
+    out = drops[1][0].new_zeros(len(drops[0]), out_height * out_width)
+    for row, drop_index, drop_value, tap_index, tap_value in zip(out, *drops, *taps, strict=True):
+        rows, cols = drop_index // padded_width, drop_index % padded_width
+        drop_at = (rows + canvas - 1) * out_width + cols + canvas - 1
+        tap_shift = (tap_index // canvas) * out_width + tap_index % canvas
+        index = (drop_at[:, None] - tap_shift[None, :]).flatten()
+        row.scatter_add_(0, index, (drop_value[:, None] * tap_value[None, :]).flatten())
     out = out.view(-1, 1, out_height, out_width)
     return out[..., canvas - 1 : canvas - 1 + height, canvas - 1 : canvas - 1 + width]
 
 
-def nonzero_lists(values: Tensor) -> tuple[Tensor, Tensor]:
-    """Each row's nonzero entries as ``(B, N)`` column indices and values, zero-padded right."""
-    rows, cols = values.nonzero(as_tuple=True)
-    counts = torch.bincount(rows, minlength=len(values))
-    slot = torch.arange(len(rows)) - (counts.cumsum(0) - counts)[rows]
-    longest = int(counts.max()) if len(rows) else 0
-    index = torch.zeros(len(values), longest, dtype=torch.long)
-    index[rows, slot] = cols
-    picked = values.new_zeros(len(values), longest).index_put((rows, slot), values[rows, cols])
-    return index, picked
+def sparse_rows(values: Tensor) -> tuple[list[Tensor], list[Tensor]]:
+    """Each row's nonzero entries: a list of column indices and one of values, one per row."""
+    flat = values.reshape(-1).nonzero()[:, 0]  # flat: a third faster than row by row
+    rows, cols = flat // values.shape[1], flat % values.shape[1]
+    counts = torch.bincount(rows, minlength=len(values)).tolist()
+    return list(cols.split(counts)), list(values.reshape(-1)[flat].split(counts))

@@ -85,3 +85,15 @@ def test_depth_metrics_want_one_channel_tensors():
         eigen_metrics(gt.expand(1, 3, 4, 4), gt.expand(1, 3, 4, 4))
     with pytest.raises(TypeError, match=r"gt: expected a torch\.Tensor, got NoneType"):
         eigen_metrics(gt, None)
+
+
+def test_channels_last_input_is_checked_in_place_like_nchw():
+    from rainaug._checks import check_unit_range
+
+    x = torch.rand(2, 3, 8, 9).to(memory_format=torch.channels_last)
+    check_unit_range(x)  # read in memory order, no NCHW copy
+    x[1, 2, 7, 8] = float("nan")
+    with pytest.raises(ValueError, match="img: expected finite"):
+        check_unit_range(x)
+    with pytest.raises(ValueError, match="a 0-255 image"):
+        check_unit_range(torch.rand(4, 5, 3).permute(2, 0, 1)[None] * 255)
