@@ -75,53 +75,83 @@ def filter2d_reflect101(x: Tensor, kernel: Tensor) -> Tensor:
     a device sync), and skips the zeros, so anything that needs a gradient (which also flows to its
     zeros) takes the FFT path.
     """
-    if not can_scatter(x, kernel):
+    if not len(x) or not can_scatter(x, kernel):
         return filter2d_fft(x, kernel)
-    anchor, far = kernel.shape[-1] // 2, kernel.shape[-1] - 1 - kernel.shape[-1] // 2
-    padded = pad_reflect101(x, anchor, far, anchor, far)[:, 0]
-    drops, taps = sparse_rows(padded.flatten(1)), sparse_rows(kernel.flatten(1))
-    pairs = max(len(d) * len(t) for d, t in zip(drops[0], taps[0], strict=True))
-    if pairs > _SCATTER_PAIRS_PER_PIXEL * padded[0].numel():
+    drops = sparse_rows(x.flatten(1))
+    if not scatter_is_cheaper([len(d) for d in drops[0]], kernel, x.shape[-2:]):
         return filter2d_fft(x, kernel)
-    return filter2d_scatter(drops, taps, padded.shape[-2:], kernel.shape[-1], x.shape[-2:])
+    return scatter_drops(drops, kernel, x.shape[-2:])
 
 
-def can_scatter(x: Tensor, kernel: Tensor) -> bool:
-    """CPU input outside tracing, no gradient, not empty: the drop lists are free to read."""
-    needs_grad = x.requires_grad or kernel.requires_grad
-    on_host = x.device.type == "cpu" and not torch.compiler.is_compiling()
-    return on_host and not needs_grad and len(x) > 0
+def can_scatter(*tensors: Tensor) -> bool:
+    """CPU tensors outside tracing, none needing a gradient: the drop lists are free to read."""
+    if torch.compiler.is_compiling():
+        return False
+    return all(t.device.type == "cpu" and not t.requires_grad for t in tensors)
 
 
-def filter2d_scatter(drops, taps, padded_size, canvas, size) -> Tensor:
-    """``filter2D`` of sparse noise: every drop of the reflect-padded noise adds the kernel.
+def scatter_is_cheaper(drop_counts: list[int], kernel: Tensor, size: tuple[int, int]) -> bool:
+    """Whether `scatter_drops` beats the FFT for these drops, and can mirror them (pads < size)."""
+    canvas, (height, width) = kernel.shape[-1], size
+    if canvas // 2 >= min(height, width) or canvas - 1 - canvas // 2 >= min(height, width):
+        return False  # reflect-101 would fold a drop more than once: rare, tiny images
+    taps = kernel.flatten(1).count_nonzero(1).tolist()
+    pairs = max(d * t for d, t in zip(drop_counts, taps, strict=True))
+    return pairs <= _SCATTER_PAIRS_PER_PIXEL * (height + canvas - 1) * (width + canvas - 1)
 
-    A drop at padded ``(i, j)`` reaches output ``(i - a, j - b)`` with weight ``kernel[a, b]``;
-    the sums go onto an output canvas with an ``S - 1`` margin on each side (no index leaves it),
-    whose middle ``H x W`` is the result. Exact zeros (drops and taps) cost nothing. One sample
-    at a time: its index list (8 bytes a pair) stays small enough to reuse freed memory.
+
+def scatter_drops(drops: tuple[list[Tensor], list[Tensor]], kernel: Tensor, size) -> Tensor:
+    """``filter2D`` of sparse noise given as its drops: each adds the kernel's non-zero taps.
+
+    With reflect-101 borders a drop near an edge also appears mirrored in the padding; each copy
+    at padded ``(i, j)`` reaches output ``(i - a, j - b)`` with weight ``kernel[a, b]``. The sums
+    go onto a canvas with an ``S - 1`` margin on each side (no index leaves it), whose middle
+    ``H x W`` is the result. One sample at a time: its index list (8 bytes a drop-tap pair) stays
+    small enough to reuse freed memory. Needs both pads smaller than H and W (`scatter_is_cheaper`).
 
     Args:
-        drops: the padded noise's nonzeros, per sample (`sparse_rows`).
-        taps: the kernel's nonzeros, per sample.
-        padded_size: ``(H + S - 1, W + S - 1)``.
-        canvas: the kernel size S.
-        size: the output size ``(H, W)``.
+        drops: per sample, the drops' flat positions in ``H x W`` and their values
+            (`sparse_rows` of the noise; no position twice).
+        kernel: ``(B, S, S)``, anchor ``S // 2``.
+        size: the image size ``(H, W)``.
 
     Shape:
         - Output: ``(B, 1, H, W)``.
     """
-    (height, width), padded_width = size, padded_size[1]
-    out_height, out_width = padded_size[0] + canvas - 1, padded_width + canvas - 1
-    out = drops[1][0].new_zeros(len(drops[0]), out_height * out_width)
-    for row, drop_index, drop_value, tap_index, tap_value in zip(out, *drops, *taps, strict=True):
-        rows, cols = drop_index // padded_width, drop_index % padded_width
-        drop_at = (rows + canvas - 1) * out_width + cols + canvas - 1
+    (height, width), canvas = size, kernel.shape[-1]
+    before, after = canvas // 2, canvas - 1 - canvas // 2
+    out_height, out_width = height + 2 * (canvas - 1), width + 2 * (canvas - 1)
+    out = kernel.new_zeros(len(kernel), out_height * out_width)
+    for row, position, value, tap_index, tap_value in zip(
+        out, *drops, *sparse_rows(kernel.flatten(1)), strict=True
+    ):
+        rows, row_ok = _mirrored(position // width, height, before, after)
+        cols, col_ok = _mirrored(position % width, width, before, after)
+        copies = row_ok[:, None] & col_ok[None, :]  # (3, 3, N): the drop, and its mirrors
+        at = (rows[:, None] + canvas - 1) * out_width + cols[None, :] + canvas - 1
+        drop_at, drop_value = at[copies], value.expand(3, 3, -1)[copies]
         tap_shift = (tap_index // canvas) * out_width + tap_index % canvas
         index = (drop_at[:, None] - tap_shift[None, :]).flatten()
         row.scatter_add_(0, index, (drop_value[:, None] * tap_value[None, :]).flatten())
     out = out.view(-1, 1, out_height, out_width)
     return out[..., canvas - 1 : canvas - 1 + height, canvas - 1 : canvas - 1 + width]
+
+
+def _mirrored(index: Tensor, size: int, before: int, after: int) -> tuple[Tensor, Tensor]:
+    """Where ``index`` lies on a reflect-101-padded axis: ``(3, N)`` positions, which exist.
+
+    Itself, its mirror in the pad before (``before - i``, for ``1 <= i <= before``) and in the
+    pad after (for ``size - 1 - after <= i <= size - 2``).
+    """
+    variants = torch.stack([index + before, before - index, before + 2 * (size - 1) - index])
+    exists = torch.stack(
+        [
+            torch.ones_like(index, dtype=torch.bool),
+            (index >= 1) & (index <= before),
+            (index <= size - 2) & (index >= size - 1 - after),
+        ]
+    )
+    return variants, exists
 
 
 def sparse_rows(values: Tensor) -> tuple[list[Tensor], list[Tensor]]:

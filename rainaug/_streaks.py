@@ -20,7 +20,13 @@ from rainaug._checks import (
     host_floats,
     integer_param,
 )
-from rainaug._filter2d import filter2d_reflect101, reflect101
+from rainaug._filter2d import (
+    can_scatter,
+    filter2d_reflect101,
+    reflect101,
+    scatter_drops,
+    scatter_is_cheaper,
+)
 
 # OpenCV's getGaussianKernel uses these fixed taps when sigma <= 0 and ksize <= 7
 # (modules/imgproc/src/smooth.dispatch.cpp, "small_gaussian_tab").
@@ -120,12 +126,36 @@ def drop_noise(
         counts = _drop_counts_on_device(density, batch, height * width, max_drops, device)
         longest = max_drops
     index = torch.arange(longest, device=device)
-    key = _hash32(seeds & _MASK32)
-    position = _hash32((key[:, None] + _mul32(index, _GOLDEN32)[None]) & _MASK32) % (height * width)
+    position = _hashed_positions(seeds, index, height * width)
     is_drop = (index[None] < counts[:, None]).to(dtype)  # the batch's longest index list, masked
     noise = torch.zeros(batch, height * width, dtype=dtype, device=device)
     noise.scatter_reduce_(1, position, is_drop, reduce="amax")  # order-independent: deterministic
     return noise.view(batch, 1, height, width)
+
+
+def _hashed_positions(seeds: Tensor, index: Tensor, pixels: int) -> Tensor:
+    """Flat pixel of drop ``index`` of each seed's sample: ``(B, N)``."""
+    key = _hash32(seeds & _MASK32)
+    return _hash32((key[:, None] + _mul32(index, _GOLDEN32)[None]) & _MASK32) % pixels
+
+
+def drop_lists(height: int, width: int, density: Scalar, seed: Tensor | int) -> list[Tensor]:
+    """The drops of `drop_noise` without the noise: each sample's distinct flat positions, sorted.
+
+    What the CPU scatters (`rain_layer` reads them back from a noise image otherwise).
+
+    Example:
+        >>> drops = drop_lists(4, 5, 0.25, torch.tensor([0, 1]))
+        >>> noise = drop_noise(4, 5, 0.25, torch.tensor([0, 1]))
+        >>> [d.tolist() for d in drops] == [n.flatten().nonzero()[:, 0].tolist() for n in noise]
+        True
+    """
+    seeds = torch.as_tensor(seed).long().reshape(-1)
+    batch = max(batch_size_of(density, seeds), seeds.numel())
+    counts = _drop_counts_on_host(density, batch, height * width).tolist()
+    index = torch.arange(max(counts, default=0))
+    positions = _hashed_positions(seeds.cpu().expand(batch), index, height * width)
+    return [row[:count].unique() for row, count in zip(positions, counts, strict=True)]
 
 
 def _drop_counts_on_host(density: Scalar, batch: int, pixels: int) -> np.ndarray:
@@ -354,6 +384,25 @@ def rain_layer(noise: Tensor, kernel: Tensor, *, opacity: Tensor | None = None) 
         opacity = opacity.to(device=noise.device, dtype=dtype, non_blocking=True)
     smeared = filter2d_reflect101(noise.to(dtype), kernel)
     return _minmax(smeared, opacity).to(noise.dtype)
+
+
+def sparse_rain_layer(
+    height: int, width: int, density: Tensor, seed: Tensor, kernel: Tensor, opacity: Tensor
+) -> Tensor | None:
+    """`rain_layer` of `drop_noise` straight from its drops, or None for the FFT path.
+
+    On the CPU without gradients (`can_scatter`) the noise image is never built: `drop_lists`
+    gives the drops `rain_layer` would read back from it (same value up to float rounding).
+    None on a GPU, under tracing, with gradients, or where the FFT is cheaper.
+    """
+    if not len(seed) or not can_scatter(kernel, density, seed):
+        return None
+    kernel = _with_drop_spread(kernel).expand(len(seed), -1, -1)
+    drops = drop_lists(height, width, density, seed)
+    if not scatter_is_cheaper([len(d) for d in drops], kernel, (height, width)):
+        return None
+    values = [torch.ones(len(d), dtype=kernel.dtype) for d in drops]
+    return _minmax(scatter_drops((drops, values), kernel, (height, width)), opacity)
 
 
 def _with_drop_spread(kernel: Tensor) -> Tensor:

@@ -34,8 +34,10 @@ from rainaug._fog import (
 )
 from rainaug._streaks import (
     _compute_dtype,
+    drop_lists,
     drop_noise,
     rain_layer,
+    sparse_rain_layer,
     streak_kernel,
 )
 from rainaug.params import RCFLaneParams, StreakBounds, sample_params
@@ -46,6 +48,7 @@ __all__ = [
     "central_fog",
     "darken",
     "depth_fog",
+    "drop_lists",
     "drop_noise",
     "fog_transmission",
     "rain_layer",
@@ -182,10 +185,6 @@ def streak_layers(
     device = params.angle.device if device is None else device
     dtype = params.beta.dtype if dtype is None else dtype
     density, seed = params.density.reshape(-1), params.noise_seed.reshape(-1)
-    max_drops = None if bounds is None else bounds.drops(height, width)
-    noise = drop_noise(
-        height, width, density, seed, max_drops=max_drops, dtype=dtype, device=device
-    )
     angle = params.angle.reshape(-1).to(device=device, dtype=dtype, non_blocking=True)
     canvas, max_width = (None, None) if bounds is None else (bounds.length, bounds.width)
     kernel = streak_kernel(
@@ -193,7 +192,16 @@ def streak_layers(
     )
     # every layer of a sample at its opacity; x1 and min(1, .) keep R exactly
     opacity = params.opacity.reshape(-1, 1).expand(-1, params.layers).reshape(-1)
-    rain = rain_layer(noise, kernel, opacity=opacity)
+    rain = None
+    if bounds is None:  # static bounds are for torch.compile: one graph, the FFT path
+        rain = sparse_rain_layer(height, width, density, seed, kernel, opacity.to(kernel))
+        rain = rain if rain is None else rain.to(dtype)
+    if rain is None:  # the FFT path: on a GPU, under torch.compile, for a dense draw
+        max_drops = None if bounds is None else bounds.drops(height, width)
+        noise = drop_noise(
+            height, width, density, seed, max_drops=max_drops, dtype=dtype, device=device
+        )
+        rain = rain_layer(noise, kernel, opacity=opacity)
     rain = rain.view(params.batch_size, params.layers, height, width)
     if params.layers == 1:
         return rain

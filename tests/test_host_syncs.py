@@ -14,7 +14,7 @@ import depth
 import kpn
 import kpn.train as restorer_trainer
 from depth import train as depth_trainer
-from rainaug import RCFLaneAug, _filter2d, sample_preset
+from rainaug import RCFLaneAug, _filter2d, _streaks, sample_preset
 from rainaug import functional as RF
 from rainaug._checks import should_validate
 from tests.host_syncs import HostSyncCounter
@@ -24,7 +24,8 @@ from tests.host_syncs import HostSyncCounter
 def accelerator_path(monkeypatch):
     """Every test here follows the path an accelerator takes (the CPU's own sparse-drop path
     reads its drop lists, free on the host, and is checked in tests/rainaug/test_filter2d.py)."""
-    monkeypatch.setattr(_filter2d, "can_scatter", lambda *_: False)
+    for module in (_filter2d, _streaks):
+        monkeypatch.setattr(module, "can_scatter", lambda *_: False)
 
 
 def syncs(fn) -> list[str]:

@@ -6,7 +6,9 @@ import pytest
 import torch
 
 from rainaug import _filter2d
+from rainaug import functional as RF
 from rainaug._filter2d import filter2d_fft, filter2d_reflect101
+from rainaug._streaks import sparse_rain_layer
 
 
 def sparse_noise(batch, height, width, density, seed=0):
@@ -40,21 +42,26 @@ def opencv_filter2d(noise, kernels):
     )
 
 
-@pytest.mark.parametrize(("height", "width", "size"), [(40, 57, 9), (31, 44, 12), (7, 9, 15)])
+@pytest.mark.parametrize(
+    ("height", "width", "size"), [(40, 57, 9), (31, 44, 12), (9, 12, 9), (7, 9, 15)]
+)
 def test_scatter_and_fft_match_opencv(height, width, size):
     noise, kernels = sparse_noise(3, height, width, 0.02), line_kernels(3, size)
     expected = opencv_filter2d(noise, kernels)
-    scattered = filter2d_reflect101(noise, kernels)  # sparse, on the CPU: scattered
-    np.testing.assert_allclose(scattered.numpy(), expected, atol=1e-12)
+    # sparse, on the CPU: scattered with mirrored border drops (FFT where a pad exceeds the image)
+    np.testing.assert_allclose(filter2d_reflect101(noise, kernels).numpy(), expected, atol=1e-12)
     np.testing.assert_allclose(filter2d_fft(noise, kernels).numpy(), expected, atol=1e-9)
 
 
 def test_path_choice(monkeypatch):
     calls = []
-    scatter = _filter2d.filter2d_scatter
-    monkeypatch.setattr(
-        _filter2d, "filter2d_scatter", lambda *a: calls.append("scatter") or scatter(*a)
-    )
+    scatter = _filter2d.scatter_drops
+
+    def counted(*args):
+        calls.append("scatter")
+        return scatter(*args)
+
+    monkeypatch.setattr(_filter2d, "scatter_drops", counted)
     kernels = line_kernels(2, 9)
     sparse, dense = sparse_noise(2, 30, 40, 0.01), torch.rand(2, 1, 30, 40, dtype=torch.float64)
     filter2d_reflect101(sparse, kernels)
@@ -62,6 +69,7 @@ def test_path_choice(monkeypatch):
     filter2d_reflect101(dense, kernels)  # 9 taps at every pixel: the FFT is cheaper
     filter2d_reflect101(sparse.clone().requires_grad_(), kernels)  # zeros need a gradient too
     filter2d_reflect101(sparse, kernels.clone().requires_grad_())
+    filter2d_reflect101(sparse[..., :4, :4], kernels)  # a pad of 4 folds twice in 4 pixels
     assert calls == ["scatter"]
 
 
@@ -71,3 +79,17 @@ def test_scatter_is_deterministic_and_empty_noise_is_zero():
     assert torch.equal(first, second)
     empty = filter2d_reflect101(torch.zeros(2, 1, 8, 9), kernels[:2])
     assert empty.shape == (2, 1, 8, 9) and not empty.any()
+
+
+def test_drop_lists_are_the_noise_drops_and_rain_from_them_is_the_rain_layer():
+    density, seeds = torch.tensor([0.0, 0.004, 0.3]), torch.tensor([5, 6, 7])  # 0.3: collisions
+    drops = RF.drop_lists(60, 90, density, seeds)
+    noise = RF.drop_noise(60, 90, density, seeds)
+    assert [d.tolist() for d in drops] == [n.flatten().nonzero()[:, 0].tolist() for n in noise]
+    kernel = RF.streak_kernel(torch.tensor([9, 21, 15]), torch.tensor([0.0, 25.0, -40.0]), 3)
+    opacity = torch.tensor([1.0, 0.7, 1.0])
+    direct = sparse_rain_layer(60, 90, density[:2], seeds[:2], kernel[:2], opacity[:2])
+    via_noise = RF.rain_layer(noise[:2], kernel[:2], opacity=opacity[:2])
+    torch.testing.assert_close(direct, via_noise, atol=1e-6, rtol=0)
+    # 30 % drops with 15-px streaks: the FFT is cheaper, the caller falls back to the noise
+    assert sparse_rain_layer(60, 90, density[2:], seeds[2:], kernel[2:], opacity[2:]) is None
