@@ -320,8 +320,8 @@ class RCFLaneAug(IntensityAugmentationBase2D):
             raise ValueError(
                 f"input: expected a numpy (H, W, C) or (H, W) image, got shape {image.shape}"
             )
-        if image.dtype == np.uint8:
-            tensor = torch.from_numpy(image.astype(np.float32) / 255)
+        if image.dtype == np.uint8:  # in torch: both cores, and the division in place
+            tensor = torch.from_numpy(image).to(torch.float32).div_(255)
         elif np.issubdtype(image.dtype, np.floating):
             tensor = torch.from_numpy(np.ascontiguousarray(image))
         else:
@@ -331,6 +331,6 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         chw = tensor[None] if image.ndim == 2 else tensor.permute(2, 0, 1)
         out = super().forward(chw[None], params, **kwargs)[0]  # batched in, whatever keepdim is
         out = out[0] if image.ndim == 2 else out.permute(1, 2, 0)
-        if image.dtype == np.uint8:
-            return (out * 255).round().to(torch.uint8).numpy()
+        if image.dtype == np.uint8:  # the output is ours: scaled and rounded in place
+            return out.mul_(255).round_().to(torch.uint8).numpy()
         return out.numpy().astype(image.dtype, copy=False)
