@@ -4,7 +4,7 @@
 (``StreakBounds``), a fresh draw each call: one graph for every draw.
 
     pip install -e ".[bench]"
-    python benchmarks/bench_rainaug.py [--device cuda] [--batch 8] [--repeats 5]
+    python benchmarks/bench_rainaug.py [--device cuda] [--batch 8] [--repeats 5] [--rounds 3]
 
 Every method rains the same 1238x374 RGB images (preset rainkitti, streak lengths 20-40). Each
 runs in its own subprocess so its peak memory (CPU: resident-set growth; CUDA: peak allocated)
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import resource
 import subprocess
 import sys
@@ -32,6 +33,12 @@ def make_images(batch: int) -> np.ndarray:
     return (rng.random((batch, HEIGHT, WIDTH, 3)) * 255).astype(np.uint8)
 
 
+def as_batch(images: np.ndarray, device: str) -> torch.Tensor:
+    """NCHW float in [0, 1], contiguous as a DataLoader's collate stacks it (a permuted HWC view,
+    channels-last in memory, costs RCFLane about 6 ms more per batch of 8 on the CPU)."""
+    return torch.from_numpy(images).permute(0, 3, 1, 2).float().div(255).contiguous().to(device)
+
+
 def build(method: str, images: np.ndarray, device: str):
     """A zero-argument callable that rains the whole batch once."""
     if method == "rcflane_compiled":  # one graph for every draw: static streak bounds
@@ -42,7 +49,7 @@ def build(method: str, images: np.ndarray, device: str):
 
         bounds = StreakBounds.for_preset("rainkitti", WIDTH)
         fn = torch.compile(partial(rcflane, bounds=bounds), fullgraph=True, dynamic=False)
-        batch = torch.from_numpy(images).permute(0, 3, 1, 2).float().div(255).to(device)
+        batch = as_batch(images, device)
         draw = partial(sample_preset, "rainkitti", len(images), HEIGHT, WIDTH)
         return lambda: fn(batch, draw().to(device))
     if method in ("rcflane_batch", "rcflane_numpy"):
@@ -51,7 +58,7 @@ def build(method: str, images: np.ndarray, device: str):
         aug = RCFLaneAug.from_preset("rainkitti").to(device)
         if method == "rcflane_numpy":
             return lambda: [aug(image) for image in images]
-        batch = torch.from_numpy(images).permute(0, 3, 1, 2).float().div(255).to(device)
+        batch = as_batch(images, device)
         return lambda: aug(batch)
     if method == "albumentations":
         import albumentations as A
@@ -68,7 +75,7 @@ def build(method: str, images: np.ndarray, device: str):
     rain = K.RandomRain(
         p=1.0, number_of_drops=(1000, 2000), drop_height=(20, 40), drop_width=(-5, 5)
     )
-    batch = torch.from_numpy(images).permute(0, 3, 1, 2).float().div(255).to(device)
+    batch = as_batch(images, device)
     return lambda: rain(batch)
 
 
@@ -109,17 +116,23 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=1, help="best of this many turns each")
     parser.add_argument("--worker", choices=METHODS, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
         print(json.dumps(worker(args.worker, args.batch, args.repeats, args.device)))
         return
-    rows = []
-    for method in METHODS:
-        command = [sys.executable, __file__, "--worker", method, "--device", args.device]
-        command += ["--batch", str(args.batch), "--repeats", str(args.repeats)]
-        output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
-        rows.append(json.loads(output.strip().splitlines()[-1]))
+    best = {}
+    for _ in range(args.rounds):  # the methods take turns: a noisy minute hits them all alike
+        for method in METHODS:
+            command = [sys.executable, __file__, "--worker", method, "--device", args.device]
+            command += ["--batch", str(args.batch), "--repeats", str(args.repeats)]
+            output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
+            row = json.loads(output.strip().splitlines()[-1])
+            slowest = {"ms_per_batch": math.inf}
+            if row.get("ms_per_batch", math.inf) <= best.get(method, slowest)["ms_per_batch"]:
+                best[method] = row
+    rows = [best[method] for method in METHODS]
     reference = next(r for r in rows if r["method"] == "albumentations").get("images_per_s")
     threads = torch.get_num_threads()
     print(f"device={args.device} threads={threads} batch={args.batch} {WIDTH}x{HEIGHT} RGB")
