@@ -342,7 +342,8 @@ def _minmax(x: Tensor, opacity: Tensor | None = None) -> Tensor:
     if opacity is not None:
         span = span / opacity.view(-1, 1, 1, 1)
     # x is our own intermediate: in place (no fresh pages) unless autograd needs it kept
-    normalised = (x - low) / span if x.requires_grad else x.sub_(low).div_(span)
+    tracked = x.requires_grad or span.requires_grad
+    normalised = (x - low) / span if tracked else x.sub_(low).div_(span)
     return normalised if opacity is None else normalised.clamp_(max=1)
 
 
