@@ -320,17 +320,23 @@ class RCFLaneAug(IntensityAugmentationBase2D):
             raise ValueError(
                 f"input: expected a numpy (H, W, C) or (H, W) image, got shape {image.shape}"
             )
-        if image.dtype == np.uint8:  # in torch: both cores, and the division in place
-            tensor = torch.from_numpy(image).to(torch.float32).div_(255)
-        elif np.issubdtype(image.dtype, np.floating):
-            tensor = torch.from_numpy(np.ascontiguousarray(image))
-        else:
+        if image.dtype != np.uint8 and not np.issubdtype(image.dtype, np.floating):
             raise TypeError(
                 f"input: expected a uint8 or float numpy image, got dtype {image.dtype}"
             )
-        chw = tensor[None] if image.ndim == 2 else tensor.permute(2, 0, 1)
+        hwc = torch.from_numpy(np.ascontiguousarray(image))  # e.g. a flipped view: copied
+        planar = hwc[None] if image.ndim == 2 else hwc.permute(2, 0, 1)
+        # Planar in memory (the per-pixel maps then broadcast over whole channel planes), uint8
+        # converted in the same pass, in torch (both cores); never a view of the caller's array.
+        chw = planar.to(
+            torch.float32 if image.dtype == np.uint8 else planar.dtype,
+            memory_format=torch.contiguous_format,
+            copy=True,
+        )
+        if image.dtype == np.uint8:
+            chw.div_(255)
         out = super().forward(chw[None], params, **kwargs)[0]  # batched in, whatever keepdim is
-        out = out[0] if image.ndim == 2 else out.permute(1, 2, 0)
         if image.dtype == np.uint8:  # the output is ours: scaled and rounded in place
-            return out.mul_(255).round_().to(torch.uint8).numpy()
+            out = out.mul_(255).round_().to(torch.uint8)
+        out = out[0] if image.ndim == 2 else out.permute(1, 2, 0).contiguous()
         return out.numpy().astype(image.dtype, copy=False)

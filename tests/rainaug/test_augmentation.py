@@ -85,6 +85,18 @@ def test_numpy_hwc_images(dtype):
     assert kept.shape == image.shape and kept.dtype == dtype
 
 
+def test_numpy_path_equals_the_tensor_path_and_takes_flipped_views():
+    image = (np.random.default_rng(1).random((30, 40, 3)) * 255).astype(np.uint8)[:, ::-1]
+    before = image.copy()
+    aug = RCFLaneAug.from_preset("rainkitti", p=1.0)
+    params = aug.forward_parameters((1, 3, 30, 40))
+    out = aug(image, params=params)  # a negative-stride view, as a flip leaves it
+    assert out.flags.c_contiguous and np.array_equal(image, before)
+    tensor = torch.from_numpy(image.copy()).permute(2, 0, 1)[None].float() / 255
+    expected = (aug(tensor, params=params)[0].permute(1, 2, 0) * 255).round().to(torch.uint8)
+    np.testing.assert_array_equal(out, expected.numpy())
+
+
 def test_depth_guided_fog_keyword():
     aug = RCFLaneAug.from_preset("rainkitti")
     img, depth = torch.rand(2, 3, 24, 32), torch.full((2, 1, 24, 32), 30.0)
