@@ -9,7 +9,6 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from kornia.filters import get_gaussian_kernel1d
-from kornia.geometry.transform import get_rotation_matrix2d, warp_affine
 from torch import Tensor
 
 from rainaug._checks import (
@@ -283,16 +282,34 @@ def streak_kernel(
     centre = (start + lengths / 2).to(dtype)[:, None].expand(batch, 2)
     scale = (1 - lengths / 100).to(dtype)[:, None].expand(batch, 2)
     angles = batch_param(angle, "angle", batch, diagonal).flatten()
-    matrix = get_rotation_matrix2d(centre, angles - 45, scale)
-    rotated = warp_affine(
-        diagonal, matrix, (canvas, canvas), "bilinear", "zeros", align_corners=True
-    )
+    rotated = _rotated(diagonal, centre, angles - 45, scale[:, 0])
     window = (inside[:, :, None] & inside[:, None, :]).to(dtype)
     kernel = rotated[:, 0] * window  # OpenCV's output is L x L: nothing outside survives
 
     kernel = _blur_last_axis_in_window(kernel, taps, start, lengths)
     kernel = _blur_last_axis_in_window(kernel.transpose(1, 2), taps, start, lengths).transpose(1, 2)
     return kernel * window
+
+
+def _rotated(image: Tensor, centre: Tensor, degrees: Tensor, scale: Tensor) -> Tensor:
+    """OpenCV's ``warpAffine(image, getRotationMatrix2D(centre, degrees, scale))``, per sample.
+
+    ``image`` is ``(B, 1, S, S)``, ``centre`` ``(B, 2)`` (x, y); bilinear, zero border. kornia's
+    ``get_rotation_matrix2d`` + ``warp_affine`` compute the same (tested to 1e-12 in float64) but
+    spend ~1 ms a call in checks and a general 3x3 inverse: most of a kernel's time when a
+    dataloader rains one image a call. A similarity inverts in closed form: the source of output
+    pixel ``p`` is ``A (p - c) + c`` with ``A = R^T / scale``, written in ``grid_sample``'s
+    ``align_corners=False`` coordinates, which also hold for S = 1.
+    """
+    size = image.shape[-1]
+    radians = torch.deg2rad(degrees)
+    cos, sin = torch.cos(radians) / scale, torch.sin(radians) / scale
+    inverse = torch.stack([torch.stack([cos, -sin], -1), torch.stack([sin, cos], -1)], -2)
+    half = torch.full_like(centre[:, :, None], (size - 1) / 2)  # pixel of normalised 0
+    c = centre[:, :, None]
+    shift = (inverse @ (half - c) + c - half) / (size / 2)
+    grid = F.affine_grid(torch.cat([inverse, shift], -1), list(image.shape), align_corners=False)
+    return F.grid_sample(image, grid, "bilinear", "zeros", align_corners=False)
 
 
 def _host_lengths_and_widths(length: Scalar, width: Scalar, batch: int):

@@ -52,6 +52,24 @@ def test_streak_kernel_matches_opencv(length, angle, width):
     np.testing.assert_allclose(crop_window(ours.numpy(), length), ref, atol=KERNEL_ATOL)
 
 
+@pytest.mark.parametrize("size", [2, 9, 42, 99])
+def test_rotation_equals_kornias(size):
+    from kornia.geometry.transform import get_rotation_matrix2d, warp_affine
+
+    from rainaug._streaks import _rotated
+
+    g = torch.Generator().manual_seed(size)
+    image = torch.rand(4, 1, size, size, generator=g, dtype=torch.float64)
+    centre = torch.rand(4, 2, generator=g, dtype=torch.float64) * size
+    degrees = torch.rand(4, generator=g, dtype=torch.float64) * 360 - 180
+    scale = 0.5 + torch.rand(4, generator=g, dtype=torch.float64)
+    matrix = get_rotation_matrix2d(centre, degrees, scale[:, None].expand(4, 2))
+    expected = warp_affine(image, matrix, (size, size), "bilinear", "zeros", align_corners=True)
+    torch.testing.assert_close(
+        _rotated(image, centre, degrees, scale), expected, atol=1e-12, rtol=0
+    )
+
+
 def test_streak_kernel_batch_equals_single_calls():
     lengths, angles, widths = torch.tensor([5, 12, 31]), torch.tensor([-20.0, 0.0, 35.0]), [1, 3, 5]
     batch = RF.streak_kernel(lengths, angles, torch.tensor(widths), size=33)
