@@ -10,11 +10,11 @@ from torch import Tensor, nn
 import kpn
 from depth.models import MODELS
 from kpn import load_restorer
-from kpn.blocks import check_model_input
+from kpn.blocks import InputChecked, check_model_input
 from kpn.engine import load_checkpoint, load_model
 
 
-class KPNDepth(nn.Module):
+class KPNDepth(InputChecked, nn.Module):
     """Restore the rainy image, then estimate depth: ``depth_model(restorer(x))``.
 
     ``restorer=None`` is the plain depth baseline; a KPN gives KPNDepth(S) and a DLKPN
@@ -38,10 +38,6 @@ class KPNDepth(nn.Module):
         >>> model(torch.rand(1, 3, 32, 48)).shape
         torch.Size([1, 1, 32, 48])
     """
-
-    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
-    # the network); True checks on a GPU too (one host sync a call), False never.
-    validate: bool | None = None
 
     def __init__(
         self,

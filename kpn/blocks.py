@@ -161,6 +161,16 @@ def _pad(x: Tensor) -> tuple[Tensor, tuple[int, int]]:
     return pad_to_multiple(x, PAD_MULTIPLE), (x.shape[-2], x.shape[-1])
 
 
+class InputChecked:
+    """Mixed into every model: ``validate`` switches `check_model_input`'s pixel check.
+
+    None (the default) checks CPU input, where it is one pass and free next to the network;
+    True checks on a GPU too (one host sync a call); False never. NaN/inf or a 0-255 scale raise.
+    """
+
+    validate: bool | None = None
+
+
 def check_model_input(model: nn.Module, x: object, channels: int = 3) -> Tensor:
     """The input contract of every model: a float ``(B, channels, H, W)`` image, H, W >= 1.
 

@@ -188,7 +188,7 @@ def restore(
 @contextmanager
 def _evaluating(model: nn.Module):
     """Eval mode, and the model's own pixel check off (`restore` checked, or was told not to)."""
-    was_training, checks = model.training, "validate" in dir(model)
+    was_training, checks = model.training, hasattr(model, "validate")
     was_validating = getattr(model, "validate", None)
     model.eval()
     if checks:

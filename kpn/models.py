@@ -9,7 +9,7 @@ from torch import Tensor, nn
 
 from kpn import recipes
 from kpn._moved import moved_names
-from kpn.blocks import PAD_MULTIPLE, KernelLayer, _pad, check_model_input
+from kpn.blocks import PAD_MULTIPLE, InputChecked, KernelLayer, _pad, check_model_input
 from kpn.zoo import register_model
 
 MODES = ("full", "single", "adaptive")
@@ -63,7 +63,7 @@ class RainGate(nn.Module):
         return self.head(pooled).squeeze(1)
 
 
-class KPN(nn.Module):
+class KPN(InputChecked, nn.Module):
     """Single-layer kernel prediction network (EfDeRain).
 
     A U-Net of plain blocks predicts one K x K kernel per pixel and channel; the same kernels are
@@ -87,9 +87,6 @@ class KPN(nn.Module):
     """
 
     pad_multiple = PAD_MULTIPLE  # the input is padded to this inside (tiling pads alike)
-    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
-    # the network); True checks on a GPU too (one host sync a call), False never.
-    validate: bool | None = None
 
     def __init__(
         self,
@@ -128,7 +125,7 @@ class KPN(nn.Module):
         return self.layer.predictor.pooled_bottleneck(_pad(x)[0])
 
 
-class DLKPN(nn.Module):
+class DLKPN(InputChecked, nn.Module):
     """Dual-layer KPN: a degradation layer gives ``Om``, a light streak layer refines it to ``Of``.
 
     Layer 1 is a KPN whose kernels are followed by a smooth per-pixel gain and offset
@@ -170,9 +167,6 @@ class DLKPN(nn.Module):
     """
 
     pad_multiple = PAD_MULTIPLE  # the input is padded to this inside (tiling pads alike)
-    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
-    # the network); True checks on a GPU too (one host sync a call), False never.
-    validate: bool | None = None
 
     def __init__(
         self,

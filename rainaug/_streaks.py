@@ -280,9 +280,9 @@ def streak_kernel(
     inside = (pixels >= start[:, None]) & (pixels < (start + lengths)[:, None])  # (B, S)
     diagonal = torch.diag_embed(inside.to(dtype))[:, None]
     centre = (start + lengths / 2).to(dtype)[:, None].expand(batch, 2)
-    scale = (1 - lengths / 100).to(dtype)[:, None].expand(batch, 2)
+    scale = (1 - lengths / 100).to(dtype)
     angles = batch_param(angle, "angle", batch, diagonal).flatten()
-    rotated = _rotated(diagonal, centre, angles - 45, scale[:, 0])
+    rotated = _rotated(diagonal, centre, angles - 45, scale)
     window = (inside[:, :, None] & inside[:, None, :]).to(dtype)
     kernel = rotated[:, 0] * window  # OpenCV's output is L x L: nothing outside survives
 
@@ -305,8 +305,7 @@ def _rotated(image: Tensor, centre: Tensor, degrees: Tensor, scale: Tensor) -> T
     radians = torch.deg2rad(degrees)
     cos, sin = torch.cos(radians) / scale, torch.sin(radians) / scale
     inverse = torch.stack([torch.stack([cos, -sin], -1), torch.stack([sin, cos], -1)], -2)
-    half = torch.full_like(centre[:, :, None], (size - 1) / 2)  # pixel of normalised 0
-    c = centre[:, :, None]
+    half, c = (size - 1) / 2, centre[:, :, None]  # half: the pixel at normalised 0
     shift = (inverse @ (half - c) + c - half) / (size / 2)
     grid = F.affine_grid(torch.cat([inverse, shift], -1), list(image.shape), align_corners=False)
     return F.grid_sample(image, grid, "bilinear", "zeros", align_corners=False)

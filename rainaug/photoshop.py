@@ -37,7 +37,7 @@ from torch import Tensor
 
 from rainaug._checks import check_image
 from rainaug._filter2d import filter2d_reflect101
-from rainaug._streaks import _GOLDEN32, _MASK32, _hash32, _mul32
+from rainaug._streaks import _GOLDEN32, _MASK32, _compute_dtype, _hash32, _mul32
 
 __all__ = [
     "PHOTOSHOP_PRESETS",
@@ -230,7 +230,7 @@ def photoshop_rain(
     check_image(img)
     if params.batch_size != img.shape[0]:
         raise ValueError(f"params: expected batch size {img.shape[0]}, got {params.batch_size}")
-    dtype = img.dtype if img.dtype in (torch.float32, torch.float64) else torch.float32
+    dtype = _compute_dtype(img.dtype)
     x = img.to(dtype)
     rain = photoshop_streaks(params, *img.shape[-2:], device=img.device, dtype=dtype)
     output = torch.addcmul(x, rain, 1 - x).to(img.dtype)

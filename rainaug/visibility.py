@@ -51,12 +51,9 @@ def extinction(visibility: float | Tensor) -> float | Tensor:
         >>> round(math.exp(-extinction(80.0) * 80.0), 6)  # at V, 5 % of the contrast is left
         0.05
     """
-    if isinstance(visibility, Tensor):
-        if not bool((visibility > 0).all()):
-            raise ValueError("visibility: expected distances > 0 metres")
-        return -math.log(CONTRAST_THRESHOLD) / visibility
-    if not visibility > 0:
-        raise ValueError(f"visibility: expected a distance > 0 metres, got {visibility!r}")
+    positive = bool((visibility > 0).all()) if isinstance(visibility, Tensor) else visibility > 0
+    if not positive:
+        raise ValueError(f"visibility: expected distances > 0 metres, got {visibility!r}")
     return -math.log(CONTRAST_THRESHOLD) / visibility
 
 

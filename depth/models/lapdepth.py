@@ -18,7 +18,7 @@ from torch import Tensor, nn
 
 from depth.models.encoders import ResNetEncoder, norm_factory
 from depth.zoo import MODELS
-from kpn.blocks import check_model_input, pad_to_multiple
+from kpn.blocks import InputChecked, check_model_input, pad_to_multiple
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -140,7 +140,7 @@ def laplacian_pyramid(x: Tensor, levels: int = 4) -> list[Tensor]:
     return bands
 
 
-class LapDepth(nn.Module):
+class LapDepth(InputChecked, nn.Module):
     """LapDepth: a ResNet/ResNeXt encoder and the Laplacian-pyramid decoder.
 
     Args:
@@ -158,10 +158,6 @@ class LapDepth(nn.Module):
         >>> model(torch.rand(1, 3, 50, 70)).shape
         torch.Size([1, 1, 50, 70])
     """
-
-    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
-    # the network); True checks on a GPU too (one host sync a call), False never.
-    validate: bool | None = None
 
     def __init__(
         self,

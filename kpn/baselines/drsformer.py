@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from kpn import recipes
-from kpn.blocks import check_model_input
+from kpn.blocks import InputChecked, check_model_input
 from kpn.zoo import register_model
 
 TOP_K_RATIOS = (1 / 2, 2 / 3, 3 / 4, 4 / 5)
@@ -176,7 +176,7 @@ def _stage(dim: int, heads: int, blocks: int, expansion: float) -> nn.Sequential
     return nn.Sequential(*(SparseTransformerBlock(dim, heads, expansion) for _ in range(blocks)))
 
 
-class DRSformer(nn.Module):
+class DRSformer(InputChecked, nn.Module):
     """DRSformer: image -> image, predicting a residual over the rainy input.
 
     Args:
@@ -196,10 +196,6 @@ class DRSformer(nn.Module):
         >>> model(torch.rand(1, 3, 20, 30)).shape
         torch.Size([1, 3, 20, 30])
     """
-
-    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
-    # the network); True checks on a GPU too (one host sync a call), False never.
-    validate: bool | None = None
 
     def __init__(
         self,

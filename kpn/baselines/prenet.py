@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from kpn import recipes
-from kpn.blocks import channels_last_on_cpu, check_model_input
+from kpn.blocks import InputChecked, channels_last_on_cpu, check_model_input
 from kpn.engine import CheckpointError
 from kpn.zoo import register_model
 
@@ -28,7 +28,7 @@ def _conv(inputs: int, outputs: int) -> nn.Conv2d:
     return nn.Conv2d(inputs, outputs, 3, padding=1)
 
 
-class PReNet(nn.Module):
+class PReNet(InputChecked, nn.Module):
     """Progressive recurrent deraining network (and its ablations, by flags).
 
     Args:
@@ -47,10 +47,6 @@ class PReNet(nn.Module):
         >>> model(torch.rand(1, 3, 20, 30)).shape
         torch.Size([1, 3, 20, 30])
     """
-
-    # The input contract: NaN/inf or a 0-255 scale raise on CPU input (one pass, free next to
-    # the network); True checks on a GPU too (one host sync a call), False never.
-    validate: bool | None = None
 
     def __init__(
         self,
@@ -155,10 +151,6 @@ def official_keys_and_shapes(model: PReNet) -> list[tuple[str, torch.Size]]:
 
 def _variant(model: PReNet) -> str:
     return ("PReNet" if model.recurrent else "PRN") + ("_r" if model.shared_blocks else "")
-
-
-def _shape(x: object) -> object:
-    return tuple(x.shape) if isinstance(x, Tensor) else type(x).__name__
 
 
 # Ren et al.'s four variants, with their official parameter counts (168,963 / 95,107 / 94,979 /
