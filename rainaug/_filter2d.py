@@ -106,8 +106,12 @@ def scatter_drops(drops: tuple[list[Tensor], list[Tensor]], kernel: Tensor, size
     With reflect-101 borders a drop near an edge also appears mirrored in the padding; each copy
     at padded ``(i, j)`` reaches output ``(i - a, j - b)`` with weight ``kernel[a, b]``. The sums
     go onto a canvas with an ``S - 1`` margin on each side (no index leaves it), whose middle
-    ``H x W`` is the result. One sample at a time: its index list (8 bytes a drop-tap pair) stays
-    small enough to reuse freed memory. Needs both pads smaller than H and W (`scatter_is_cheaper`).
+    ``H x W`` is the result. Needs both pads smaller than H and W (`scatter_is_cheaper`).
+
+    ``scatter_add_`` gives each thread its own canvas, so the samples go as many at a time as
+    there are threads, their drop and tap lists padded to the longest with zero weights (which
+    change no sum); each thread's pairs are built by that thread, in its cache. The pairs of a
+    sample are added in the same order whatever the thread count: the sums are the same.
 
     Args:
         drops: per sample, the drops' flat positions in ``H x W`` and their values
@@ -119,22 +123,57 @@ def scatter_drops(drops: tuple[list[Tensor], list[Tensor]], kernel: Tensor, size
         - Output: ``(B, 1, H, W)``.
     """
     (height, width), canvas = size, kernel.shape[-1]
-    before, after = canvas // 2, canvas - 1 - canvas // 2
     out_height, out_width = height + 2 * (canvas - 1), width + 2 * (canvas - 1)
+    # a padded drop sits on pixel (0, 0): minus any tap shift it stays on the canvas
+    cells, values, drop_counts = _mirrored_cells(
+        drops, size, canvas, pad=(canvas - 1) * (out_width + 1)
+    )
+    shifts, taps, tap_counts = _tap_shifts(kernel, out_width)
     out = kernel.new_zeros(len(kernel), out_height * out_width)
-    for row, position, value, tap_index, tap_value in zip(
-        out, *drops, *sparse_rows(kernel.flatten(1)), strict=True
-    ):
-        rows, row_ok = _mirrored(position // width, height, before, after)
-        cols, col_ok = _mirrored(position % width, width, before, after)
-        copies = row_ok[:, None] & col_ok[None, :]  # (3, 3, N): the drop, and its mirrors
-        at = (rows[:, None] + canvas - 1) * out_width + cols[None, :] + canvas - 1
-        drop_at, drop_value = at[copies], value.expand(3, 3, -1)[copies]
-        tap_shift = (tap_index // canvas) * out_width + tap_index % canvas
-        index = (drop_at[:, None] - tap_shift[None, :]).flatten()
-        row.scatter_add_(0, index, (drop_value[:, None] * tap_value[None, :]).flatten())
+    group = max(1, torch.get_num_threads())
+    for first in range(0, len(kernel), group):
+        rows = slice(first, first + group)
+        n_drops, n_taps = max(drop_counts[rows]), max(tap_counts[rows])
+        index = cells[rows, :n_drops, None] - shifts[rows, None, :n_taps]
+        weight = values[rows, :n_drops, None] * taps[rows, None, :n_taps]
+        out[rows].scatter_add_(1, index.flatten(1), weight.flatten(1))
     out = out.view(-1, 1, out_height, out_width)
     return out[..., canvas - 1 : canvas - 1 + height, canvas - 1 : canvas - 1 + width]
+
+
+def _mirrored_cells(drops: tuple[list[Tensor], list[Tensor]], size, canvas: int, pad: int):
+    """Every sample's drops and their reflect-101 mirrors, as canvas cells: ``(B, N)``, padded.
+
+    Returns the cells (padded with ``pad``), their values (padded with 0) and the counts.
+    A drop's copies stay together, in the sample's drop order.
+    """
+    (height, width), before, after = size, canvas // 2, canvas - 1 - canvas // 2
+    out_width = width + 2 * (canvas - 1)
+    position, value = torch.cat(drops[0]), torch.cat(drops[1])
+    sample = torch.repeat_interleave(torch.tensor([len(d) for d in drops[0]]))
+    rows, row_ok = _mirrored(position // width, height, before, after)
+    cols, col_ok = _mirrored(position % width, width, before, after)
+    exists = (row_ok[:, None] & col_ok[None, :]).permute(2, 0, 1)  # (N, 3, 3): drop, mirrors
+    at = (rows[:, None] + canvas - 1) * out_width + cols[None, :] + canvas - 1
+    counts = torch.bincount(
+        sample[:, None, None].expand_as(exists)[exists], minlength=len(drops[0])
+    )
+    counts = counts.tolist()
+    cells = at.permute(2, 0, 1)[exists].split(counts)
+    values = value[:, None, None].expand_as(exists)[exists].split(counts)
+    return _padded(cells, pad), _padded(values, 0), counts
+
+
+def _tap_shifts(kernel: Tensor, out_width: int) -> tuple[Tensor, Tensor, list[int]]:
+    """Each kernel's non-zero taps: canvas offsets to subtract, weights (``(B, T)``, padded)."""
+    canvas = kernel.shape[-1]
+    tap_index, tap_value = sparse_rows(kernel.flatten(1))
+    shifts = [(i // canvas) * out_width + i % canvas for i in tap_index]
+    return _padded(shifts, 0), _padded(tap_value, 0), [len(i) for i in tap_index]
+
+
+def _padded(rows: list[Tensor] | tuple[Tensor, ...], value: float) -> Tensor:
+    return torch.nn.utils.rnn.pad_sequence(list(rows), batch_first=True, padding_value=value)
 
 
 def _mirrored(index: Tensor, size: int, before: int, after: int) -> tuple[Tensor, Tensor]:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from rainaug import _pages
 from rainaug._checks import (
     batch_param,
     check_image,
@@ -234,7 +235,7 @@ def _compose_in_cache(img, rain, td, beta, gamma, dark, airlight) -> Tensor:
     On the CPU fresh pages cost more than the passes, and a sample's maps and output are still in
     cache for the next pass; ``rain`` is overwritten.
     """
-    out = torch.empty_like(img)
+    out = _pages.empty_like(img)  # fresh 4 KiB pages cost more than this whole blend
     for i in range(len(img)):
         offset = torch.addcmul((1 - gamma[i]) * dark[i] - airlight[i], rain[i], beta[i] * gamma[i])
         keep = rain[i].mul_(-gamma[i]).add_(gamma[i]).mul_(td[i])  # gamma * td * (1 - rain)
