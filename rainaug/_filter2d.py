@@ -10,6 +10,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from rainaug import _pages
+
 
 def reflect101(index: Tensor, size: Tensor | int) -> Tensor:
     """Map any integer index into ``[0, size)`` by reflect-101 (``dcb|abcd|cba``, as OpenCV)."""
@@ -100,7 +102,14 @@ def scatter_is_cheaper(drop_counts: list[int], kernel: Tensor, size: tuple[int, 
     return pairs <= _SCATTER_PAIRS_PER_PIXEL * (height + canvas - 1) * (width + canvas - 1)
 
 
-def scatter_drops(drops: tuple[list[Tensor], list[Tensor]], kernel: Tensor, size) -> Tensor:
+# Drop-tap pairs per canvas and scatter call: the pair lists stay small, in reused memory
+# (larger fresh lists cost more in page faults than the scatter itself).
+_PAIRS_PER_CALL = 1 << 18
+
+
+def scatter_drops(
+    drops: tuple[list[Tensor], list[Tensor]], kernel: Tensor, size, *, scratch: bool = False
+) -> Tensor:
     """``filter2D`` of sparse noise given as its drops: each adds the kernel's non-zero taps.
 
     With reflect-101 borders a drop near an edge also appears mirrored in the padding; each copy
@@ -112,12 +121,15 @@ def scatter_drops(drops: tuple[list[Tensor], list[Tensor]], kernel: Tensor, size
     there are threads, their drop and tap lists padded to the longest with zero weights (which
     change no sum); each thread's pairs are built by that thread, in its cache. The pairs of a
     sample are added in the same order whatever the thread count: the sums are the same.
+    At most `_PAIRS_PER_CALL` pairs a canvas go in one call.
 
     Args:
         drops: per sample, the drops' flat positions in ``H x W`` and their values
             (`sparse_rows` of the noise; no position twice).
         kernel: ``(B, S, S)``, anchor ``S // 2``.
         size: the image size ``(H, W)``.
+        scratch: sum on this thread's scratch canvas (`rainaug._pages.scratch`), for a result
+            used up before the next call: reused memory instead of fresh pages.
 
     Shape:
         - Output: ``(B, 1, H, W)``.
@@ -129,14 +141,26 @@ def scatter_drops(drops: tuple[list[Tensor], list[Tensor]], kernel: Tensor, size
         drops, size, canvas, pad=(canvas - 1) * (out_width + 1)
     )
     shifts, taps, tap_counts = _tap_shifts(kernel, out_width)
-    out = kernel.new_zeros(len(kernel), out_height * out_width)
+    shape = (len(kernel), out_height * out_width)
+    out = (
+        _pages.scratch("canvas", shape, kernel.dtype).zero_()
+        if scratch
+        else kernel.new_zeros(shape)
+    )
     group = max(1, torch.get_num_threads())
     for first in range(0, len(kernel), group):
         rows = slice(first, first + group)
         n_drops, n_taps = max(drop_counts[rows]), max(tap_counts[rows])
-        index = cells[rows, :n_drops, None] - shifts[rows, None, :n_taps]
-        weight = values[rows, :n_drops, None] * taps[rows, None, :n_taps]
-        out[rows].scatter_add_(1, index.flatten(1), weight.flatten(1))
+        step = max(1, _PAIRS_PER_CALL // max(1, n_taps))  # drops per call
+        for start in range(0, n_drops, step):
+            drops_now = slice(start, min(start + step, n_drops))
+            cell, value = cells[rows, drops_now, None], values[rows, drops_now, None]
+            pairs = (len(cell), cell.shape[1], n_taps)
+            index = _pages.scratch("index", pairs, torch.long)
+            weight = _pages.scratch("weight", pairs, out.dtype)
+            torch.sub(cell, shifts[rows, None, :n_taps], out=index)
+            torch.mul(value, taps[rows, None, :n_taps], out=weight)
+            out[rows].scatter_add_(1, index.flatten(1), weight.flatten(1))
     out = out.view(-1, 1, out_height, out_width)
     return out[..., canvas - 1 : canvas - 1 + height, canvas - 1 : canvas - 1 + width]
 

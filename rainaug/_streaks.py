@@ -404,13 +404,21 @@ def rain_layer(noise: Tensor, kernel: Tensor, *, opacity: Tensor | None = None) 
 
 
 def sparse_rain_layer(
-    height: int, width: int, density: Tensor, seed: Tensor, kernel: Tensor, opacity: Tensor
+    height: int,
+    width: int,
+    density: Tensor,
+    seed: Tensor,
+    kernel: Tensor,
+    opacity: Tensor,
+    *,
+    scratch: bool = False,
 ) -> Tensor | None:
     """`rain_layer` of `drop_noise` straight from its drops, or None for the FFT path.
 
     On the CPU without gradients (`can_scatter`) the noise image is never built: `drop_lists`
     gives the drops `rain_layer` would read back from it (same value up to float rounding).
-    None on a GPU, under tracing, with gradients, or where the FFT is cheaper.
+    None on a GPU, under tracing, with gradients, or where the FFT is cheaper. With
+    ``scratch`` the layer lives in this thread's scratch memory (see `scatter_drops`).
     """
     if not len(seed) or not can_scatter(kernel, density, seed):
         return None
@@ -419,7 +427,8 @@ def sparse_rain_layer(
     if not scatter_is_cheaper([len(d) for d in drops], kernel, (height, width)):
         return None
     values = [torch.ones(len(d), dtype=kernel.dtype) for d in drops]
-    return _minmax(scatter_drops((drops, values), kernel, (height, width)), opacity)
+    smeared = scatter_drops((drops, values), kernel, (height, width), scratch=scratch)
+    return _minmax(smeared, opacity)
 
 
 def _with_drop_spread(kernel: Tensor) -> Tensor:

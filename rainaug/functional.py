@@ -130,7 +130,8 @@ def _rcflane(
 ):
     height, width = img.shape[-2:]
     x = img.to(_compute_dtype(img.dtype))
-    rain = streak_layers(params, height, width, device=x.device, dtype=x.dtype, bounds=bounds)
+    # the rain layer never leaves a call that returns only the output: it may use scratch memory
+    rain = _streak_layers(params, height, width, x.device, x.dtype, bounds, not return_layers)
     p = params.to(x.device, x.dtype)
     if depth is None:
         td = fog_transmission(
@@ -183,6 +184,11 @@ def streak_layers(
         >>> streak_layers(p, 32, 48).shape
         torch.Size([2, 1, 32, 48])
     """
+    return _streak_layers(params, height, width, device, dtype, bounds, scratch=False)
+
+
+def _streak_layers(params, height, width, device, dtype, bounds, scratch: bool) -> Tensor:
+    """`streak_layers`; with ``scratch`` the result may live in this thread's scratch memory."""
     device = params.angle.device if device is None else device
     dtype = params.beta.dtype if dtype is None else dtype
     density, seed = params.density.reshape(-1), params.noise_seed.reshape(-1)
@@ -195,7 +201,9 @@ def streak_layers(
     opacity = params.opacity.reshape(-1, 1).expand(-1, params.layers).reshape(-1)
     rain = None
     if bounds is None:  # static bounds are for torch.compile: one graph, the FFT path
-        rain = sparse_rain_layer(height, width, density, seed, kernel, opacity.to(kernel))
+        rain = sparse_rain_layer(
+            height, width, density, seed, kernel, opacity.to(kernel), scratch=scratch
+        )
         rain = rain if rain is None else rain.to(dtype)
     if rain is None:  # the FFT path: on a GPU, under torch.compile, for a dense draw
         max_drops = None if bounds is None else bounds.drops(height, width)
