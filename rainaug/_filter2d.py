@@ -168,23 +168,33 @@ def scatter_drops(
 def _mirrored_cells(drops: tuple[list[Tensor], list[Tensor]], size, canvas: int, pad: int):
     """Every sample's drops and their reflect-101 mirrors, as canvas cells: ``(B, N)``, padded.
 
-    Returns the cells (padded with ``pad``), their values (padded with 0) and the counts.
-    A drop's copies stay together, in the sample's drop order.
+    Returns the cells (padded with ``pad``), their values (padded with 0) and the counts; each
+    sample's drops come first, in order, then the mirrors of those near a border.
     """
     (height, width), before, after = size, canvas // 2, canvas - 1 - canvas // 2
     out_width = width + 2 * (canvas - 1)
     position, value = torch.cat(drops[0]), torch.cat(drops[1])
     sample = torch.repeat_interleave(torch.tensor([len(d) for d in drops[0]]))
-    rows, row_ok = _mirrored(position // width, height, before, after)
-    cols, col_ok = _mirrored(position % width, width, before, after)
-    exists = (row_ok[:, None] & col_ok[None, :]).permute(2, 0, 1)  # (N, 3, 3): drop, mirrors
-    at = (rows[:, None] + canvas - 1) * out_width + cols[None, :] + canvas - 1
-    counts = torch.bincount(
-        sample[:, None, None].expand_as(exists)[exists], minlength=len(drops[0])
+    row, col = position // width, position % width
+    corner = (canvas - 1 + before) * (out_width + 1)  # pixel (0, 0), padded, on the canvas
+    cells, samples, values = [row * out_width + col + corner], [sample], [value]
+    # the few drops near a border also appear mirrored: all nine (row, col) variants of those
+    near = (
+        (row <= before) | (row >= height - 1 - after) | (col <= before) | (col >= width - 1 - after)
     )
-    counts = counts.tolist()
-    cells = at.permute(2, 0, 1)[exists].split(counts)
-    values = value[:, None, None].expand_as(exists)[exists].split(counts)
+    (border,) = near.nonzero(as_tuple=True)
+    rows, row_ok = _mirrored(row[border], height, before, after)
+    cols, col_ok = _mirrored(col[border], width, before, after)
+    exists = row_ok[:, :, None] & col_ok[:, None, :]
+    exists[:, 0, 0] = False  # the drop itself is in already
+    (copy,) = exists.view(-1).nonzero(as_tuple=True)
+    at = (rows[:, :, None] + canvas - 1) * out_width + cols[:, None, :] + (canvas - 1)
+    drop = border[copy // 9]
+    cells.append(at.view(-1)[copy]), samples.append(sample[drop]), values.append(value[drop])
+    order = torch.cat(samples).sort(stable=True)  # each sample's copies together
+    counts = torch.bincount(order.values, minlength=len(drops[0])).tolist()
+    cells = torch.cat(cells)[order.indices].split(counts)
+    values = torch.cat(values)[order.indices].split(counts)
     return _padded(cells, pad), _padded(values, 0), counts
 
 
@@ -201,18 +211,19 @@ def _padded(rows: list[Tensor] | tuple[Tensor, ...], value: float) -> Tensor:
 
 
 def _mirrored(index: Tensor, size: int, before: int, after: int) -> tuple[Tensor, Tensor]:
-    """Where ``index`` lies on a reflect-101-padded axis: ``(3, N)`` positions, which exist.
+    """Where ``index`` lies on a reflect-101-padded axis: ``(N, 3)`` positions, which exist.
 
     Itself, its mirror in the pad before (``before - i``, for ``1 <= i <= before``) and in the
     pad after (for ``size - 1 - after <= i <= size - 2``).
     """
-    variants = torch.stack([index + before, before - index, before + 2 * (size - 1) - index])
+    variants = torch.stack([index + before, before - index, before + 2 * (size - 1) - index], dim=1)
     exists = torch.stack(
         [
             torch.ones_like(index, dtype=torch.bool),
             (index >= 1) & (index <= before),
             (index <= size - 2) & (index >= size - 1 - after),
-        ]
+        ],
+        dim=1,
     )
     return variants, exists
 
