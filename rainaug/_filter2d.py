@@ -120,8 +120,9 @@ def scatter_drops(
     ``scatter_add_`` gives each thread its own canvas, so the samples go as many at a time as
     there are threads, their drop and tap lists padded to the longest with zero weights (which
     change no sum); each thread's pairs are built by that thread, in its cache. The pairs of a
-    sample are added in the same order whatever the thread count: the sums are the same.
-    At most `_PAIRS_PER_CALL` pairs a canvas go in one call.
+    sample are added in the same order whatever the thread count: the sums are the same (a lone
+    sample is split in two halves, summed apart, then added). At most `_PAIRS_PER_CALL` pairs a
+    canvas go in one call.
 
     Args:
         drops: per sample, the drops' flat positions in ``H x W`` and their values
@@ -134,6 +135,10 @@ def scatter_drops(
     Shape:
         - Output: ``(B, 1, H, W)``.
     """
+    if len(kernel) == 1 and len(drops[0][0]) > 1:  # a lone sample: two halves, two threads
+        halves = tuple([*d[0].tensor_split(2)] for d in drops)
+        both = scatter_drops(halves, kernel.expand(2, -1, -1), size, scratch=scratch)
+        return both[:1].add_(both[1:])
     (height, width), canvas = size, kernel.shape[-1]
     out_height, out_width = height + 2 * (canvas - 1), width + 2 * (canvas - 1)
     # a padded drop sits on pixel (0, 0): minus any tap shift it stays on the canvas
@@ -142,27 +147,43 @@ def scatter_drops(
     )
     shifts, taps, tap_counts = _tap_shifts(kernel, out_width)
     shape = (len(kernel), out_height * out_width)
+    # the cells are computed in int32 where they fit, then widened: int64 arithmetic with
+    # broadcasting is 3x slower here than int32 and a copy together
+    narrow = torch.int32 if shape[1] < 2**31 else torch.long
+    cells, shifts = cells.to(narrow), shifts.to(narrow)
     out = (
         _pages.scratch("canvas", shape, kernel.dtype).zero_()
         if scratch
         else kernel.new_zeros(shape)
     )
-    group = max(1, torch.get_num_threads())
-    for first in range(0, len(kernel), group):
-        rows = slice(first, first + group)
-        n_drops, n_taps = max(drop_counts[rows]), max(tap_counts[rows])
+    for rows in _groups([d * t for d, t in zip(drop_counts, tap_counts, strict=True)]):
+        n_drops, n_taps = max(drop_counts[r] for r in rows), max(tap_counts[r] for r in rows)
         step = max(1, _PAIRS_PER_CALL // max(1, n_taps))  # drops per call
+        canvases = out[rows[0] : rows[-1] + 1 : max(1, rows[-1] - rows[0])]  # a view
+        cells_, values_ = cells[rows, :n_drops, None], values[rows, :n_drops, None]
+        shift, tap = shifts[rows, None, :n_taps], taps[rows, None, :n_taps]
         for start in range(0, n_drops, step):
-            drops_now = slice(start, min(start + step, n_drops))
-            cell, value = cells[rows, drops_now, None], values[rows, drops_now, None]
-            pairs = (len(cell), cell.shape[1], n_taps)
+            cell, value = cells_[:, start : start + step], values_[:, start : start + step]
+            pairs = (len(rows), cell.shape[1], n_taps)
             index = _pages.scratch("index", pairs, torch.long)
             weight = _pages.scratch("weight", pairs, out.dtype)
-            torch.sub(cell, shifts[rows, None, :n_taps], out=index)
-            torch.mul(value, taps[rows, None, :n_taps], out=weight)
-            out[rows].scatter_add_(1, index.flatten(1), weight.flatten(1))
+            narrow_index = _pages.scratch("narrow index", pairs, narrow)
+            index.copy_(torch.sub(cell, shift, out=narrow_index))
+            torch.mul(value, tap, out=weight)
+            canvases.scatter_add_(1, index.flatten(1), weight.flatten(1))
     out = out.view(-1, 1, out_height, out_width)
     return out[..., canvas - 1 : canvas - 1 + height, canvas - 1 : canvas - 1 + width]
+
+
+def _groups(pairs: list[int]) -> list[list[int]]:
+    """Samples to scatter together, one a thread, alike in size (padding is idle time).
+
+    Pairs of rows (any two rows of a canvas are a strided view) or single rows, in order.
+    """
+    if torch.get_num_threads() < 2 or len(pairs) < 2:
+        return [[row] for row in range(len(pairs))]
+    by_size = sorted(range(len(pairs)), key=pairs.__getitem__)
+    return [sorted(by_size[i : i + 2]) for i in range(0, len(by_size), 2)]
 
 
 def _mirrored_cells(drops: tuple[list[Tensor], list[Tensor]], size, canvas: int, pad: int):
