@@ -93,3 +93,29 @@ def test_drop_lists_are_the_noise_drops_and_rain_from_them_is_the_rain_layer():
     torch.testing.assert_close(direct, via_noise, atol=1e-6, rtol=0)
     # 30 % drops with 15-px streaks: the FFT is cheaper, the caller falls back to the noise
     assert sparse_rain_layer(60, 90, density[2:], seeds[2:], kernel[2:], opacity[2:]) is None
+
+
+@pytest.mark.parametrize("batch", [1, 2, 5])
+def test_scatter_is_the_same_on_any_thread_count(batch):
+    """Samples are grouped by size a thread each (a lone one split in two): sums unchanged."""
+    noise, kernels = sparse_noise(batch, 40, 57, 0.03, seed=batch), line_kernels(batch, 9)
+    expected = opencv_filter2d(noise, kernels)
+    threads = torch.get_num_threads()
+    try:
+        results = []
+        for n in (1, 2, 3):
+            torch.set_num_threads(n)
+            results.append(filter2d_reflect101(noise, kernels))
+    finally:
+        torch.set_num_threads(threads)
+    np.testing.assert_allclose(results[0].numpy(), expected, atol=1e-12)
+    assert all(torch.equal(results[0], r) for r in results[1:])
+
+
+def test_rain_on_scratch_memory_equals_fresh_memory():
+    density, seeds = torch.tensor([0.004, 0.01, 0.002]), torch.tensor([1, 2, 3])
+    kernel = RF.streak_kernel(torch.tensor([9, 21, 15]), torch.tensor([0.0, 25.0, -40.0]), 3)
+    opacity = torch.ones(3)
+    fresh = sparse_rain_layer(60, 90, density, seeds, kernel, opacity)
+    on_scratch = sparse_rain_layer(60, 90, density, seeds, kernel, opacity, scratch=True)
+    assert torch.equal(fresh, on_scratch)

@@ -1,0 +1,65 @@
+"""CPU memory helpers: huge-page outputs and per-thread scratch."""
+
+import pickle
+import threading
+
+import pytest
+import torch
+
+from rainaug import _pages
+
+
+def test_large_outputs_are_ordinary_tensors_on_aligned_pages():
+    x = torch.rand(3, 5, 7)
+    out = _pages.empty(tuple(x.shape), x.dtype, at_least=0)
+    assert out.shape == x.shape and out.dtype == x.dtype and out.is_contiguous()
+    if _pages._HUGE_PAGES:
+        assert out.data_ptr() % _pages._HUGE_PAGE == 0  # whole 2 MiB blocks: huge pages
+    out.copy_(x)
+    assert torch.equal(out, x)
+    assert torch.equal(pickle.loads(pickle.dumps(out)), x)
+    shared = out.clone()
+    out.share_memory_()  # as a DataLoader worker sends it
+    assert out.is_shared() and torch.equal(out, shared)
+
+
+def test_small_or_unusual_tensors_take_torch_empty():
+    assert _pages.empty((2, 3), torch.float32).shape == (2, 3)  # under the threshold
+    for x in (torch.rand(2, 3, 4, 5).to(memory_format=torch.channels_last), torch.rand(3, 4).t()):
+        out = _pages.empty_like(x)
+        assert out.shape == x.shape and out.stride() == x.stride()
+
+
+def test_scratch_is_reused_per_slot_and_per_thread():
+    a = _pages.scratch("test a", (4, 5), torch.float32)
+    assert _pages.scratch("test a", (2, 3), torch.float32).data_ptr() == a.data_ptr()
+    assert _pages.scratch("test a", (5, 5), torch.int64).data_ptr() != a.data_ptr()  # grown
+    b = _pages.scratch("test b", (4, 5), torch.float32)
+    assert b.data_ptr() != _pages.scratch("test a", (4, 5), torch.float32).data_ptr()
+    other = []
+    thread = threading.Thread(
+        target=lambda: other.append(_pages.scratch("test b", (4, 5), torch.float32).data_ptr())
+    )
+    thread.start(), thread.join()
+    assert other[0] != b.data_ptr()
+
+
+def test_huge_scratch_is_not_kept(monkeypatch):
+    monkeypatch.setattr(_pages, "_SCRATCH_KEPT_UP_TO", 1024)
+    first = _pages.scratch("test big", (512,), torch.float32)
+    assert _pages.scratch("test big", (512,), torch.float32).data_ptr() != first.data_ptr()
+
+
+@pytest.mark.parametrize("validate", [None, True])
+def test_uint8_numpy_images_are_not_range_checked_but_still_correct(validate):
+    import numpy as np
+
+    from rainaug import RCFLaneAug
+
+    aug = RCFLaneAug.from_preset("light", validate=validate)
+    image = np.random.default_rng(0).integers(0, 256, (24, 40, 3), dtype=np.uint8)
+    out = aug(image)
+    again = aug(torch.from_numpy(image).permute(2, 0, 1)[None] / 255, params=aug._params)
+    assert out.dtype == np.uint8 and out.shape == image.shape and out.flags.c_contiguous
+    expected = (again[0].permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
+    assert np.array_equal(out, expected)
