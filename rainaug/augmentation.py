@@ -127,7 +127,8 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         validate: raise on input that is not finite or not on a [0, 1] scale (a 0-255
             image); overshoot up to 0.5 is clamped, as kornia's intensity augmentations clamp.
             None (default): checked on CPU input, not on accelerators, where reading the pixel
-            values would make the host wait for the device on every call.
+            values would make the host wait for the device on every call. uint8 numpy images
+            are never checked: they cannot be off the scale.
 
     Shape:
         - Input: ``(B, C, H, W)`` or ``(C, H, W)``, C = 1 or 3, values in [0, 1].

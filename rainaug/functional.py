@@ -78,6 +78,10 @@ def rcflane(
     is checked: by default on the CPU (cheap there), on an accelerator only with
     ``validate=True`` (one sync).
 
+    On the CPU, without gradients, an output of 32 MB or more (eight KITTI frames) is placed on
+    transparent huge pages, which are several times cheaper to fault in: an ordinary tensor,
+    except that its storage cannot grow (``resize_`` to more elements raises).
+
     Args:
         img: clean images in [0, 1].
         params: per-sample parameters (see `sample_params`); keep them on the CPU.
@@ -241,12 +245,15 @@ def _compose_in_cache(img, rain, td, beta, gamma, dark, airlight) -> Tensor:
     """`_compose_fused` on the CPU: the same maps, one sample at a time, in our own buffers.
 
     On the CPU fresh pages cost more than the passes, and a sample's maps and output are still in
-    cache for the next pass; ``rain`` is overwritten.
+    cache for the next pass; ``rain`` is overwritten. Each map takes two passes (its scalars are
+    read on the host: this is the CPU path).
     """
     out = _pages.empty_like(img)  # fresh 4 KiB pages cost more than this whole blend
     for i in range(len(img)):
-        offset = torch.addcmul((1 - gamma[i]) * dark[i] - airlight[i], rain[i], beta[i] * gamma[i])
-        keep = rain[i].mul_(-gamma[i]).add_(gamma[i]).mul_(td[i])  # gamma * td * (1 - rain)
-        offset.mul_(td[i]).add_(airlight[i])
+        b, g = beta[i].item(), gamma[i].item()
+        # offset = A + td * ((1 - g) * dark - A + b * g * rain)
+        offset = torch.add((1 - gamma[i]) * dark[i] - airlight[i], rain[i], alpha=b * g)
+        offset = torch.addcmul(airlight[i], td[i], offset, out=offset)
+        keep = torch.add(gamma[i], rain[i], alpha=-g, out=rain[i]).mul_(td[i])  # g * td * (1 - R)
         torch.addcmul(offset, img[i], keep, out=out[i]).clamp_(0, 1)
     return out
