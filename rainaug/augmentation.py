@@ -10,6 +10,7 @@ from kornia.augmentation import IntensityAugmentationBase2D
 from kornia.augmentation.random_generator import RandomGeneratorBase
 from torch import Tensor
 
+from rainaug import _pages
 from rainaug import functional as RF
 from rainaug.params import (
     MIXTURES,
@@ -331,7 +332,8 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         planar = image[None] if image.ndim == 2 else image.transpose(2, 0, 1)
         chw = torch.from_numpy(np.array(planar, order="C"))  # a copy: never the caller's array
         if image.dtype == np.uint8:  # a uint8 image is on the [0, 1] scale: nothing to check
-            chw = chw.to(torch.float32).div_(255)
+            # in this thread's scratch memory: only the uint8 result leaves this call
+            chw = _pages.scratch("numpy image", chw.shape, torch.float32).copy_(chw).div_(255)
             kwargs.setdefault("validate", False)
         out = super().forward(chw[None], params, **kwargs)[0]  # batched in, whatever keepdim is
         if image.dtype == np.uint8:  # ours: scaled and rounded in place

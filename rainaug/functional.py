@@ -252,7 +252,8 @@ def _compose_in_cache(img, rain, td, beta, gamma, dark, airlight) -> Tensor:
     for i in range(len(img)):
         b, g = beta[i].item(), gamma[i].item()
         # offset = A + td * ((1 - g) * dark - A + b * g * rain)
-        offset = torch.add((1 - gamma[i]) * dark[i] - airlight[i], rain[i], alpha=b * g)
+        offset = _pages.scratch("blend offset", rain[i].shape, rain.dtype)
+        torch.add((1 - gamma[i]) * dark[i] - airlight[i], rain[i], alpha=b * g, out=offset)
         offset = torch.addcmul(airlight[i], td[i], offset, out=offset)
         keep = torch.add(gamma[i], rain[i], alpha=-g, out=rain[i]).mul_(td[i])  # g * td * (1 - R)
         torch.addcmul(offset, img[i], keep, out=out[i]).clamp_(0, 1)
