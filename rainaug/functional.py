@@ -137,19 +137,23 @@ def _rcflane(
     # the rain layer never leaves a call that returns only the output: it may use scratch memory
     rain = _streak_layers(params, height, width, x.device, x.dtype, bounds, not return_layers)
     p = params.to(x.device, x.dtype)
-    if depth is None:
-        td = fog_transmission(
-            height, width, p.fog_lambda, p.fog_center, device=x.device, dtype=x.dtype
-        )
+    if depth is None:  # central fog, computed sample by sample where the blend goes so
+
+        def fog(rows: slice) -> Tensor:
+            lam, centre = p.fog_lambda[rows], p.fog_center[rows]
+            return fog_transmission(height, width, lam, centre, device=x.device, dtype=x.dtype)
+
     else:
-        td = _depth_transmission(depth, p.fog_lambda, x)
+        fog = _depth_transmission(depth, p.fog_lambda, x).__getitem__
     if return_layers:
+        td = fog(slice(None))
         o1 = add_rain(x, rain, p.beta)
         o2 = darken(o1, p.gamma, p.dark)
         output = _haze(o2, td, p.fog_A).clamp(0, 1)
         layers = {"rain": rain, "o1": o1, "o2": o2, "transmission": td, "output": output}
         return {k: v.to(img.dtype) for k, v in layers.items()}
-    return _compose_fused(x, rain, td, p).to(img.dtype)
+    fog_needs_grad = depth is not None and depth.requires_grad
+    return _compose_fused(x, rain, fog, p, fog_needs_grad).to(img.dtype)
 
 
 def streak_layers(
@@ -221,40 +225,44 @@ def _streak_layers(params, height, width, device, dtype, bounds, scratch: bool) 
     return 1 - (1 - rain).prod(dim=1, keepdim=True)
 
 
-def _compose_fused(img: Tensor, rain: Tensor, td: Tensor, p: RCFLaneParams) -> Tensor:
+def _compose_fused(img: Tensor, rain: Tensor, fog, p: RCFLaneParams, fog_needs_grad: bool):
     """Eqs. 1-3 in one pass over the image, clamped to [0, 1].
 
     They are affine in the image, ``out = img * keep + offset``, with single-channel ``keep`` and
-    ``offset`` maps: the C-channel batch is traversed once instead of three times.
+    ``offset`` maps: the C-channel batch is traversed once instead of three times. ``fog(rows)``
+    gives the transmission of those samples.
     """
     batch = img.shape[0]
     beta, gamma, dark, airlight = (
         batch_param(v, name, batch, img)
         for v, name in ((p.beta, "beta"), (p.gamma, "gamma"), (p.dark, "dark"), (p.fog_A, "fog_A"))
     )
-    needs_grad = any(t.requires_grad for t in (img, rain, td, beta, gamma, dark, airlight))
+    tracked = (img, rain, beta, gamma, dark, airlight, p.fog_lambda, p.fog_center)
+    needs_grad = fog_needs_grad or any(t.requires_grad for t in tracked)
     if img.device.type == "cpu" and not needs_grad and not torch.compiler.is_compiling():
-        return _compose_in_cache(img, rain, td, beta, gamma, dark, airlight)
+        return _compose_in_cache(img, rain, fog, beta, gamma, dark, airlight)
+    td = fog(slice(None))
     kept = td * gamma  # daylight kept through the fog
     rained = kept * rain
     offset = torch.addcmul(airlight + td * ((1 - gamma) * dark - airlight), rained, beta)
     return torch.addcmul(offset, img, kept - rained).clamp_(0, 1)
 
 
-def _compose_in_cache(img, rain, td, beta, gamma, dark, airlight) -> Tensor:
+def _compose_in_cache(img, rain, fog, beta, gamma, dark, airlight) -> Tensor:
     """`_compose_fused` on the CPU: the same maps, one sample at a time, in our own buffers.
 
-    On the CPU fresh pages cost more than the passes, and a sample's maps and output are still in
-    cache for the next pass; ``rain`` is overwritten. Each map takes two passes (its scalars are
-    read on the host: this is the CPU path).
+    On the CPU fresh pages cost more than the passes, and a sample's fog and maps are still in
+    cache when the output is written; ``rain`` is overwritten. Each map takes two passes (its
+    scalars are read on the host: this is the CPU path).
     """
     out = _pages.empty_like(img)  # fresh 4 KiB pages cost more than this whole blend
     for i in range(len(img)):
         b, g = beta[i].item(), gamma[i].item()
+        td = fog(slice(i, i + 1))[0]
         # offset = A + td * ((1 - g) * dark - A + b * g * rain)
         offset = _pages.scratch("blend offset", rain[i].shape, rain.dtype)
         torch.add((1 - gamma[i]) * dark[i] - airlight[i], rain[i], alpha=b * g, out=offset)
-        offset = torch.addcmul(airlight[i], td[i], offset, out=offset)
-        keep = torch.add(gamma[i], rain[i], alpha=-g, out=rain[i]).mul_(td[i])  # g * td * (1 - R)
+        offset = torch.addcmul(airlight[i], td, offset, out=offset)
+        keep = torch.add(gamma[i], rain[i], alpha=-g, out=rain[i]).mul_(td)  # g * td * (1 - R)
         torch.addcmul(offset, img[i], keep, out=out[i]).clamp_(0, 1)
     return out

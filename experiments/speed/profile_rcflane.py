@@ -5,7 +5,8 @@
 Wraps the pipeline's stages (the functions below) with timers and minor-fault counters, then
 rains the benchmark's batch (8 random 1238x374 RGB images, preset rainkitti): one batched call,
 or with ``--numpy`` the eight uint8 images one call each, as a DataLoader worker does. Stages
-nest (the rain layer holds the scatter), so the column does not add up to the total. With
+nest (the rain layer holds the scatter; since 2026-12-21 the blend computes each sample's fog),
+so the column does not add up to the total. With
 ``PYTHONPATH=<a checkout>`` it profiles that version (stages it lacks read 0).
 """
 
@@ -35,8 +36,8 @@ STAGES = [
     (streaks, "scatter_drops", "  drop-tap pairs scattered"),
     (streaks, "_minmax", "  min-max normalisation"),
     (functional, "sparse_rain_layer", "rain layer R, in all"),
-    (functional, "fog_transmission", "central fog td"),
     (functional, "_compose_in_cache", "Eqs. 1-3 blend + clamp"),
+    (functional, "fog_transmission", "  central fog td"),
     (functional, "rcflane", "rcflane, in all"),
 ]
 
