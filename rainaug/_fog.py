@@ -79,6 +79,7 @@ def fog_transmission(
     *,
     device: torch.device | str | None = None,
     dtype: torch.dtype | None = None,
+    out: Tensor | None = None,
 ) -> Tensor:
     """Central-fog transmission ``td = exp(-lam * d)``, ``d = -coeff * |x - center|_2 + S``.
 
@@ -95,6 +96,7 @@ def fog_transmission(
         scale: the fog scale S.
         device: output device (default: that of ``lam``/``center`` tensors).
         dtype: output dtype (default: that of ``lam``, else float32).
+        out: a ``(B, 1, H, W)`` tensor to write into, as torch's ``out=`` (no gradients).
 
     Returns:
         Transmission in (0, inf); in (0, 1] wherever ``d >= 0``.
@@ -120,9 +122,9 @@ def fog_transmission(
     s = math.sqrt(max(height, width)) if scale is None else scale
     rows = torch.arange(height, device=like.device, dtype=dtype).view(1, 1, -1, 1)
     cols = torch.arange(width, device=like.device, dtype=dtype).view(1, 1, 1, -1)
-    distance = ((rows - row) ** 2 + (cols - col) ** 2).sqrt_()
+    distance = torch.add((rows - row) ** 2, (cols - col) ** 2, out=out).sqrt_()
     # exp(-lam * (s - coeff * distance)) in place (fresh pages cost more than the passes)
-    if lam_.requires_grad:
+    if lam_.requires_grad and out is None:
         return torch.addcmul(-lam_ * s, distance, lam_ * coeff).exp_()
     return distance.mul_(lam_ * coeff).sub_(lam_ * s).exp_()
 

@@ -139,12 +139,18 @@ def _rcflane(
     p = params.to(x.device, x.dtype)
     if depth is None:  # central fog, computed sample by sample where the blend goes so
 
-        def fog(rows: slice) -> Tensor:
+        def fog(rows: slice, out: Tensor | None = None) -> Tensor:
             lam, centre = p.fog_lambda[rows], p.fog_center[rows]
-            return fog_transmission(height, width, lam, centre, device=x.device, dtype=x.dtype)
+            return fog_transmission(
+                height, width, lam, centre, device=x.device, dtype=x.dtype, out=out
+            )
 
     else:
-        fog = _depth_transmission(depth, p.fog_lambda, x).__getitem__
+        depth_td = _depth_transmission(depth, p.fog_lambda, x)
+
+        def fog(rows: slice, out: Tensor | None = None) -> Tensor:
+            return depth_td[rows]
+
     if return_layers:
         td = fog(slice(None))
         o1 = add_rain(x, rain, p.beta)
@@ -258,7 +264,7 @@ def _compose_in_cache(img, rain, fog, beta, gamma, dark, airlight) -> Tensor:
     out = _pages.empty_like(img)  # fresh 4 KiB pages cost more than this whole blend
     for i in range(len(img)):
         b, g = beta[i].item(), gamma[i].item()
-        td = fog(slice(i, i + 1))[0]
+        td = fog(slice(i, i + 1), _pages.scratch("blend fog", (1, *rain.shape[1:]), rain.dtype))[0]
         # offset = A + td * ((1 - g) * dark - A + b * g * rain)
         offset = _pages.scratch("blend offset", rain[i].shape, rain.dtype)
         torch.add((1 - gamma[i]) * dark[i] - airlight[i], rain[i], alpha=b * g, out=offset)

@@ -383,3 +383,11 @@ def test_params_records_roundtrip():
     back = RCFLaneParams.from_records(params.records())
     for name, value in params.to_dict().items():
         torch.testing.assert_close(getattr(back, name), value)
+
+
+def test_fog_transmission_writes_into_out():
+    lam, centre = torch.tensor([0.02, 0.05]), torch.tensor([[3.0, 4.0], [1.0, 6.0]])
+    expected = RF.fog_transmission(7, 9, lam, centre)
+    buffer = torch.empty(2, 1, 7, 9)
+    assert RF.fog_transmission(7, 9, lam, centre, out=buffer) is buffer
+    assert torch.equal(buffer, expected)
