@@ -117,12 +117,12 @@ def scatter_drops(
     go onto a canvas with an ``S - 1`` margin on each side (no index leaves it), whose middle
     ``H x W`` is the result. Needs both pads smaller than H and W (`scatter_is_cheaper`).
 
-    ``scatter_add_`` gives each thread its own canvas, so the samples go as many at a time as
-    there are threads, their drop and tap lists padded to the longest with zero weights (which
-    change no sum); each thread's pairs are built by that thread, in its cache. The pairs of a
-    sample are added in the same order whatever the thread count: the sums are the same (a lone
-    sample is split in two halves, summed apart, then added). At most `_PAIRS_PER_CALL` pairs a
-    canvas go in one call.
+    ``scatter_add_`` gives each canvas row its own thread, so on two or more threads the samples
+    go two at a time, alike in size (`_groups`), their drop and tap lists padded to the longer
+    with zero weights (which change no sum); each thread builds its own pairs, in its cache. A
+    sample's pairs are added in the same order whatever the thread count, so the sums are the
+    same on any machine (a lone sample is split in two halves, summed apart, then added). At
+    most `_PAIRS_PER_CALL` pairs a canvas go in one call.
 
     Args:
         drops: per sample, the drops' flat positions in ``H x W`` and their values

@@ -134,10 +134,13 @@ def _rcflane(
 ):
     height, width = img.shape[-2:]
     x = img.to(_compute_dtype(img.dtype))
-    # the rain layer never leaves a call that returns only the output: it may use scratch memory
-    rain = _streak_layers(params, height, width, x.device, x.dtype, bounds, not return_layers)
+    # The rain layer may live in scratch memory where it never leaves the call and autograd
+    # cannot keep it for a backward pass (a later call would overwrite it).
+    tracked = [img, depth, *params.to_dict().values()]
+    scratch = not return_layers and not any(t is not None and t.requires_grad for t in tracked)
+    rain = _streak_layers(params, height, width, x.device, x.dtype, bounds, scratch)
     p = params.to(x.device, x.dtype)
-    if depth is None:  # central fog, computed sample by sample where the blend goes so
+    if depth is None:  # central fog: the CPU blend computes it sample by sample, where it goes
 
         def fog(rows: slice, out: Tensor | None = None) -> Tensor:
             lam, centre = p.fog_lambda[rows], p.fog_center[rows]

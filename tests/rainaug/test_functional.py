@@ -391,3 +391,16 @@ def test_fog_transmission_writes_into_out():
     buffer = torch.empty(2, 1, 7, 9)
     assert RF.fog_transmission(7, 9, lam, centre, out=buffer) is buffer
     assert torch.equal(buffer, expected)
+
+
+def test_a_second_call_before_backward_keeps_the_first_graph():
+    """The rain layer may live in reused scratch memory only where autograd keeps nothing."""
+    img = torch.rand(2, 3, 24, 40)
+    fields = sample_params(2, 24, 40, generator=torch.Generator().manual_seed(1)).to_dict()
+    fields["gamma"] = fields["gamma"].clone().requires_grad_()
+    params = RCFLaneParams(**fields)
+    first = RF.rcflane(img, params)
+    RF.rcflane(img, params)  # a second call in the same thread, before the first backward
+    (gamma_grad,) = torch.autograd.grad(first.sum(), fields["gamma"])
+    (expected,) = torch.autograd.grad(RF.rcflane(img, params).sum(), fields["gamma"])
+    torch.testing.assert_close(gamma_grad, expected)
