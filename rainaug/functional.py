@@ -261,17 +261,18 @@ def _compose_in_cache(img, rain, fog, beta, gamma, dark, airlight) -> Tensor:
     """`_compose_fused` on the CPU: the same maps, one sample at a time, in our own buffers.
 
     On the CPU fresh pages cost more than the passes, and a sample's fog and maps are still in
-    cache when the output is written; ``rain`` is overwritten. Each map takes two passes (its
-    scalars are read on the host: this is the CPU path).
+    cache when the output is written; ``rain`` is overwritten. Each map takes two passes, and no
+    value is read on the host: a CPU run counts the host syncs a GPU run would have.
     """
     out = _pages.empty_like(img)  # fresh 4 KiB pages cost more than this whole blend
     for i in range(len(img)):
-        b, g = beta[i].item(), gamma[i].item()
         td = fog(slice(i, i + 1), _pages.scratch("blend fog", (1, *rain.shape[1:]), rain.dtype))[0]
         # offset = A + td * ((1 - g) * dark - A + b * g * rain)
         offset = _pages.scratch("blend offset", rain[i].shape, rain.dtype)
-        torch.add((1 - gamma[i]) * dark[i] - airlight[i], rain[i], alpha=b * g, out=offset)
-        offset = torch.addcmul(airlight[i], td, offset, out=offset)
-        keep = torch.add(gamma[i], rain[i], alpha=-g, out=rain[i]).mul_(td)  # g * td * (1 - R)
-        torch.addcmul(offset, img[i], keep, out=out[i]).clamp_(0, 1)
+        c0, bg = (1 - gamma[i]) * dark[i] - airlight[i], beta[i] * gamma[i]
+        offset = torch.addcmul(
+            airlight[i], td, torch.addcmul(c0, rain[i], bg, out=offset), out=offset
+        )
+        keep = torch.addcmul(gamma[i], rain[i], gamma[i], value=-1, out=rain[i]).mul_(td)
+        torch.addcmul(offset, img[i], keep, out=out[i]).clamp_(0, 1)  # keep = g * td * (1 - R)
     return out
