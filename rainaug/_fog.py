@@ -120,6 +120,8 @@ def fog_transmission(
     lam_ = batch_param(lam, "lam", batch, like)
     row, col = _fog_center(center, height, width, batch, like)
     s = math.sqrt(max(height, width)) if scale is None else scale
+    if out is not None and tuple(out.shape) != (batch, 1, height, width):
+        raise ValueError(f"out: expected shape {(batch, 1, height, width)}, got {tuple(out.shape)}")
     rows = torch.arange(height, device=like.device, dtype=dtype).view(1, 1, -1, 1)
     cols = torch.arange(width, device=like.device, dtype=dtype).view(1, 1, 1, -1)
     distance = torch.add((rows - row) ** 2, (cols - col) ** 2, out=out).sqrt_()

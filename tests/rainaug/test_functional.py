@@ -391,6 +391,8 @@ def test_fog_transmission_writes_into_out():
     buffer = torch.empty(2, 1, 7, 9)
     assert RF.fog_transmission(7, 9, lam, centre, out=buffer) is buffer
     assert torch.equal(buffer, expected)
+    with pytest.raises(ValueError, match=r"out: expected shape \(2, 1, 7, 9\)"):
+        RF.fog_transmission(7, 9, lam, centre, out=torch.empty(2, 1, 9, 7))
 
 
 def test_a_second_call_before_backward_keeps_the_first_graph():
