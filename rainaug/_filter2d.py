@@ -77,7 +77,7 @@ def filter2d_reflect101(x: Tensor, kernel: Tensor) -> Tensor:
     a device sync), and skips the zeros, so anything that needs a gradient (which also flows to its
     zeros) takes the FFT path.
     """
-    if not len(x) or not can_scatter(x, kernel):
+    if not len(x) or not reads_on_host(x, kernel):
         return filter2d_fft(x, kernel)
     drops = sparse_rows(x.flatten(1))
     if not scatter_is_cheaper([len(d) for d in drops[0]], kernel, x.shape[-2:]):
@@ -85,8 +85,12 @@ def filter2d_reflect101(x: Tensor, kernel: Tensor) -> Tensor:
     return scatter_drops(drops, kernel, x.shape[-2:])
 
 
-def can_scatter(*tensors: Tensor) -> bool:
-    """CPU tensors outside tracing, none needing a gradient: the drop lists are free to read."""
+def reads_on_host(*tensors: Tensor) -> bool:
+    """CPU tensors outside tracing, none needing a gradient: their values are free to read.
+
+    What the CPU-only paths need (the drop scatter, the blend's scalars read on the host); the
+    host-sync tests turn it off to follow the path an accelerator takes.
+    """
     if torch.compiler.is_compiling():
         return False
     return all(t.device.type == "cpu" and not t.requires_grad for t in tensors)

@@ -20,8 +20,8 @@ from rainaug._checks import (
     integer_param,
 )
 from rainaug._filter2d import (
-    can_scatter,
     filter2d_reflect101,
+    reads_on_host,
     reflect101,
     scatter_drops,
     scatter_is_cheaper,
@@ -415,12 +415,12 @@ def sparse_rain_layer(
 ) -> Tensor | None:
     """`rain_layer` of `drop_noise` straight from its drops, or None for the FFT path.
 
-    On the CPU without gradients (`can_scatter`) the noise image is never built: `drop_lists`
+    On the CPU without gradients (`reads_on_host`) the noise image is never built: `drop_lists`
     gives the drops `rain_layer` would read back from it (same value up to float rounding).
     None on a GPU, under tracing, with gradients, or where the FFT is cheaper. With
     ``scratch`` the layer lives in this thread's scratch memory (see `scatter_drops`).
     """
-    if not len(seed) or not can_scatter(kernel, density, seed):
+    if not len(seed) or not reads_on_host(kernel, density, seed):
         return None
     kernel = _with_drop_spread(kernel).expand(len(seed), -1, -1)
     drops = drop_lists(height, width, density, seed)

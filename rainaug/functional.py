@@ -24,6 +24,7 @@ from rainaug._checks import (
     check_unit_range,
     should_validate,
 )
+from rainaug._filter2d import reads_on_host
 from rainaug._fog import (
     _depth_transmission,
     _haze,
@@ -247,8 +248,7 @@ def _compose_fused(img: Tensor, rain: Tensor, fog, p: RCFLaneParams, fog_needs_g
         for v, name in ((p.beta, "beta"), (p.gamma, "gamma"), (p.dark, "dark"), (p.fog_A, "fog_A"))
     )
     tracked = (img, rain, beta, gamma, dark, airlight, p.fog_lambda, p.fog_center)
-    needs_grad = fog_needs_grad or any(t.requires_grad for t in tracked)
-    if img.device.type == "cpu" and not needs_grad and not torch.compiler.is_compiling():
+    if not fog_needs_grad and reads_on_host(*tracked):
         return _compose_in_cache(img, rain, fog, beta, gamma, dark, airlight)
     td = fog(slice(None))
     kept = td * gamma  # daylight kept through the fog
@@ -261,18 +261,16 @@ def _compose_in_cache(img, rain, fog, beta, gamma, dark, airlight) -> Tensor:
     """`_compose_fused` on the CPU: the same maps, one sample at a time, in our own buffers.
 
     On the CPU fresh pages cost more than the passes, and a sample's fog and maps are still in
-    cache when the output is written; ``rain`` is overwritten. Each map takes two passes, and no
-    value is read on the host: a CPU run counts the host syncs a GPU run would have.
+    cache when the output is written; ``rain`` is overwritten. Each map takes two passes, with
+    the scalars read on the host (``torch.add``'s ``alpha`` is 13 % faster than 0-d tensors).
     """
     out = _pages.empty_like(img)  # fresh 4 KiB pages cost more than this whole blend
-    for i in range(len(img)):
+    for i, (b, g) in enumerate(zip(beta.flatten().tolist(), gamma.flatten().tolist(), strict=True)):
         td = fog(slice(i, i + 1), _pages.scratch("blend fog", (1, *rain.shape[1:]), rain.dtype))[0]
         # offset = A + td * ((1 - g) * dark - A + b * g * rain)
         offset = _pages.scratch("blend offset", rain[i].shape, rain.dtype)
-        c0, bg = (1 - gamma[i]) * dark[i] - airlight[i], beta[i] * gamma[i]
-        offset = torch.addcmul(
-            airlight[i], td, torch.addcmul(c0, rain[i], bg, out=offset), out=offset
-        )
-        keep = torch.addcmul(gamma[i], rain[i], gamma[i], value=-1, out=rain[i]).mul_(td)
-        torch.addcmul(offset, img[i], keep, out=out[i]).clamp_(0, 1)  # keep = g * td * (1 - R)
+        torch.add((1 - gamma[i]) * dark[i] - airlight[i], rain[i], alpha=b * g, out=offset)
+        offset = torch.addcmul(airlight[i], td, offset, out=offset)
+        keep = torch.add(gamma[i], rain[i], alpha=-g, out=rain[i]).mul_(td)  # g * td * (1 - R)
+        torch.addcmul(offset, img[i], keep, out=out[i]).clamp_(0, 1)
     return out

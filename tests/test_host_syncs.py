@@ -22,10 +22,11 @@ from tests.host_syncs import HostSyncCounter
 
 @pytest.fixture(autouse=True)
 def accelerator_path(monkeypatch):
-    """Every test here follows the path an accelerator takes (the CPU's own sparse-drop path
-    reads its drop lists, free on the host, and is checked in tests/rainaug/test_filter2d.py)."""
-    for module in (_filter2d, _streaks):
-        monkeypatch.setattr(module, "can_scatter", lambda *_: False)
+    """Every test here follows the path an accelerator takes (the CPU's own paths read values
+    free on the host: the sparse drops, checked in tests/rainaug/test_filter2d.py, and the
+    blend's scalars)."""
+    for module in (_filter2d, _streaks, RF):
+        monkeypatch.setattr(module, "reads_on_host", lambda *_: False)
 
 
 def syncs(fn) -> list[str]:
