@@ -135,11 +135,12 @@ def _rcflane(
 ):
     height, width = img.shape[-2:]
     x = img.to(_compute_dtype(img.dtype))
-    # The rain layer may live in scratch memory where it never leaves the call and autograd
-    # cannot keep it for a backward pass (a later call would overwrite it).
-    tracked = [img, depth, *params.to_dict().values()]
-    scratch = not return_layers and not any(t is not None and t.requires_grad for t in tracked)
-    rain = _streak_layers(params, height, width, x.device, x.dtype, bounds, scratch)
+    # The CPU-only path, decided once: values read on the host, intermediates in scratch
+    # memory (only where the output alone leaves the call and autograd keeps nothing, which a
+    # later call would overwrite).
+    tracked = [img, *params.to_dict().values(), *([] if depth is None else [depth])]
+    on_host = not return_layers and reads_on_host(*tracked)
+    rain = _streak_layers(params, height, width, x.device, x.dtype, bounds, scratch=on_host)
     p = params.to(x.device, x.dtype)
     if depth is None:  # central fog: the CPU blend computes it sample by sample, where it goes
 
@@ -162,8 +163,7 @@ def _rcflane(
         output = _haze(o2, td, p.fog_A).clamp(0, 1)
         layers = {"rain": rain, "o1": o1, "o2": o2, "transmission": td, "output": output}
         return {k: v.to(img.dtype) for k, v in layers.items()}
-    fog_needs_grad = depth is not None and depth.requires_grad
-    return _compose_fused(x, rain, fog, p, fog_needs_grad).to(img.dtype)
+    return _compose_fused(x, rain, fog, p, on_host).to(img.dtype)
 
 
 def streak_layers(
@@ -235,20 +235,19 @@ def _streak_layers(params, height, width, device, dtype, bounds, scratch: bool) 
     return 1 - (1 - rain).prod(dim=1, keepdim=True)
 
 
-def _compose_fused(img: Tensor, rain: Tensor, fog, p: RCFLaneParams, fog_needs_grad: bool):
+def _compose_fused(img: Tensor, rain: Tensor, fog, p: RCFLaneParams, on_host: bool):
     """Eqs. 1-3 in one pass over the image, clamped to [0, 1].
 
     They are affine in the image, ``out = img * keep + offset``, with single-channel ``keep`` and
     ``offset`` maps: the C-channel batch is traversed once instead of three times. ``fog(rows)``
-    gives the transmission of those samples.
+    gives the transmission of those samples; ``on_host``: the CPU path (`_compose_in_cache`).
     """
     batch = img.shape[0]
     beta, gamma, dark, airlight = (
         batch_param(v, name, batch, img)
         for v, name in ((p.beta, "beta"), (p.gamma, "gamma"), (p.dark, "dark"), (p.fog_A, "fog_A"))
     )
-    tracked = (img, rain, beta, gamma, dark, airlight, p.fog_lambda, p.fog_center)
-    if not fog_needs_grad and reads_on_host(*tracked):
+    if on_host:
         return _compose_in_cache(img, rain, fog, beta, gamma, dark, airlight)
     td = fog(slice(None))
     kept = td * gamma  # daylight kept through the fog

@@ -117,5 +117,6 @@ def test_rain_on_scratch_memory_equals_fresh_memory():
     kernel = RF.streak_kernel(torch.tensor([9, 21, 15]), torch.tensor([0.0, 25.0, -40.0]), 3)
     opacity = torch.ones(3)
     fresh = sparse_rain_layer(60, 90, density, seeds, kernel, opacity)
+    sparse_rain_layer(60, 90, density[[1, 2, 0]], seeds, kernel, opacity, scratch=True)
     on_scratch = sparse_rain_layer(60, 90, density, seeds, kernel, opacity, scratch=True)
-    assert torch.equal(fresh, on_scratch)
+    assert torch.equal(fresh, on_scratch)  # the canvas an earlier call left is cleared
