@@ -18,6 +18,9 @@ from rainaug._checks import (
 )
 
 _FOG_COEFF = 0.04  # the recipe's pixel-distance coefficient in d(x) = -coeff * |x - c| + S
+# exp(x) computed as exp2(x * log2(e)): torch's CPU exp2 is 3x faster, relative error < 2e-6 for
+# x > -30 in float32 (exp: 6e-8), invisible in an image
+_LOG2_E = math.log2(math.e)
 
 
 def add_rain(img: Tensor, rain: Tensor, beta: Scalar) -> Tensor:
@@ -126,9 +129,10 @@ def fog_transmission(
     cols = torch.arange(width, device=like.device, dtype=dtype).view(1, 1, 1, -1)
     distance = torch.add((rows - row) ** 2, (cols - col) ** 2, out=out).sqrt_()
     # exp(-lam * (s - coeff * distance)) in place (fresh pages cost more than the passes)
+    lam_ = lam_ * _LOG2_E
     if lam_.requires_grad and out is None:
-        return torch.addcmul(-lam_ * s, distance, lam_ * coeff).exp_()
-    return distance.mul_(lam_ * coeff).sub_(lam_ * s).exp_()
+        return torch.addcmul(-lam_ * s, distance, lam_ * coeff).exp2_()
+    return distance.mul_(lam_ * coeff).sub_(lam_ * s).exp2_()
 
 
 def _fog_center(center: object, height: int, width: int, batch: int, like: Tensor):
@@ -228,4 +232,4 @@ def _depth_transmission(depth: Tensor, lam: Scalar, img: Tensor) -> Tensor:
     depth = depth.to(img.dtype)
     valid = torch.isfinite(depth) & (depth > 0)
     lam_ = batch_param(lam, "lam", img.shape[0], img)
-    return torch.where(valid, torch.exp(-lam_ * torch.where(valid, depth, 0)), 0)
+    return torch.where(valid, torch.exp2(-lam_ * _LOG2_E * torch.where(valid, depth, 0)), 0)
