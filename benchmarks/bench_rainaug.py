@@ -9,6 +9,11 @@
 Every method rains the same 1238x374 RGB images (preset rainkitti, streak lengths 20-40). Each
 runs in its own subprocess so its peak memory (CPU: resident-set growth; CUDA: peak allocated)
 is its own. albumentations runs per image on uint8 HWC arrays, as users run it in a dataloader.
+``rcflane_numpy`` rains the same uint8 arrays one a call in this process; ``rcflane_workers``
+does it in a ``DataLoader`` with ``--workers`` processes (one torch thread each, as DataLoader
+sets it), one batch a worker: its ms/batch is the loader's wall time per batch, collation
+included; its peak memory (the workers') is not measured, nor its ratio to albumentations,
+which runs in one process.
 """
 
 from __future__ import annotations
@@ -25,7 +30,14 @@ import numpy as np
 import torch
 
 HEIGHT, WIDTH = 374, 1238
-METHODS = ("rcflane_batch", "rcflane_compiled", "rcflane_numpy", "albumentations", "kornia_rain")
+METHODS = (
+    "rcflane_batch",
+    "rcflane_compiled",
+    "rcflane_numpy",
+    "rcflane_workers",
+    "albumentations",
+    "kornia_rain",
+)
 
 
 def make_images(batch: int) -> np.ndarray:
@@ -39,8 +51,39 @@ def as_batch(images: np.ndarray, device: str) -> torch.Tensor:
     return torch.from_numpy(images).permute(0, 3, 1, 2).float().div(255).contiguous().to(device)
 
 
-def build(method: str, images: np.ndarray, device: str):
-    """A zero-argument callable that rains the whole batch once."""
+class RainedImages(torch.utils.data.Dataset):
+    """The benchmark's uint8 images rained one a call, as a dataset does in DataLoader workers."""
+
+    def __init__(self, images: np.ndarray, length: int) -> None:
+        from rainaug import RCFLaneAug
+
+        self.images, self.length = images, length
+        self.aug = RCFLaneAug.from_preset("rainkitti")
+
+    def __len__(self) -> int:
+        return self.length
+
+    def __getitem__(self, index: int) -> np.ndarray:
+        return self.aug(self.images[index % len(self.images)])
+
+
+def loader_epochs(images: np.ndarray, workers: int):
+    """A callable running one epoch of ``workers`` batches, one a worker; ``.batches`` of them."""
+    dataset = RainedImages(images, len(images) * workers)
+    loader = torch.utils.data.DataLoader(
+        dataset, batch_size=len(images), num_workers=workers, persistent_workers=True
+    )
+
+    def epoch() -> None:
+        for _ in loader:
+            pass
+
+    epoch.batches = workers
+    return epoch
+
+
+def build(method: str, images: np.ndarray, device: str, workers: int = 2):
+    """A zero-argument callable that rains the whole batch once (or ``.batches`` batches)."""
     if method == "rcflane_compiled":  # one graph for every draw: static streak bounds
         from functools import partial
 
@@ -52,6 +95,8 @@ def build(method: str, images: np.ndarray, device: str):
         batch = as_batch(images, device)
         draw = partial(sample_preset, "rainkitti", len(images), HEIGHT, WIDTH)
         return lambda: fn(batch, draw().to(device))
+    if method == "rcflane_workers":
+        return loader_epochs(images, workers)
     if method in ("rcflane_batch", "rcflane_numpy"):
         from rainaug import RCFLaneAug
 
@@ -85,11 +130,11 @@ def peak_bytes(device: str) -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
 
 
-def worker(method: str, batch: int, repeats: int, device: str) -> dict:
-    if method == "albumentations" and device != "cpu":
+def worker(method: str, batch: int, repeats: int, device: str, workers: int = 2) -> dict:
+    if method in ("albumentations", "rcflane_workers") and device != "cpu":
         return {"method": method, "skipped": "CPU only"}
     images = make_images(batch)
-    run = build(method, images, device)
+    run = build(method, images, device, workers)
     sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
     # CPU: resident-set growth from here on (inputs already built) is the method's working memory.
     baseline = 0 if device.startswith("cuda") else peak_bytes(device)
@@ -101,8 +146,10 @@ def worker(method: str, batch: int, repeats: int, device: str) -> dict:
         run()
         sync()
         times.append(time.perf_counter() - start)
-    best = min(times)
+    best = min(times) / getattr(run, "batches", 1)
     peak_mb = (peak_bytes(device) - baseline) / 2**20
+    if method == "rcflane_workers":
+        peak_mb = math.nan  # in the workers, not here
     return {
         "method": method,
         "images_per_s": batch / best,
@@ -117,16 +164,19 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--rounds", type=int, default=1, help="best of this many turns each")
+    parser.add_argument("--workers", type=int, default=torch.get_num_threads())
     parser.add_argument("--worker", choices=METHODS, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
-        print(json.dumps(worker(args.worker, args.batch, args.repeats, args.device)))
+        row = worker(args.worker, args.batch, args.repeats, args.device, args.workers)
+        print(json.dumps(row))
         return
     best = {}
     for _ in range(args.rounds):  # the methods take turns: a noisy minute hits them all alike
         for method in METHODS:
             command = [sys.executable, __file__, "--worker", method, "--device", args.device]
             command += ["--batch", str(args.batch), "--repeats", str(args.repeats)]
+            command += ["--workers", str(args.workers)]
             output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
             row = json.loads(output.strip().splitlines()[-1])
             slowest = {"ms_per_batch": math.inf}
@@ -141,10 +191,19 @@ def main() -> None:
         if "skipped" in r:
             print(f"{r['method']:<18}{'skipped: ' + r['skipped']:>39}")
             continue
-        ratio = f"{r['images_per_s'] / reference:.2f}x" if reference else "-"
+        # the loader spreads the work over processes, albumentations runs in one: not alike
+        alike = reference and r["method"] != "rcflane_workers"
+        ratio = f"{r['images_per_s'] / reference:.2f}x" if alike else "-"
+        peak = "-" if math.isnan(r["peak_mb"]) else f"{r['peak_mb']:.0f}"
         print(
-            f"{r['method']:<18}{r['images_per_s']:>10.1f}{r['ms_per_batch']:>10.1f}{r['peak_mb']:>10.0f}{ratio:>9}"
+            f"{r['method']:<18}{r['images_per_s']:>10.1f}{r['ms_per_batch']:>10.1f}{peak:>10}{ratio:>9}"
         )
+    timed = {r["method"]: r["ms_per_batch"] for r in rows if "ms_per_batch" in r}
+    if "rcflane_batch" in timed and "rcflane_numpy" in timed:
+        per_image = [
+            timed[m] / timed["rcflane_batch"] for m in ("rcflane_numpy", "rcflane_workers")
+        ]
+        print(f"per image vs rcflane_batch: numpy {per_image[0]:.2f}x, workers {per_image[1]:.2f}x")
 
 
 if __name__ == "__main__":
