@@ -72,7 +72,8 @@ class PairedImages(Dataset):
         >>> for name in ("rain-1.png", "norain-1.png"):
         ...     write_atomic(root / name, torch.rand(3, 8, 12))
         >>> data = PairedImages(root)
-        >>> data.layout, len(data), tuple(data[0][0].shape)
+        >>> rainy, clean = data[0]
+        >>> data.layout, len(data), tuple(rainy.shape)
         ('prefix', 1, (3, 8, 12))
     """
 

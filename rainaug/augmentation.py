@@ -318,9 +318,10 @@ class RCFLaneAug(IntensityAugmentationBase2D):
     def _forward_numpy(
         self, image: np.ndarray, params: dict[str, Tensor] | None, **kwargs: Any
     ) -> np.ndarray:
-        if image.ndim not in (2, 3):
+        if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (1, 3)):
             raise ValueError(
-                f"input: expected a numpy (H, W, C) or (H, W) image, got shape {image.shape}"
+                f"input: expected a numpy (H, W, 3), (H, W, 1) or (H, W) image, got shape "
+                f"{image.shape}"
             )
         if image.dtype != np.uint8 and not np.issubdtype(image.dtype, np.floating):
             raise TypeError(

@@ -85,6 +85,8 @@ class RCFLane(A.ImageOnlyTransform):
         """Rain one image with its drawn parameters."""
         if img.dtype not in (np.uint8, np.float32):
             raise TypeError(f"image: expected uint8 or float32, got {img.dtype}")
+        if img.ndim == 3 and img.shape[2] not in (1, 3):  # an RGBA image, say
+            raise ValueError(f"image: expected 3 or 1 channels (H, W, C), got shape {img.shape}")
         if depth is None:
             return self.aug(img, params=rain)
         depth = np.asarray(depth, dtype=np.float32)
@@ -98,5 +100,13 @@ class RCFLane(A.ImageOnlyTransform):
         )
 
     def get_transform_init_args_names(self) -> tuple[str, ...]:
-        """What `A.to_dict` records (the ranges are kept in ``ranges``)."""
-        return ("preset", "visibility", "depth_key", "reference_width", "ranges")
+        """The named arguments `A.to_dict` records (the ranges: `get_transform_init_args`)."""
+        return ("preset", "visibility", "depth_key", "reference_width")
+
+    def get_transform_init_args(self) -> dict[str, Any]:
+        """What `A.to_dict` records: each range under its own name, as the constructor takes it.
+
+        `A.from_dict`, `A.load` and `A.ReplayCompose.replay` rebuild the transform from this.
+        """
+        named = {name: getattr(self, name) for name in self.get_transform_init_args_names()}
+        return named | self.ranges

@@ -172,6 +172,8 @@ def test_bad_inputs_and_presets():
         RCFLaneAug()(torch.rand(1, 4, 8, 8))
     with pytest.raises(TypeError, match="uint8 or float"):
         RCFLaneAug()(np.zeros((8, 8, 3), dtype=np.int32))
+    with pytest.raises(ValueError, match=r"input: expected a numpy .* got shape \(8, 8, 4\)"):
+        RCFLaneAug()(np.zeros((8, 8, 4), dtype=np.uint8))  # RGBA: the layout is named, not NCHW
     assert set(PRESETS) == {"none", "light", "rainkitti", "heavy"}
 
 

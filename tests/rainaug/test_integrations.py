@@ -68,6 +68,29 @@ def test_replay_compose_replays_the_rain_exactly():
     assert np.array_equal(first["image"], again["image"])
 
 
+def test_replay_and_serialisation_keep_the_ranges(tmp_path):
+    given = {"density": (0.01, 0.02), "visibility": [60, 90], "reference_width": None}
+
+    def rain():
+        return RCFLane("heavy", p=1.0, **given)
+
+    depth = np.full((96, 160), 50.0, np.float32)
+    replay = A.ReplayCompose([A.HorizontalFlip(), rain()], additional_targets={"depth": "mask"})
+    first = replay(image=photo(), depth=depth)
+    again = A.ReplayCompose.replay(first["replay"], image=photo(), depth=depth)
+    assert np.array_equal(first["image"], again["image"])
+    A.save(A.Compose([rain()], seed=2), tmp_path / "rain.json")  # JSON: the pairs come back lists
+    loaded = A.load(tmp_path / "rain.json")
+    (back,) = loaded.transforms
+    assert back.ranges == {"density": [0.01, 0.02]} and back.visibility == [60, 90]
+    assert back.reference_width is None and back.aug.visibility == (60.0, 90.0)
+    fresh = A.Compose([rain()], seed=2, additional_targets={"depth": "mask"})
+    loaded = A.Compose([back], seed=2, additional_targets={"depth": "mask"})
+    assert np.array_equal(
+        fresh(image=photo(), depth=depth)["image"], loaded(image=photo(), depth=depth)["image"]
+    )
+
+
 def test_uint8_and_float32_in_and_out_match_the_kornia_module():
     transform = RCFLane("rainkitti", p=1.0)
     transform.set_random_seed(0)
@@ -78,6 +101,8 @@ def test_uint8_and_float32_in_and_out_match_the_kornia_module():
     np.testing.assert_allclose(as_float * 255, as_uint8, atol=0.51)
     with pytest.raises(TypeError, match="image: expected uint8 or float32"):
         transform(image=photo().astype(np.float64))
+    with pytest.raises(ValueError, match=r"image: expected 3 or 1 channels .* \(96, 160, 4\)"):
+        transform(image=np.zeros((96, 160, 4), np.uint8))
 
 
 def test_depth_as_an_additional_target_gives_depth_guided_fog_in_metres():
