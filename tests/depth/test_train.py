@@ -133,8 +133,9 @@ def test_frozen_restorer_does_not_move_and_is_not_saved(tmp_path):
     from depth.framework import KPNDepth
 
     pipeline = KPNDepth.from_checkpoints(tmp_path / "checkpoints" / "ckpt_00000002.pt")
-    for name, value in pipeline.restorer.state_dict().items():  # the one it was trained behind
-        torch.testing.assert_close(value, load_checkpoint(restorer)["state_dict"][name])
+    behind = load_checkpoint(restorer)["state_dict"]  # the one it was trained behind
+    for name, value in pipeline.restorer.state_dict().items():
+        torch.testing.assert_close(value, behind[name], msg=name)
 
 
 def test_finetune_without_a_restorer_is_refused(tmp_path):
@@ -159,7 +160,8 @@ def test_init_starts_from_a_depth_checkpoint(tmp_path):
     train(tiny(tmp_path / "a", steps=2, ckpt_every=2, eval_every=100))
     init = str(tmp_path / "a" / "checkpoints" / "ckpt_00000002.pt")
     model = trainer.build_model(tiny(tmp_path / "b", init=init), torch.device("cpu"))
+    saved = load_checkpoint(init)["state_dict"]  # once: each load verifies its checksums
     for name, value in model.depth_model.state_dict().items():
-        torch.testing.assert_close(value, load_checkpoint(init)["state_dict"][name], msg=name)
+        torch.testing.assert_close(value, saved[name], msg=name)
     with pytest.raises(ValueError, match="init"):
         trainer.build_model(tiny(tmp_path / "c", init=init, model="lapdepth_r34"), "cpu")
