@@ -13,7 +13,10 @@ is its own. albumentations runs per image on uint8 HWC arrays, as users run it i
 does it in a ``DataLoader`` with ``--workers`` processes (one torch thread each, as DataLoader
 sets it), one batch a worker: its ms/batch is the loader's wall time per batch, collation
 included; its peak memory (the workers') is not measured, nor its ratio to albumentations,
-which runs in one process.
+which runs in one process. Each method is timed after ``--warmup`` untimed calls, the steady
+state of a training loop: its first calls pay for allocation, compilation (``rcflane_compiled``),
+worker start-up and, on a VM, memory the host has not backed yet (here the batched call's first
+three took 130-300 ms, then ~60); the ``first ms`` column is its first call.
 """
 
 from __future__ import annotations
@@ -130,7 +133,9 @@ def peak_bytes(device: str) -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
 
 
-def worker(method: str, batch: int, repeats: int, device: str, workers: int = 2) -> dict:
+def worker(
+    method: str, batch: int, repeats: int, device: str, workers: int = 2, warmup: int = 5
+) -> dict:
     if method in ("albumentations", "rcflane_workers") and device != "cpu":
         return {"method": method, "skipped": "CPU only"}
     images = make_images(batch)
@@ -138,7 +143,12 @@ def worker(method: str, batch: int, repeats: int, device: str, workers: int = 2)
     sync = torch.cuda.synchronize if device.startswith("cuda") else (lambda: None)
     # CPU: resident-set growth from here on (inputs already built) is the method's working memory.
     baseline = 0 if device.startswith("cuda") else peak_bytes(device)
-    run()  # warm-up (allocator, FFT plans)
+    start = time.perf_counter()
+    run()  # the first call: allocator, FFT plans, compilation, memory the VM has not backed yet
+    sync()
+    first = time.perf_counter() - start
+    for _ in range(warmup - 1):  # then the steady state a training loop sees
+        run()
     sync()
     times = []
     for _ in range(repeats):
@@ -155,6 +165,7 @@ def worker(method: str, batch: int, repeats: int, device: str, workers: int = 2)
         "images_per_s": batch / best,
         "ms_per_batch": 1e3 * best,
         "peak_mb": peak_mb,
+        "first_ms": 1e3 * first,
     }
 
 
@@ -165,10 +176,11 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--rounds", type=int, default=1, help="best of this many turns each")
     parser.add_argument("--workers", type=int, default=torch.get_num_threads())
+    parser.add_argument("--warmup", type=int, default=5, help="untimed calls first, each method")
     parser.add_argument("--worker", choices=METHODS, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
-        row = worker(args.worker, args.batch, args.repeats, args.device, args.workers)
+        row = worker(args.worker, args.batch, args.repeats, args.device, args.workers, args.warmup)
         print(json.dumps(row))
         return
     best = {}
@@ -176,7 +188,7 @@ def main() -> None:
         for method in METHODS:
             command = [sys.executable, __file__, "--worker", method, "--device", args.device]
             command += ["--batch", str(args.batch), "--repeats", str(args.repeats)]
-            command += ["--workers", str(args.workers)]
+            command += ["--workers", str(args.workers), "--warmup", str(args.warmup)]
             output = subprocess.run(command, capture_output=True, text=True, check=True).stdout
             row = json.loads(output.strip().splitlines()[-1])
             slowest = {"ms_per_batch": math.inf}
@@ -186,7 +198,10 @@ def main() -> None:
     reference = next(r for r in rows if r["method"] == "albumentations").get("images_per_s")
     threads = torch.get_num_threads()
     print(f"device={args.device} threads={threads} batch={args.batch} {WIDTH}x{HEIGHT} RGB")
-    print(f"{'method':<18}{'images/s':>10}{'ms/batch':>10}{'peak MB':>10}{'vs albu':>9}")
+    print(
+        f"{'method':<18}{'images/s':>10}{'ms/batch':>10}{'peak MB':>10}{'vs albu':>9}"
+        f"{'first ms':>10}"
+    )
     for r in rows:
         if "skipped" in r:
             print(f"{r['method']:<18}{'skipped: ' + r['skipped']:>39}")
@@ -196,7 +211,8 @@ def main() -> None:
         ratio = f"{r['images_per_s'] / reference:.2f}x" if alike else "-"
         peak = "-" if math.isnan(r["peak_mb"]) else f"{r['peak_mb']:.0f}"
         print(
-            f"{r['method']:<18}{r['images_per_s']:>10.1f}{r['ms_per_batch']:>10.1f}{peak:>10}{ratio:>9}"
+            f"{r['method']:<18}{r['images_per_s']:>10.1f}{r['ms_per_batch']:>10.1f}{peak:>10}"
+            f"{ratio:>9}{r['first_ms']:>10.0f}"
         )
     timed = {r["method"]: r["ms_per_batch"] for r in rows if "ms_per_batch" in r}
     if "rcflane_batch" in timed and "rcflane_numpy" in timed:

@@ -14,5 +14,5 @@ import bench_rainaug
 def test_bench_rainaug_worker_runs(method):
     if method == "albumentations" and importlib.util.find_spec("albumentations") is None:
         pytest.skip("albumentations comes with the [bench] extra")
-    row = bench_rainaug.worker(method, batch=1, repeats=1, device="cpu")
+    row = bench_rainaug.worker(method, batch=1, repeats=1, device="cpu", warmup=1)
     assert row["method"] == method and row["images_per_s"] > 0
