@@ -220,3 +220,21 @@ def test_a_draw_replays_only_on_the_size_it_was_drawn_for():
         ValueError, match=r"params: drawn for \(64, 96\) images, given \(128, 192\)"
     ):
         aug(torch.rand(2, 3, 128, 192), params=params)
+
+
+@pytest.mark.parametrize("validate", [None, True])
+def test_uint8_numpy_images_are_not_range_checked_but_still_correct(validate, monkeypatch):
+    checked = []
+    check = RF.check_unit_range
+    monkeypatch.setattr(RF, "check_unit_range", lambda x: checked.append(x) or check(x))
+    aug = RCFLaneAug.from_preset("light", validate=validate)
+    image = np.random.default_rng(0).integers(0, 256, (24, 40, 3), dtype=np.uint8)
+    out = aug(image)
+    assert checked == []
+    again = aug(torch.from_numpy(image).permute(2, 0, 1)[None] / 255, params=aug._params)
+    assert out.dtype == np.uint8 and out.shape == image.shape and out.flags.c_contiguous
+    expected = (again[0].permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
+    assert np.array_equal(out, expected)
+    checked.clear()
+    aug(image.astype(np.float32) / 255)  # float images are checked as before
+    assert len(checked) == 1

@@ -3,7 +3,6 @@
 import pickle
 import threading
 
-import pytest
 import torch
 
 from rainaug import _pages
@@ -48,26 +47,3 @@ def test_huge_scratch_is_not_kept(monkeypatch):
     monkeypatch.setattr(_pages, "_SCRATCH_KEPT_UP_TO", 1024)
     first = _pages.scratch("test big", (512,), torch.float32)
     assert _pages.scratch("test big", (512,), torch.float32).data_ptr() != first.data_ptr()
-
-
-@pytest.mark.parametrize("validate", [None, True])
-def test_uint8_numpy_images_are_not_range_checked_but_still_correct(validate, monkeypatch):
-    import numpy as np
-
-    from rainaug import RCFLaneAug
-    from rainaug import functional as RF
-
-    checked = []
-    check = RF.check_unit_range
-    monkeypatch.setattr(RF, "check_unit_range", lambda x: checked.append(x) or check(x))
-    aug = RCFLaneAug.from_preset("light", validate=validate)
-    image = np.random.default_rng(0).integers(0, 256, (24, 40, 3), dtype=np.uint8)
-    out = aug(image)
-    assert checked == []
-    again = aug(torch.from_numpy(image).permute(2, 0, 1)[None] / 255, params=aug._params)
-    assert out.dtype == np.uint8 and out.shape == image.shape and out.flags.c_contiguous
-    expected = (again[0].permute(1, 2, 0) * 255).round().to(torch.uint8).numpy()
-    assert np.array_equal(out, expected)
-    checked.clear()
-    aug(image.astype(np.float32) / 255)  # float images are checked as before
-    assert len(checked) == 1
