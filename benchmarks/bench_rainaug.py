@@ -15,8 +15,9 @@ sets it), one batch a worker: its ms/batch is the loader's wall time per batch, 
 included; its peak memory (the workers') is not measured, nor its ratio to albumentations,
 which runs in one process. Each method is timed after ``--warmup`` untimed calls, the steady
 state of a training loop: its first calls pay for allocation, compilation (``rcflane_compiled``),
-worker start-up and, on a VM, memory the host has not backed yet (here the batched call's first
-three took 130-300 ms, then ~60); the ``first ms`` column is its first call.
+worker start-up and, on a VM, most likely memory the host has not backed yet (here the batched
+call's first four took 95-300 ms, then 45-80: experiments/speed/probe_cpu_limits.py); the
+``first ms`` column is its first call.
 """
 
 from __future__ import annotations
