@@ -1,12 +1,19 @@
-"""rainaug: RCFLane rainy-image synthesis as batched, differentiable torch ops.
+"""rainaug: rainy-image synthesis as batched, differentiable torch ops.
 
->>> import torch
->>> from rainaug import RCFLaneAug
->>> rainy = RCFLaneAug.from_preset("rainkitti")(torch.rand(2, 3, 64, 128))
+RCFLane (the paper's 2D rain, `RCFLaneAug`) and physically based rain in the scene from a depth
+map, in mm/h (`PhysicalRainAug`, `rainaug.physics`).
+
+Examples:
+    >>> import torch
+    >>> from rainaug import PhysicalRainAug, RCFLaneAug
+    >>> rainy = RCFLaneAug.from_preset("rainkitti")(torch.rand(2, 3, 64, 128))
+    >>> depth = torch.full((2, 1, 64, 128), 12.0)
+    >>> rainy = PhysicalRainAug(rain_rate=25.0)(torch.rand(2, 3, 64, 128), depth=depth)
 """
 
-from rainaug import functional
+from rainaug import functional, physics
 from rainaug.augmentation import RCFLaneAug
+from rainaug.camera import Camera
 from rainaug.params import (
     MIXTURES,
     PRESETS,
@@ -17,16 +24,25 @@ from rainaug.params import (
     preset_names,
     sample_preset,
 )
+from rainaug.physical_augmentation import PhysicalRainAug
+from rainaug.physics import RAIN_CLASSES, PhysicalRainParams, physical_rain, sample_physical
 
 __all__ = [
     "MIXTURES",
     "PRESETS",
+    "RAIN_CLASSES",
     "REFERENCE_WIDTH",
+    "Camera",
+    "PhysicalRainAug",
+    "PhysicalRainParams",
     "RCFLaneAug",
     "RCFLaneParams",
     "RainComponent",
     "StreakBounds",
     "functional",
+    "physical_rain",
+    "physics",
     "preset_names",
+    "sample_physical",
     "sample_preset",
 ]

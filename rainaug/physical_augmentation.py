@@ -1,0 +1,203 @@
+"""``PhysicalRainAug``: rain in the scene (`rainaug.physics`) as a kornia augmentation."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import torch
+from kornia.augmentation import IntensityAugmentationBase2D
+from kornia.augmentation.random_generator import RandomGeneratorBase
+from torch import Tensor
+
+from rainaug.camera import Camera
+from rainaug.physics import (
+    DEFAULT_RANGES,
+    PhysicalRainParams,
+    check_range,
+    physical_rain,
+    sample_physical,
+)
+
+__all__ = ["PhysicalRainAug"]
+
+RangeArg = float | tuple[float, float] | None
+
+
+class PhysicalRainGenerator(RandomGeneratorBase):
+    """Draws `rainaug.physics.PhysicalRainParams` for kornia (global torch RNG, on the CPU)."""
+
+    def __init__(self, ranges: dict[str, tuple[float, float]]) -> None:
+        super().__init__()
+        self.ranges = ranges
+
+    def __repr__(self) -> str:
+        return ", ".join(f"{k}={v}" for k, v in self.ranges.items())
+
+    def make_samplers(self, device: torch.device, dtype: torch.dtype) -> None:
+        """Nothing to build: `rainaug.physics.sample_physical` draws on the CPU."""
+
+    def forward(
+        self, batch_shape: tuple[int, ...], same_on_batch: bool = False
+    ) -> dict[str, Tensor]:
+        """Draw one parameter set per sample of ``batch_shape`` = (B, C, H, W)."""
+        ranges = dict(self.ranges)
+        params = sample_physical(
+            batch_shape[0],
+            ranges.pop("rain_rate"),
+            exposure=ranges.pop("exposure"),
+            same_on_batch=same_on_batch,
+            **ranges,
+        )
+        return params.to_dict()
+
+
+class PhysicalRainAug(IntensityAugmentationBase2D):
+    """Physically based rain in the scene, from a depth map in metres, as a kornia augmentation.
+
+    Each argument is a number or a ``(min, max)`` range drawn uniformly per sample; the call
+    needs the batch's dense depth: ``aug(images, depth=depth)``. It composes in
+    ``kornia.augmentation.AugmentationSequential`` (pass ``depth=`` to it the same way), replays
+    `last_params` exactly (the drops come from the stored ``seed``), and reads no value on the
+    accelerator (the drop counts are sized from the ranges' upper ends). As in kornia, an empty
+    batch comes back empty, ``p=0`` returns the input, and the output is clamped to [0, 1].
+
+    Args:
+        rain_rate: mm/h, or a WMO class of `rainaug.physics.RAIN_CLASSES` (``"heavy"``).
+        exposure: seconds; None: the camera's.
+        wind: lateral wind in m/s, + to the right.
+        speed_kmh: the camera's forward speed in km/h.
+        drop_gain: drop radiance over the environment light.
+        airlight: grey level of the airlight in [0, 1].
+        visibility: fog visibility in metres added to the rain's extinction (inf: none).
+        camera: the camera (`rainaug.camera.Camera`; KITTI's by default), scaled to the width.
+        near: nearest streak distance in metres.
+        far: farthest streak distance in metres.
+        p: probability of raining each sample.
+        same_on_batch: one draw for the whole batch.
+        keepdim: keep a ``(C, H, W)`` input's shape.
+        validate: check the pixel and depth values (None: on CPU input, no device sync).
+
+    Shape:
+        - Input: ``(B, C, H, W)`` or ``(C, H, W)`` in [0, 1]; depth ``(B, 1, H, W)`` metres.
+        - Output: as the input.
+
+    Examples:
+        >>> aug = PhysicalRainAug(rain_rate="heavy", speed_kmh=(0, 50))
+        >>> img, depth = torch.rand(2, 3, 64, 200), torch.full((2, 1, 64, 200), 15.0)
+        >>> aug(img, depth=depth).shape
+        torch.Size([2, 3, 64, 200])
+        >>> rainy = aug(img, depth=depth)
+        >>> torch.equal(rainy, aug(img, params=aug.last_params.to_dict(), depth=depth))
+        True
+    """
+
+    def __init__(
+        self,
+        rain_rate: RangeArg | str = "heavy",
+        exposure: RangeArg = None,
+        wind: RangeArg = None,
+        speed_kmh: RangeArg = None,
+        drop_gain: RangeArg = None,
+        airlight: RangeArg = None,
+        visibility: RangeArg = None,
+        camera: Camera | None = None,
+        near: float = 0.5,
+        far: float = 4.0,
+        p: float = 1.0,
+        same_on_batch: bool = False,
+        keepdim: bool = False,
+        validate: bool | None = None,
+    ) -> None:
+        if isinstance(p, bool) or not isinstance(p, int | float) or not 0 <= p <= 1:
+            raise ValueError(f"p: expected a probability in [0, 1], got {p!r}")
+        if camera is not None and not isinstance(camera, Camera):
+            raise TypeError(f"camera: expected a rainaug.Camera, got {type(camera).__name__}")
+        if not 0 < near < far < math.inf:
+            raise ValueError(f"near/far: expected 0 < near < far metres, got {near!r}, {far!r}")
+        super().__init__(p=p, same_on_batch=same_on_batch, keepdim=keepdim)
+        self.camera, self.near, self.far = camera or Camera(), float(near), float(far)
+        given = {"wind": wind, "speed_kmh": speed_kmh, "drop_gain": drop_gain}
+        given |= {"airlight": airlight, "visibility": visibility}
+        self.ranges = {
+            "rain_rate": check_range("rain_rate", rain_rate),
+            "exposure": check_range(
+                "exposure", self.camera.exposure if exposure is None else exposure
+            ),
+        } | {
+            name: check_range(name, DEFAULT_RANGES[name] if value is None else value)
+            for name, value in given.items()
+        }
+        self._param_generator = PhysicalRainGenerator(self.ranges)
+        self.flags = {"depth": None, "validate": validate}
+        self.SUBSTITUTE_SKIPPED_SAMPLES = validate is not False
+
+    @property
+    def bounds(self) -> dict[str, float]:
+        """The largest rain rate, exposure, |wind| and speed a draw can have (static sizes)."""
+        wind = self.ranges["wind"]
+        return {
+            "rain_rate": self.ranges["rain_rate"][1],
+            "exposure": self.ranges["exposure"][1],
+            "wind": max(abs(wind[0]), abs(wind[1])),
+            "speed_kmh": self.ranges["speed_kmh"][1],
+        }
+
+    @property
+    def last_params(self) -> PhysicalRainParams:
+        """The parameters of the last call, to inspect or to replay exactly."""
+        if not getattr(self, "_params", None):
+            raise RuntimeError("last_params: the augmentation has not been called yet")
+        return PhysicalRainParams.from_dict(self._params)
+
+    def apply_transform(
+        self,
+        input: Tensor,
+        params: dict[str, Tensor],
+        flags: dict[str, Any],
+        transform: Tensor | None = None,
+    ) -> Tensor:
+        """Rain the batch with the drawn ``params`` in front of ``flags["depth"]``."""
+        depth = flags["depth"]
+        if depth is None:
+            raise ValueError(
+                "depth: PhysicalRainAug needs the scene's depth in metres: aug(img, depth=depth)"
+            )
+        drawn = PhysicalRainParams.from_dict(params)
+        return physical_rain(
+            input,
+            depth,
+            drawn,
+            self.camera,
+            near=self.near,
+            far=self.far,
+            bounds=_covering(self.bounds, drawn),
+            validate=flags.get("validate"),
+        )
+
+    def forward(self, input: Any, params: dict[str, Tensor] | None = None, **kwargs: Any) -> Any:
+        """Rain a float tensor; ``depth=`` (required) gives the scene's depth in metres."""
+        if not isinstance(input, Tensor):
+            raise TypeError(f"input: expected a tensor, got {type(input).__name__}")
+        if not input.is_floating_point():
+            raise TypeError(f"input: expected a floating-point tensor in [0, 1], got {input.dtype}")
+        if input.ndim == 4 and input.shape[0] == 0:
+            return input
+        depth = kwargs.get("depth")
+        if isinstance(depth, Tensor) and input.ndim == 3 and depth.ndim == 3:
+            kwargs["depth"] = depth[None]  # a (C, H, W) image goes with a (1, H, W) depth map
+        return super().forward(input, params, **kwargs)
+
+
+def _covering(bounds: dict[str, float], drawn: PhysicalRainParams) -> dict[str, float]:
+    """``bounds``, raised where params drawn elsewhere (CPU, free to read) go beyond them.
+
+    The ranges' upper ends keep the shapes static; replayed params from a wider augmentation
+    must not lose drops to a count sized for narrower ranges.
+    """
+    covering = dict(bounds)
+    for name in bounds:
+        values = getattr(drawn, name)
+        if values.device.type == "cpu" and values.numel():
+            covering[name] = max(covering[name], float(values.abs().max()))
+    return covering

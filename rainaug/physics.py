@@ -1,0 +1,675 @@
+"""Rain that falls in the scene: drops in 3D in front of a depth map, in mm/h and metres.
+
+RCFLane paints a 2D layer over the picture; here every drop has a diameter, a distance and a fall
+speed, and the rain rate R (mm/h) sets how many there are. The physics, each formula with its
+source (every one is tested against the formula written out):
+
+* drop sizes, Marshall & Palmer (1948): ``N(D) = 8000 exp(-Lambda D)`` per m^3 per mm,
+  ``Lambda = 4.1 R^-0.21`` per mm; drops per m^3 with ``D >= d``: ``(8000 / Lambda)
+  exp(-Lambda d)`` (`drop_concentration`);
+* fall speed, Atlas, Srivastava & Sekhon (1973): ``v(D) = 9.65 - 10.3 exp(-0.6 D)`` m/s (D in
+  mm, 0 below 0.1 mm, where the fit turns negative) (`fall_speed`); together the two laws give
+  back ``R = 6 pi 10^-4 int D^3 v(D) N(D) dD`` within 18 % for 1-100 mm/h (`rain_rate_of`);
+* geometry, pinhole (`rainaug.camera.Camera`): a drop at distance Z is ``f D / Z`` pixels wide;
+  over the exposure T it moves by ``(wind, v(D), -speed) T`` (x right, y down, z forward) and
+  its streak is the projection of that path, so near streaks are long and wide, far ones short
+  and thin, and a moving car sees them fan out from the image centre;
+* defocus, thin lens: circle of confusion ``c = |Z - z_f| f^2 / (Z (z_f - f) N p)`` pixels
+  (`circle_of_confusion`), a Gaussian of standard deviation ``sqrt(c^2 + w^2) / 4`` per depth
+  slice (a disc of diameter d has standard deviation d / 4);
+* occlusion: a drop at distance Z is drawn only where the scene is farther than Z;
+* photometry, Garg & Nayar (2004, 2007): a pixel that a drop covers for tau of the exposure T is
+  ``(1 - tau/T) I + (tau/T) E_drop``; a drop of image area ``a = pi w^2 / 4`` covers ``a T`` pixel
+  seconds in all, so summed over the streak tau/T is ``a``, whatever the exposure: a long exposure
+  spreads it thinner (faint streaks), a short one keeps it sharp. Overlapping drops combine as
+  ``alpha = 1 - exp(-sum tau/T)``. ``E_drop`` is the environment light a drop refracts from its
+  ~165 degree field of view, the image's mean colour here, times ``drop_gain``;
+* attenuation: rain extinction ``beta = 0.312 R^0.67`` per km (Weber et al., as in Tremblay et
+  al.'s renderer) (`rain_extinction`), plus a fog visibility V's ``-ln(0.05) / V`` (extinctions
+  add), Koschmieder ``t = exp(-beta Z)`` with airlight A: ``I t + A (1 - t)``.
+
+How it is fast and differentiable: the drops between ``near`` and ``far`` metres are drawn per
+depth slice (log-spaced) with static counts; each drop's path is sampled at points along the
+exposure and splatted bilinearly (no per-drop loop); each slice's canvas is blurred by its width
+and defocus; farther drops are too small to see one by one and act through the extinction. A
+drop's presence is ``clamp(lambda - E_i, 0, 1)`` with ``E_i`` the arrival times of a unit Poisson
+process, so the number of drops is Poisson(lambda) and still moves smoothly with the rain rate.
+Gradients reach the image and every continuous parameter (rain rate, exposure, wind, speed,
+drop gain, airlight, visibility), not the depth (occlusion is a step).
+
+Context: Halder et al. (ICCV 2019) and Tremblay et al. (IJCV 2020) simulate particles and
+render drop by drop, about 20 CPU seconds a frame as they report; not differentiable.
+
+Examples:
+    >>> img, depth = torch.rand(2, 3, 48, 160), torch.full((2, 1, 48, 160), 20.0)
+    >>> params = sample_physical(2, rain_rate=25.0)
+    >>> physical_rain(img, depth, params).shape
+    torch.Size([2, 3, 48, 160])
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import warnings
+from dataclasses import dataclass, fields
+from types import MappingProxyType
+
+import torch
+from torch import Tensor
+
+from rainaug._checks import check_image, check_unit_range, host_array, should_validate
+from rainaug._streaks import _GOLDEN32, _MASK32, _compute_dtype, _hash32, _mul32
+from rainaug.camera import Camera
+from rainaug.visibility import CONTRAST_THRESHOLD
+
+__all__ = [
+    "RAIN_CLASSES",
+    "Camera",
+    "PhysicalRainParams",
+    "circle_of_confusion",
+    "drop_concentration",
+    "fall_speed",
+    "marshall_palmer",
+    "physical_rain",
+    "rain_extinction",
+    "rain_rate_of",
+    "sample_drops",
+    "sample_physical",
+    "slope",
+]
+
+# WMO rain-rate classes in mm/h (violent: capped at 100 for sampling; any rate renders).
+RAIN_CLASSES = MappingProxyType(
+    {"light": (0.5, 2.5), "moderate": (2.5, 10.0), "heavy": (10.0, 50.0), "violent": (50.0, 100.0)}
+)
+MAX_DIAMETER = 6.0  # mm: larger drops break up as they fall (Pruppacher & Klett)
+MIN_FALL_DIAMETER = 0.1  # mm: below it the Atlas fit is negative; such drops hardly fall
+
+
+def slope(rain_rate: float | Tensor) -> float | Tensor:
+    """Marshall-Palmer's ``Lambda = 4.1 R^-0.21`` per mm, R in mm/h (> 0).
+
+    Examples:
+        >>> round(slope(1.0), 3)
+        4.1
+    """
+    return 4.1 * rain_rate**-0.21
+
+
+def marshall_palmer(diameter: Tensor, rain_rate: float | Tensor) -> Tensor:
+    """``N(D) = 8000 exp(-Lambda D)``: drops per m^3 per mm of diameter (D in mm).
+
+    Examples:
+        >>> float(marshall_palmer(torch.tensor(0.0), 10.0))
+        8000.0
+    """
+    return 8000.0 * torch.exp(-slope(rain_rate) * diameter)
+
+
+def drop_concentration(rain_rate: float | Tensor, min_diameter: float = 0.0) -> float | Tensor:
+    """Drops per m^3 with ``D >= min_diameter`` mm: ``(8000 / Lambda) exp(-Lambda d)``.
+
+    Examples:
+        >>> round(drop_concentration(1.0))  # N0 / Lambda at 1 mm/h
+        1951
+    """
+    lam = slope(rain_rate)
+    decay = (
+        torch.exp(-lam * min_diameter) if isinstance(lam, Tensor) else math.exp(-lam * min_diameter)
+    )
+    return 8000.0 / lam * decay
+
+
+def fall_speed(diameter: Tensor) -> Tensor:
+    """Atlas et al. (1973): ``v = 9.65 - 10.3 exp(-0.6 D)`` m/s, D in mm; 0 below 0.1 mm.
+
+    Examples:
+        >>> round(float(fall_speed(torch.tensor(2.0))), 2)
+        6.55
+    """
+    speed = 9.65 - 10.3 * torch.exp(-0.6 * diameter)
+    return torch.where(diameter < MIN_FALL_DIAMETER, torch.zeros_like(speed), speed.clamp(min=0))
+
+
+def rain_rate_of(rain_rate: float, steps: int = 4000) -> float:
+    """The rain rate the two laws give back: ``6 pi 10^-4 int_0^6 D^3 v(D) N(D) dD`` (mm/h).
+
+    The trapezoid rule over D in [0, `MAX_DIAMETER`] mm: a self-check of the laws this module
+    draws drops with (about 1.18, 11.6, 28.2 and 105 for R = 1, 10, 25 and 100).
+
+    Examples:
+        >>> round(rain_rate_of(10.0), 1)
+        11.6
+    """
+    diameter = torch.linspace(0.0, 12.0, steps + 1, dtype=torch.float64)
+    flux = diameter**3 * fall_speed(diameter) * marshall_palmer(diameter, rain_rate)
+    return float(6 * math.pi * 1e-4 * torch.trapezoid(flux, diameter))
+
+
+def rain_extinction(rain_rate: float | Tensor) -> float | Tensor:
+    """Extinction by rain in metres^-1: ``0.312 R^0.67`` per km (Weber et al.).
+
+    Examples:
+        >>> round(-math.log(0.05) / rain_extinction(25.0))  # the visibility at 25 mm/h, metres
+        1111
+    """
+    return 0.312e-3 * rain_rate**0.67
+
+
+def circle_of_confusion(distance: Tensor | float, camera: Camera) -> Tensor | float:
+    """Defocus blur diameter in pixels: ``|Z - z_f| f^2 / (Z (z_f - f) N p)`` (thin lens).
+
+    ``z_f = inf`` (focus at infinity) is the limit ``f^2 / (Z N p)``.
+
+    Examples:
+        >>> round(circle_of_confusion(1.0, Camera()), 2)  # px at 1 m, focus at infinity
+        1.21
+    """
+    f, zf = camera.focal_length_m, camera.focus_distance
+    scale = f * f / (camera.f_number * camera.pixel_pitch)
+    if math.isinf(zf):
+        return scale / distance
+    return abs(distance - zf) * scale / (distance * (zf - f))
+
+
+_FIELDS_HELP = {
+    "rain_rate": "mm/h (> 0)",
+    "exposure": "seconds (> 0)",
+    "wind": "lateral wind in m/s, + to the right",
+    "speed_kmh": "the camera's forward speed in km/h (>= 0)",
+    "drop_gain": "drop radiance over the environment light (>= 0)",
+    "airlight": "grey level of the airlight in [0, 1]",
+    "visibility": "fog visibility in metres (> 0; inf: no fog)",
+}
+
+
+@dataclass(frozen=True)
+class PhysicalRainParams:
+    """One physical-rain draw: every field ``(B,)`` on the CPU; ``seed`` (int64) fixes the drops.
+
+    Fields: ``rain_rate`` (mm/h), ``exposure`` (s), ``wind`` (m/s, + right), ``speed_kmh``
+    (forward), ``drop_gain``, ``airlight``, ``visibility`` (m, inf: no fog), ``seed``.
+    """
+
+    rain_rate: Tensor
+    exposure: Tensor
+    wind: Tensor
+    speed_kmh: Tensor
+    drop_gain: Tensor
+    airlight: Tensor
+    visibility: Tensor
+    seed: Tensor
+
+    def __post_init__(self) -> None:
+        batch = self.rain_rate.shape[0] if isinstance(self.rain_rate, Tensor) else None
+        for field in fields(self):
+            value = getattr(self, field.name)
+            if not isinstance(value, Tensor) or value.ndim != 1 or value.shape[0] != batch:
+                got = tuple(value.shape) if isinstance(value, Tensor) else type(value).__name__
+                raise ValueError(f"{field.name}: expected a (B,) tensor like rain_rate, got {got}")
+
+    @property
+    def batch_size(self) -> int:
+        """B."""
+        return self.rain_rate.shape[0]
+
+    def to_dict(self) -> dict[str, Tensor]:
+        """The fields as a dict (kornia's params; `from_dict` reads it back)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def from_dict(cls, params: dict[str, Tensor]) -> PhysicalRainParams:
+        """Build from `to_dict`'s dict; other keys (kornia's own) are ignored."""
+        missing = [f.name for f in fields(cls) if f.name not in params]
+        if missing:
+            raise ValueError(
+                f"params: missing {missing} (a draw has {list(_FIELDS_HELP)} and seed)"
+            )
+        return cls(**{f.name: params[f.name] for f in fields(cls)})
+
+
+Range = float | tuple[float, float]
+
+# What each field accepts: (lowest, highest, whether the lowest is allowed).
+_VALID = {
+    "rain_rate": (0.0, math.inf, False),
+    "exposure": (0.0, 1.0, False),
+    "wind": (-50.0, 50.0, True),
+    "speed_kmh": (0.0, 300.0, True),
+    "drop_gain": (0.0, 10.0, True),
+    "airlight": (0.0, 1.0, True),
+    "visibility": (0.0, math.inf, False),
+}
+
+# The defaults a draw takes for what is not given (exposure: the camera's).
+DEFAULT_RANGES = MappingProxyType(
+    {
+        "wind": (-3.0, 3.0),
+        "speed_kmh": 0.0,
+        "drop_gain": (1.0, 1.6),
+        "airlight": (0.6, 0.85),
+        "visibility": math.inf,
+    }
+)
+
+
+def check_range(name: str, value: object) -> tuple[float, float]:
+    """A number or a ``(min, max)`` pair as a checked range of the field ``name``."""
+    if isinstance(value, str) and name == "rain_rate":
+        if value not in RAIN_CLASSES:
+            raise ValueError(
+                f"rain_rate: expected mm/h or a class of {list(RAIN_CLASSES)}, got {value!r}"
+            )
+        return RAIN_CLASSES[value]
+    pair = (value, value) if isinstance(value, int | float) else value
+    if isinstance(pair, bool) or not isinstance(pair, tuple | list) or len(pair) != 2:
+        raise TypeError(f"{name}: expected a number or a (min, max) pair, got {value!r}")
+    low, high = pair
+    if any(isinstance(v, bool) or not isinstance(v, int | float) for v in pair):
+        raise TypeError(f"{name}: expected numbers, got {value!r}")
+    least, most, closed = _VALID[name]
+    inside = (low >= least if closed else low > least) and high <= most and low <= high
+    infinite_ok = name == "visibility" and low == high == math.inf
+    if not (inside and (math.isfinite(high) or infinite_ok)):  # NaN fails every comparison
+        bracket = "[" if closed else "("
+        raise ValueError(
+            f"{name}: expected {_FIELDS_HELP[name]}, min <= max in {bracket}{least}, {most}], "
+            f"got {value!r}"
+        )
+    return float(low), float(high)
+
+
+def sample_physical(
+    batch: int,
+    rain_rate: Range | str = "heavy",
+    *,
+    exposure: Range | None = None,
+    camera: Camera | None = None,
+    generator: torch.Generator | None = None,
+    same_on_batch: bool = False,
+    **ranges: Range,
+) -> PhysicalRainParams:
+    """Draw ``batch`` parameter sets uniformly from the ranges (a number fixes a field).
+
+    Args:
+        batch: number of samples.
+        rain_rate: mm/h, a ``(min, max)`` range or a WMO class of `RAIN_CLASSES`.
+        exposure: seconds; None: the camera's.
+        camera: the camera whose exposure is the default (KITTI's by default).
+        generator: a torch generator for reproducible draws (the global RNG otherwise).
+        same_on_batch: one draw for the whole batch.
+        **ranges: ``wind``, ``speed_kmh``, ``drop_gain``, ``airlight``, ``visibility``
+            (defaults: `DEFAULT_RANGES`).
+
+    Examples:
+        >>> p = sample_physical(4, rain_rate="moderate", speed_kmh=100.0)
+        >>> bool(((p.rain_rate >= 2.5) & (p.rain_rate <= 10)).all()), float(p.speed_kmh[0])
+        (True, 100.0)
+    """
+    if isinstance(batch, bool) or not isinstance(batch, int) or batch < 0:
+        raise ValueError(f"batch: expected an int >= 0, got {batch!r}")
+    unknown = sorted(set(ranges) - set(DEFAULT_RANGES))
+    if unknown:
+        raise TypeError(f"{unknown[0]}: not a physical-rain parameter; expected {list(_VALID)}")
+    camera = camera or Camera()
+    chosen = {"rain_rate": rain_rate, "exposure": camera.exposure if exposure is None else exposure}
+    chosen |= DEFAULT_RANGES | ranges
+    draws = 1 if same_on_batch else batch
+    drawn = {}
+    for name, value in chosen.items():
+        low, high = check_range(name, value)
+        u = torch.rand(draws, generator=generator, dtype=torch.float64)
+        drawn[name] = (low + (high - low) * u if high > low else torch.full_like(u, low)).float()
+    drawn["seed"] = torch.randint(0, 2**31, (draws,), generator=generator)
+    return PhysicalRainParams(**{k: v.expand(batch).clone() for k, v in drawn.items()})
+
+
+SKY_DEPTH = 1e5  # metres: depth beyond it (the sky, inf) is treated as this far: airlight only
+_MIN_PATH_DEPTH = 0.05  # metres: a drop's path is kept in front of the camera
+_MAX_POINTS = 48  # samples along the longest streaks (about one a pixel, at most this many)
+
+
+@dataclass(frozen=True)
+class _Slice:
+    """One depth slice's static sizes: its distances, drop and point counts, margin in px."""
+
+    near: float
+    far: float
+    drops: int
+    points: int
+    margin: float
+    volume: float  # m^3 of the frustum slice over the image and its margin
+    max_sigma: float  # px: the widest blur a sample of the batch can need
+
+
+def _maxima(params: PhysicalRainParams, bounds: dict[str, float] | None) -> dict[str, float]:
+    """The batch's largest rain rate, exposure, |wind| and speed: from ``bounds`` or the host."""
+    if bounds is not None:
+        return dict(bounds)
+    host = {
+        f: host_array(getattr(params, f)) for f in ("rain_rate", "exposure", "wind", "speed_kmh")
+    }
+    for name, values in host.items():
+        least, most, closed = _VALID[name]
+        ok = (values >= least) if closed else (values > least)
+        if not (ok & (values <= most)).all():  # NaN fails too
+            raise ValueError(f"params.{name}: expected {_FIELDS_HELP[name]}, got {values.tolist()}")
+    return {
+        "rain_rate": float(host["rain_rate"].max(initial=1.0)),
+        "exposure": float(host["exposure"].max(initial=1e-3)),
+        "wind": float(abs(host["wind"]).max(initial=0.0)),
+        "speed_kmh": float(host["speed_kmh"].max(initial=0.0)),
+    }
+
+
+def _plan(maxima, camera: Camera, height: int, width: int, near, far, slices, min_diameter):
+    """Static sizes of each slice for the batch's maxima (no device value is read)."""
+    edges = [near * (far / near) ** (i / slices) for i in range(slices + 1)]
+    fastest = 9.65  # m/s: the Atlas law's limit, above any drop's speed
+    speed = maxima["speed_kmh"] / 3.6
+    half_diagonal = math.hypot(height, width) / 2
+    widest = min(min_diameter + 3 / slope(maxima["rain_rate"]), MAX_DIAMETER) * 1e-3
+    concentration = drop_concentration(maxima["rain_rate"], min_diameter)
+    plan = []
+    for lo, hi in itertools.pairwise(edges):
+        image_speed = camera.focal * math.hypot(fastest, maxima["wind"]) + half_diagonal * speed
+        longest = maxima["exposure"] * image_speed / lo  # px: the longest streak in the slice
+        margin = longest / 2 + 2
+        area = (width + 2 * margin) * (height + 2 * margin) / camera.focal**2  # per m^2 at 1 m
+        volume = (hi**3 - lo**3) / 3 * area
+        expected = concentration * volume
+        drops = math.ceil(expected + 6 * math.sqrt(expected) + 8)  # Poisson's tail, 6 sigma
+        points = min(_MAX_POINTS, max(2, math.ceil(longest) + 1))
+        middle = math.sqrt(lo * hi)
+        blur = math.hypot(camera.focal * widest / middle, circle_of_confusion(middle, camera)) / 4
+        plan.append(_Slice(lo, hi, drops, points, margin, volume, blur))
+    return plan
+
+
+def _uniforms(seed: Tensor, stream: int, count: int, channels: int, device) -> Tensor:
+    """``(B, count, channels)`` float64 uniforms in (0, 1), hashed from ``(seed, stream, i)``.
+
+    Counter-based: the same numbers on every device for a seed, no generator state.
+    """
+    key = _hash32(
+        (seed.to(device)[:, None] + _mul32(torch.tensor(stream + 1), 0x632BE5AB)) & _MASK32
+    )
+    index = torch.arange(count * channels, device=device)
+    bits = _hash32((key + _mul32(index, _GOLDEN32)) & _MASK32)
+    return ((bits.double() + 0.5) / 2**32).view(-1, count, channels)
+
+
+def sample_drops(
+    params: PhysicalRainParams,
+    camera: Camera,
+    height: int,
+    width: int,
+    *,
+    near: float = 0.5,
+    far: float = 4.0,
+    slices: int = 6,
+    min_diameter: float = 1.0,
+    bounds: dict[str, float] | None = None,
+    device: torch.device | str | None = None,
+    dtype: torch.dtype = torch.float32,
+) -> list[dict[str, Tensor]]:
+    """The drops of each depth slice at mid-exposure: where they are, how big, whether present.
+
+    Per slice a dict of ``(B, M)`` tensors: ``x``, ``y`` (pixels), ``z`` (metres, density ∝
+    Z^2 as in a frustum), ``diameter`` (mm, Marshall-Palmer above ``min_diameter``, at most
+    `MAX_DIAMETER`) and ``presence`` in [0, 1] (``clamp(lambda - E_i, 0, 1)``: Poisson(lambda)
+    drops, lambda = concentration x volume), and the slice's ``volume`` (m^3, a float) and
+    ``expected`` count ``(B,)``. M is a static bound (6 sigma above the batch's largest lambda).
+
+    Examples:
+        >>> p = sample_physical(1, rain_rate=25.0)
+        >>> slices = sample_drops(p, Camera(), 375, 1242)
+        >>> len(slices), slices[0]["x"].shape[0]
+        (6, 1)
+    """
+    camera = camera.scaled_to(height, width)
+    plan = _plan(_maxima(params, bounds), camera, height, width, near, far, slices, min_diameter)
+    rate = params.rain_rate.to(device=device, dtype=dtype)[:, None]
+    lam = slope(rate)
+    out = []
+    for index, part in enumerate(plan):
+        u = _uniforms(params.seed, index, part.drops, 5, device)
+        margin = part.margin
+        x = u[..., 0] * (width + 2 * margin) - margin - 0.5
+        y = u[..., 1] * (height + 2 * margin) - margin - 0.5
+        z = (part.near**3 + u[..., 2] * (part.far**3 - part.near**3)) ** (1 / 3)
+        size, arrival = -torch.log(u[..., 3]), torch.cumsum(-torch.log(u[..., 4]), dim=1)
+        expected = drop_concentration(rate, min_diameter) * part.volume
+        out.append(
+            {
+                "x": x.to(dtype),
+                "y": y.to(dtype),
+                "z": z.to(dtype),
+                "diameter": (min_diameter + size.to(dtype) / lam).clamp(max=MAX_DIAMETER),
+                "presence": (expected - arrival.to(dtype)).clamp(0, 1),
+                "expected": expected[:, 0],
+                "volume": part.volume,
+                "plan": part,
+            }
+        )
+    return out
+
+
+def _splat_bilinear(canvas: Tensor, x: Tensor, y: Tensor, value: Tensor) -> Tensor:
+    """Add ``value`` at sub-pixel ``(x, y)`` into ``canvas`` ``(B, H, W)`` bilinearly (in place)."""
+    height, width = canvas.shape[-2:]
+    flat = canvas.view(canvas.shape[0], -1)
+    x0, y0 = x.detach().floor(), y.detach().floor()
+    fx, fy = x - x0, y - y0
+    for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        col, row = x0 + dx, y0 + dy
+        inside = (col >= 0) & (col < width) & (row >= 0) & (row < height)
+        weight = (fx if dx else 1 - fx) * (fy if dy else 1 - fy)
+        index = row.clamp(0, height - 1) * width + col.clamp(0, width - 1)
+        flat.scatter_add_(1, index.long().flatten(1), (value * weight * inside).flatten(1))
+    return canvas
+
+
+def _splat_slice(canvas: Tensor, drops: dict, p: dict[str, Tensor], camera, depth: Tensor):
+    """Add one slice's drop paths as tau/T into ``canvas``, hidden where the scene is nearer."""
+    part, (batch, _, height, width) = drops["plan"], depth.shape
+    cx, cy = camera.center()
+    f, z, diameter = camera.focal, drops["z"][..., None], drops["diameter"][..., None]
+    steps = (torch.arange(part.points, device=depth.device, dtype=depth.dtype) + 0.5) / part.points
+    t = p["exposure"] * (steps - 0.5)  # (B, 1, P) seconds from mid-exposure
+    zt = (z - p["speed"] * t).clamp(min=_MIN_PATH_DEPTH)
+    xt = f * ((drops["x"][..., None] - cx) * z / f + p["wind"] * t) / zt + cx
+    yt = f * ((drops["y"][..., None] - cy) * z / f + fall_speed(diameter) * t) / zt + cy
+    area = math.pi / 4 * (f * diameter * 1e-3 / zt) ** 2  # px^2 the drop covers at each instant
+    energy = drops["presence"][..., None] * area / part.points
+    col = xt.detach().round().clamp(0, width - 1)
+    row = yt.detach().round().clamp(0, height - 1)
+    scene = depth.view(batch, -1).gather(1, (row * width + col).long().flatten(1))
+    energy = energy * (scene.view_as(zt) > zt.detach())  # hidden behind nearer scene: not drawn
+    if part.max_sigma < 0.5:  # the bilinear splat is already about that wide
+        return _splat_bilinear(canvas, xt, yt, energy)
+    sigma, radius = _slice_sigma(part, p, camera), math.ceil(3 * part.max_sigma)
+    return _splat_gaussian(canvas, xt, yt, energy, sigma, radius)
+
+
+def _slice_sigma(part: _Slice, p: dict[str, Tensor], camera: Camera) -> Tensor:
+    """Per-sample blur sigma ``(B, 1, 1)`` of a slice, ``sqrt(w^2 + c^2) / 4``: size, defocus."""
+    middle = math.sqrt(part.near * part.far)
+    # the slice's energy-weighted drop size (E[D^3] / E[D^2] of an exponential tail: d + 3 / Lambda)
+    typical = (p["min_diameter"] + 3 / slope(p["rain_rate"])).clamp(max=MAX_DIAMETER) * 1e-3
+    defocus = torch.full_like(typical, circle_of_confusion(middle, camera))
+    sigma = (torch.hypot(camera.focal * typical / middle, defocus) / 4).clamp(min=0.3)
+    return sigma.view(-1, 1, 1)
+
+
+def _gaussian(x: Tensor, sigma: Tensor, radius: int, size: int) -> tuple[Tensor, Tensor]:
+    """Normalised Gaussian taps ``(..., 2r+1)`` around ``round(x)`` and their pixel indices."""
+    offsets = torch.arange(-radius, radius + 1, device=x.device, dtype=x.dtype)
+    pixel = x.detach().round()[..., None] + offsets
+    taps = torch.exp(-0.5 * ((pixel - x[..., None]) / sigma[..., None]) ** 2)
+    taps = taps * ((pixel >= 0) & (pixel < size))
+    return taps / taps.sum(-1, keepdim=True).clamp_min(1e-12), pixel.clamp(0, size - 1)
+
+
+def _splat_gaussian(canvas: Tensor, x, y, value: Tensor, sigma: Tensor, radius: int) -> Tensor:
+    """Add ``value`` at ``(x, y)`` into ``canvas`` as a Gaussian of ``sigma`` px (in place).
+
+    Splatting the footprint costs taps per drop point; blurring the slice's canvas instead would
+    cost taps per pixel of the image, far more for the few near drops that need a blur.
+    """
+    height, width = canvas.shape[-2:]
+    taps_x, cols = _gaussian(x, sigma, radius, width)
+    taps_y, rows = _gaussian(y, sigma, radius, height)
+    weight = taps_y[..., :, None] * taps_x[..., None, :]
+    index = (rows[..., :, None] * width + cols[..., None, :]).long().flatten(1)
+    flat = canvas.view(canvas.shape[0], -1)
+    flat.scatter_add_(1, index, (value[..., None, None] * weight).flatten(1))
+    return canvas
+
+
+def check_depth(depth: object, img: Tensor, validate: bool | None) -> Tensor:
+    """Check a ``(B, 1, H, W)`` depth map in metres beside ``img``; values where it is free."""
+    if not isinstance(depth, Tensor):
+        raise TypeError(
+            f"depth: expected a (B, 1, H, W) tensor in metres, got {type(depth).__name__}"
+        )
+    expected = (img.shape[0], 1, *img.shape[-2:])
+    if tuple(depth.shape) != expected:
+        raise ValueError(f"depth: expected shape {expected} like img, got {tuple(depth.shape)}")
+    if not depth.is_floating_point():
+        raise TypeError(f"depth: expected floating-point metres, got dtype {depth.dtype}")
+    if should_validate(validate, depth) and depth.numel():
+        _check_depth_values(depth.detach())
+    return depth
+
+
+def _check_depth_values(depth: Tensor) -> None:
+    lowest = depth.min()  # NaN propagates
+    if bool(lowest.isnan()):
+        raise ValueError("depth: expected metres, got NaN")
+    if float(lowest) == 0:
+        raise ValueError(
+            "depth: expected dense depth > 0 metres (sky as inf), got zeros: 0 marks missing "
+            "measurements in sparse ground truth such as KITTI's; occlusion needs every pixel, "
+            "so fill it first (depth completion, or the model's own prediction)"
+        )
+    if float(lowest) < 0:
+        raise ValueError(f"depth: expected metres > 0, got values down to {float(lowest):.4g}")
+    sample = depth[..., ::8, ::8].float()  # a median of ~1/64 of the pixels tells the unit
+    sample = sample[sample.isfinite()]
+    if sample.numel() and float(sample.median()) > 1000:
+        warnings.warn(
+            f"depth: median {float(sample.median()):.4g} m; is it in millimetres? (KITTI's PNGs "
+            "hold depth x 256: divide by 256 for metres)",
+            stacklevel=4,
+        )
+
+
+def physical_rain(
+    img: Tensor,
+    depth: Tensor,
+    params: PhysicalRainParams,
+    camera: Camera | None = None,
+    *,
+    near: float = 0.5,
+    far: float = 4.0,
+    slices: int = 6,
+    min_diameter: float = 1.0,
+    bounds: dict[str, float] | None = None,
+    return_layers: bool = False,
+    validate: bool | None = None,
+) -> Tensor | dict[str, Tensor]:
+    """Rain in the scene: attenuation by rain and fog, then the drops' streaks in front.
+
+    Args:
+        img: images in [0, 1].
+        depth: the scene's depth in metres, dense (> 0; sky as ``inf``, treated as `SKY_DEPTH`).
+        params: one draw per sample (`sample_physical`).
+        camera: the camera; None: KITTI's (`rainaug.camera.Camera`), scaled to the image width.
+        near: nearest drop distance in metres (nearer drops sit on the lens: not rain streaks).
+        far: farthest streak distance in metres; farther rain acts through the extinction only.
+        slices: depth slices between ``near`` and ``far`` (log-spaced).
+        min_diameter: smallest drop drawn as a streak, mm (smaller ones only attenuate).
+        bounds: the largest ``rain_rate``, ``exposure``, ``wind`` (absolute) and ``speed_kmh``
+            any sample may have; they size the drop and point counts, so giving them keeps the
+            shapes static (``torch.compile``) and reads no parameter on the host.
+        return_layers: also return ``streaks`` (alpha, the share of each pixel drops cover),
+            ``transmission`` (t) and ``attenuated`` (before the streaks).
+        validate: check the pixel and depth values (None: on CPU input only, no device sync).
+
+    Returns:
+        The rainy images (clamped to [0, 1]), or a dict with ``output`` and the layers.
+
+    Shape:
+        - img: ``(B, C, H, W)``, C = 1 or 3; depth: ``(B, 1, H, W)``.
+        - Output: ``(B, C, H, W)``; layers ``(B, 1, H, W)`` (``attenuated``: as img).
+
+    Examples:
+        >>> img = torch.rand(1, 3, 64, 200)
+        >>> depth = torch.linspace(2, 60, 64).view(1, 1, 64, 1).expand(1, 1, 64, 200)
+        >>> p = sample_physical(1, rain_rate=50.0, exposure=0.002)
+        >>> layers = physical_rain(img, depth, p, return_layers=True)
+        >>> sorted(layers)
+        ['attenuated', 'output', 'streaks', 'transmission']
+        >>> bool(layers["streaks"].max() > 0)
+        True
+    """
+    check_image(img)
+    check_depth(depth, img, validate)
+    if not isinstance(params, PhysicalRainParams):
+        raise TypeError(f"params: expected PhysicalRainParams, got {type(params).__name__}")
+    if params.batch_size != img.shape[0]:
+        raise ValueError(f"params: expected batch size {img.shape[0]}, got {params.batch_size}")
+    if not 0 < near < far < math.inf:
+        raise ValueError(f"near/far: expected 0 < near < far metres, got {near!r}, {far!r}")
+    if isinstance(slices, bool) or not isinstance(slices, int) or slices < 1:
+        raise ValueError(f"slices: expected an int >= 1, got {slices!r}")
+    if not 0 < min_diameter < MAX_DIAMETER:
+        raise ValueError(f"min_diameter: expected mm in (0, {MAX_DIAMETER}), got {min_diameter!r}")
+    if should_validate(validate, img):
+        check_unit_range(img)
+    dtype = _compute_dtype(img.dtype)
+    x, z = img.to(dtype), depth.to(dtype).clamp(max=SKY_DEPTH)
+    height, width = img.shape[-2:]
+    camera = (camera or Camera()).scaled_to(height, width)
+    if not isinstance(camera, Camera):
+        raise TypeError(f"camera: expected a rainaug.Camera, got {type(camera).__name__}")
+    column = {
+        f: getattr(params, f).to(device=img.device, dtype=dtype).view(-1, 1, 1, 1)
+        for f in _FIELDS_HELP
+    }
+    beta = (
+        rain_extinction(column["rain_rate"]) - math.log(CONTRAST_THRESHOLD) / column["visibility"]
+    )
+    transmission = torch.exp2(z * (-math.log2(math.e) * beta))  # exp(-beta z); exp2 is faster
+    airlight = column["airlight"]
+    attenuated = torch.addcmul(airlight, x - airlight, transmission)  # I t + A (1 - t)
+    streaks = _streaks(params, column, camera, z, near, far, slices, min_diameter, bounds)
+    environment = column["drop_gain"] * attenuated.mean(dim=(2, 3), keepdim=True)
+    output = torch.lerp(attenuated, environment, streaks).clamp_(0, 1).to(img.dtype)
+    if not return_layers:
+        return output
+    layers = {"streaks": streaks, "transmission": transmission, "attenuated": attenuated}
+    return {k: v.to(img.dtype) for k, v in layers.items()} | {"output": output}
+
+
+def _streaks(params, column, camera, depth, near, far, slices, min_diameter, bounds) -> Tensor:
+    """The streak alpha, 1 - exp(-sum of tau/T) over the slices' drops: ``(B, 1, H, W)``."""
+    height, width = depth.shape[-2:]
+    drops = sample_drops(
+        params, camera, height, width, near=near, far=far, slices=slices,
+        min_diameter=min_diameter, bounds=bounds, device=depth.device, dtype=depth.dtype,
+    )  # fmt: skip
+    per_drop = {
+        "exposure": column["exposure"].view(-1, 1, 1),
+        "speed": column["speed_kmh"].view(-1, 1, 1) / 3.6,
+        "wind": column["wind"].view(-1, 1, 1),
+        "rain_rate": column["rain_rate"].view(-1),
+        "min_diameter": min_diameter,
+    }
+    coverage = torch.zeros(depth.shape[0], height, width, device=depth.device, dtype=depth.dtype)
+    for part in drops:
+        coverage = _splat_slice(coverage, part, per_drop, camera, depth)
+    coverage = coverage.view_as(depth)
+    return -torch.expm1(-coverage)
