@@ -76,7 +76,8 @@ def check_unit_range(img: Tensor, name: str = "img") -> None:
     """
     if img.numel() == 0:
         return
-    lo, hi = torch.stack(torch.aminmax(_in_memory_order(img))).double().tolist()
+    # widened before stacking: under CPU autocast, stacking float16 scalars raises
+    lo, hi = torch.stack([v.double() for v in torch.aminmax(_in_memory_order(img))]).tolist()
     if lo >= -UNIT_RANGE_SLACK and hi <= 1 + UNIT_RANGE_SLACK:  # False for NaN too
         return
     if not bool(torch.isfinite(img).all()):

@@ -5,11 +5,13 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import torch
 from kornia.augmentation import IntensityAugmentationBase2D
 from kornia.augmentation.random_generator import RandomGeneratorBase
 from torch import Tensor
 
+from rainaug._checks import host_array
 from rainaug.camera import Camera
 from rainaug.physics import (
     DEFAULT_RANGES,
@@ -198,6 +200,6 @@ def _covering(bounds: dict[str, float], drawn: PhysicalRainParams) -> dict[str, 
     covering = dict(bounds)
     for name in bounds:
         values = getattr(drawn, name)
-        if values.device.type == "cpu" and values.numel():
-            covering[name] = max(covering[name], float(values.abs().max()))
+        if values.device.type == "cpu" and values.numel():  # a host view: no op dispatched
+            covering[name] = max(covering[name], float(np.abs(host_array(values)).max()))
     return covering

@@ -392,9 +392,8 @@ def _uniforms(seed: Tensor, stream: int, count: int, channels: int, device) -> T
 
     Counter-based: the same numbers on every device for a seed, no generator state.
     """
-    key = _hash32(
-        (seed.to(device)[:, None] + _mul32(torch.tensor(stream + 1), 0x632BE5AB)) & _MASK32
-    )
+    offset = ((stream + 1) * 0x632BE5AB) & _MASK32  # a Weyl step per slice
+    key = _hash32((seed.to(device)[:, None] + offset) & _MASK32)
     index = torch.arange(count * channels, device=device)
     bits = _hash32((key + _mul32(index, _GOLDEN32)) & _MASK32)
     return ((bits.double() + 0.5) / 2**32).view(-1, count, channels)
