@@ -1,6 +1,7 @@
 """The ``rainaug`` command: rainy copies of an image folder, and a preview of RCFLane's layers.
 
     rainaug synth SRC DST --preset rainkitti --seed 0 [--device cuda] [--batch 8]
+    rainaug synth SRC DST --rain-rate 25 --depth DEPTHDIR [--calib CALIB] [--shard 2/8]
     rainaug preview IMG OUT.png --preset heavy --seed 0
 
 ``synth`` mirrors SRC (recursively, PNG/JPEG) into DST with the same relative paths and writes
@@ -9,6 +10,15 @@ image's draw depends only on ``--seed`` and its relative path, so reruns give th
 for the same ``--batch``, and an interrupted run resumes where it stopped with the same bytes
 as an uninterrupted one. ``DST/run_settings.json`` records the preset, seed and units: a rerun
 into DST with other ones is refused, so DST never mixes two draws.
+
+``--rain-rate`` (mm/h, or a WMO class such as ``heavy``) renders physical rain
+(`rainaug.physics`) instead of RCFLane. Its depth maps come from ``--depth DEPTHDIR`` at the
+image's relative path, as ``.npy`` metres or KITTI's uint16 PNG (metres x 256); they must be
+dense (0, KITTI's "no measurement", is refused). Without ``--depth`` every pixel is taken as
+`DEFAULT_SCENE_DISTANCE` metres away (no occlusion). ``--calib`` reads the camera from a KITTI
+``calib_cam_to_cam.txt``. ``--shard K/N`` rains every N-th image from the K-th (1-based) into
+``DST/manifest.shard-K-of-N.jsonl``: N machines (or a SLURM array) fill one DST without
+overlap, each shard resumable; ``cat DST/manifest*.jsonl`` is the whole manifest.
 """
 
 from __future__ import annotations
@@ -24,20 +34,31 @@ import torch
 from kornia.io import write_image
 
 from rainaug import functional as RF
+from rainaug.camera import Camera
 from rainaug.commands import run_command
 from rainaug.folders import check_folders, check_settings
 from rainaug.images import (
     JPEG_QUALITY,
+    find_depth,
     find_images,
+    read_depth,
     read_rgb,
     to_uint8,
     write_atomic,
     write_text_atomic,
 )
 from rainaug.params import REFERENCE_WIDTH, RCFLaneParams, preset_names, sample_preset
+from rainaug.physics import (
+    PhysicalRainParams,
+    check_depth_values,
+    check_range,
+    physical_rain,
+    sample_physical,
+)
 from rainaug.seeds import derive_seed
 
 MANIFEST = "manifest.jsonl"
+DEFAULT_SCENE_DISTANCE = 30.0  # metres: a street scene's typical distance, when no depth is given
 PREVIEW_LAYERS = ("clean", "rain", "o1", "o2", "transmission", "output")
 
 
@@ -87,29 +108,63 @@ def rewrite_manifest(path: Path, entries: Iterable[dict]) -> None:
     write_text_atomic(path, "".join(json.dumps(e, sort_keys=True) + "\n" for e in entries))
 
 
-def read_chunk(src: Path, names: list[str], failed: list[tuple[str, str]]) -> dict[tuple, list]:
-    """Read ``names`` grouped by shape (first-seen order); unreadable files go to ``failed``."""
+def read_chunk(src: Path, names: list[str], failed: list[tuple[str, str]], depth_root=None):
+    """Read ``names`` grouped by shape (first-seen order); unreadable files go to ``failed``.
+
+    With ``depth_root`` each item carries its depth map (``(1, H, W)`` metres) too.
+    """
     groups: dict[tuple, list] = {}
     for name in names:
         try:
             image = read_rgb(src / name)[0]
+            item = (name, image)
+            if depth_root is not None:
+                depth = read_depth(find_depth(depth_root, name))
+                check_depth_values(depth)  # here, so that one sparse map fails one image
+                if depth.shape[-2:] != image.shape[-2:]:
+                    raise ValueError(
+                        f"depth: expected the image's size {tuple(image.shape[-2:])}, got "
+                        f"{tuple(depth.shape[-2:])}"
+                    )
+                item = (name, image, depth)
         except Exception as error:  # unreadable files are reported and skipped, never fatal
             failed.append((name, f"{type(error).__name__}: {error}"))
             continue
-        groups.setdefault(tuple(image.shape), []).append((name, image))
+        groups.setdefault(tuple(image.shape), []).append(item)
     return groups
 
 
 def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[tuple]:
-    """Yield ``(name, rainy image, params record)``, one batched RCFLane call per image size."""
+    """Yield ``(name, rainy image, params record)``, one batched call per image size."""
     for (_, height, width), items in groups.items():
-        names = [name for name, _ in items]
-        params = RCFLaneParams.cat(
-            [draw_for(n, args.seed, args.preset, height, width, _reference(args)) for n in names]
+        names = [item[0] for item in items]
+        images = torch.stack([item[1] for item in items]).to(args.device)
+        if args.rain_rate is None:
+            params = RCFLaneParams.cat(
+                [
+                    draw_for(n, args.seed, args.preset, height, width, _reference(args))
+                    for n in names
+                ]
+            )
+            yield from zip(names, RF.rcflane(images, params), params.records(), strict=True)
+            continue
+        draws = [physical_draw(name, args.seed, args.rain_rate, args.camera) for name in names]
+        params = PhysicalRainParams(
+            **{k: torch.cat([d.to_dict()[k] for d in draws]) for k in draws[0].to_dict()}
         )
-        images = torch.stack([image for _, image in items]).to(args.device)
-        rainy = RF.rcflane(images, params)
-        yield from zip(names, rainy, params.records(), strict=True)
+        if args.depth is None:
+            depth = torch.full_like(images[:, :1], DEFAULT_SCENE_DISTANCE)
+        else:
+            depth = torch.stack([item[2] for item in items]).to(args.device)
+        rainy = physical_rain(images, depth, params, args.camera)
+        records = [{k: v[0].item() for k, v in d.to_dict().items()} for d in draws]
+        yield from zip(names, rainy, records, strict=True)
+
+
+def physical_draw(relative_path: str, seed: int, rain_rate, camera: Camera) -> PhysicalRainParams:
+    """The physical-rain parameters of one image of a ``synth --rain-rate`` run."""
+    generator = torch.Generator().manual_seed(image_seed(seed, relative_path))
+    return sample_physical(1, rain_rate, camera=camera, generator=generator)
 
 
 def _progress(total: int, initial: int):
@@ -123,12 +178,26 @@ def _progress(total: int, initial: int):
 def synth(args: argparse.Namespace) -> int:
     """Rain every image under ``args.src`` into ``args.dst``; returns the exit code."""
     src, dst = check_folders(args.src, args.dst)
-    check_settings(dst, {"preset": args.preset, "seed": args.seed, "pixel_units": args.pixel_units})
+    if args.rain_rate is None and (args.depth or args.calib):
+        raise ValueError("--depth/--calib: they go with physical rain, --rain-rate MM_PER_HOUR")
+    if args.depth is not None:
+        check_folders(args.depth, dst)  # DST is never written under the depth maps either
+    if args.rain_rate is None:
+        settings = {"preset": args.preset, "seed": args.seed, "pixel_units": args.pixel_units}
+    else:
+        check_range("rain_rate", args.rain_rate)
+        args.camera = Camera() if args.calib is None else Camera.from_kitti_calib(args.calib)
+        depth = None if args.depth is None else str(Path(args.depth).resolve())
+        settings = {"rain_rate": args.rain_rate, "seed": args.seed, "depth": depth}
+        settings["calib"] = args.calib and str(Path(args.calib).resolve())
+    check_settings(dst, settings)
     dst.mkdir(parents=True, exist_ok=True)
-    manifest_path = dst / MANIFEST
+    shard, shards = args.shard
+    name = MANIFEST if shards == 1 else f"manifest.shard-{shard}-of-{shards}.jsonl"
+    manifest_path = dst / name
     done = load_manifest(manifest_path, dst)
     rewrite_manifest(manifest_path, done.values())
-    files = find_images(src)
+    files = find_images(src)[shard - 1 :: shards]
     bar = _progress(len(files), sum(name in done for name in files))
     failed: list[tuple[str, str]] = []
     # Chunks are fixed slices of the full sorted list and enter the manifest whole, so a resumed
@@ -139,11 +208,15 @@ def synth(args: argparse.Namespace) -> int:
             if all(name in done for name in chunk):
                 continue
             entries = []
-            for name, image, record in rain_chunk(read_chunk(src, chunk, failed), args):
+            groups = read_chunk(src, chunk, failed, args.rain_rate and args.depth)
+            for name, image, record in rain_chunk(groups, args):
                 write_atomic(dst / name, image)
-                entries.append(
-                    {"path": name, "seed": args.seed, "preset": args.preset, "params": record}
+                rain = (
+                    {"preset": args.preset}
+                    if args.rain_rate is None
+                    else {"rain_rate": args.rain_rate}
                 )
+                entries.append({"path": name, "seed": args.seed, "params": record} | rain)
             new = [e for e in entries if e["path"] not in done]  # a redone chunk: no repeats
             manifest.write("".join(json.dumps(e, sort_keys=True) + "\n" for e in new))
             manifest.flush()
@@ -160,6 +233,8 @@ def synth(args: argparse.Namespace) -> int:
 
 def preview(args: argparse.Namespace) -> int:
     """Write a 2 x 3 grid: clean, rain layer, o1, o2, fog transmission, output."""
+    if Path(args.out).resolve() == Path(args.image).resolve():  # symlinks resolved too
+        raise ValueError(f"out: {args.out} is the input image itself; give another file")
     image = read_rgb(args.image)[0][None].to(args.device)
     height, width = image.shape[-2:]
     generator = torch.Generator().manual_seed(args.seed)
@@ -188,6 +263,20 @@ def build_parser() -> argparse.ArgumentParser:
             sub.add_argument("src", help="folder of PNG/JPEG images (searched recursively)")
             sub.add_argument("dst", help="output folder (same relative paths + manifest.jsonl)")
             sub.add_argument("--batch", type=_positive_int, default=8, help="images per call")
+            sub.add_argument(
+                "--rain-rate",
+                type=_rain_rate,
+                help="physical rain of this many mm/h (or light/moderate/heavy/violent)",
+            )
+            sub.add_argument(
+                "--depth",
+                help="with --rain-rate: folder of dense depth maps, .npy metres or KITTI PNGs "
+                f"(default: every pixel {DEFAULT_SCENE_DISTANCE:g} m away)",
+            )
+            sub.add_argument("--calib", help="with --rain-rate: a KITTI calib_cam_to_cam.txt")
+            sub.add_argument(
+                "--shard", type=_shard, default=(1, 1), help="K/N: every N-th image from the K-th"
+            )
         else:
             sub.add_argument("image", help="an image file")
             sub.add_argument("out", help="output PNG/JPEG file")
@@ -204,6 +293,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _reference(args: argparse.Namespace) -> float | None:
     return None if args.pixel_units else REFERENCE_WIDTH
+
+
+def _rain_rate(text: str) -> float | str:
+    try:
+        value = float(text)
+    except ValueError:
+        return text  # a class name, checked with the rest
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected mm/h > 0 or a rain class, got {text}")
+    return value
+
+
+def _shard(text: str) -> tuple[int, int]:
+    index, sep, count = text.partition("/")
+    if not (sep and index.isdigit() and count.isdigit() and 1 <= int(index) <= int(count)):
+        raise argparse.ArgumentTypeError(f"expected K/N with 1 <= K <= N, got {text}")
+    return int(index), int(count)
 
 
 def _positive_int(text: str) -> int:

@@ -10,12 +10,14 @@ import os
 import struct
 from pathlib import Path
 
+import numpy as np
 import torch
 from kornia.io import ImageLoadType, load_image, write_image
 from torch import Tensor
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 JPEG_QUALITY = 95
+KITTI_DEPTH_SCALE = 256.0  # KITTI's depth PNGs hold uint16 metres x 256, 0 = no measurement
 
 
 def find_images(root: Path) -> list[str]:
@@ -23,6 +25,40 @@ def find_images(root: Path) -> list[str]:
     root = Path(root)
     found = (p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
     return sorted(p.relative_to(root).as_posix() for p in found)
+
+
+def find_depth(root: Path, relative_image: str) -> Path:
+    """The depth map of an image under ``root``: same relative path, ``.png`` or ``.npy``."""
+    stem = (Path(root) / relative_image).with_suffix("")
+    for suffix in (".npy", ".png"):
+        if stem.with_suffix(suffix).is_file():
+            return stem.with_suffix(suffix)
+    raise FileNotFoundError(f"depth: no {stem}.npy or {stem}.png for {relative_image}")
+
+
+def read_depth(path: str | Path) -> Tensor:
+    """A depth map in metres as float ``(1, H, W)``: ``.npy`` in metres, or KITTI's uint16 PNG.
+
+    A PNG holds metres x 256 (`KITTI_DEPTH_SCALE`) with 0 for "no measurement"; zeros are kept,
+    so a check downstream can refuse sparse depth by name.
+    """
+    path = Path(path)
+    if path.suffix == ".npy":
+        array = np.load(path, allow_pickle=False)
+        if array.ndim == 3 and 1 in (array.shape[0], array.shape[-1]):
+            array = array.reshape(array.shape[1:] if array.shape[0] == 1 else array.shape[:2])
+        if array.ndim != 2 or not np.issubdtype(array.dtype, np.number):
+            raise ValueError(
+                f"depth: expected an (H, W) array of metres in {path}, got {array.shape}"
+            )
+        return torch.from_numpy(array.astype(np.float32))[None]
+    image = load_image(path, ImageLoadType.UNCHANGED)
+    if image.dtype != torch.uint16 or image.shape[0] != 1:
+        raise ValueError(
+            f"depth: expected a one-channel uint16 PNG (metres x 256) in {path}, got "
+            f"{image.dtype} with {image.shape[0]} channels"
+        )
+    return image.float() / KITTI_DEPTH_SCALE
 
 
 def read_rgb(path: str | Path) -> tuple[Tensor, list[str]]:

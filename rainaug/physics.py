@@ -539,11 +539,12 @@ def check_depth(depth: object, img: Tensor, validate: bool | None) -> Tensor:
     if not depth.is_floating_point():
         raise TypeError(f"depth: expected floating-point metres, got dtype {depth.dtype}")
     if should_validate(validate, depth) and depth.numel():
-        _check_depth_values(depth.detach())
+        check_depth_values(depth.detach())
     return depth
 
 
-def _check_depth_values(depth: Tensor) -> None:
+def check_depth_values(depth: Tensor) -> None:
+    """Refuse NaN, zero (sparse) or negative depth; warn on a median beyond 1 km (millimetres?)."""
     lowest = depth.min()  # NaN propagates
     if bool(lowest.isnan()):
         raise ValueError("depth: expected metres, got NaN")

@@ -101,3 +101,56 @@ def test_preview_grid(tmp_path, capsys):
     clean = load_image(tmp_path / "src" / "a.png", ImageLoadType.RGB8)
     assert torch.equal(grid[:, :40, :60], clean)  # the first tile is the clean image
     assert "transmission" in capsys.readouterr().out
+
+
+def test_preview_refuses_to_overwrite_its_input(tmp_path):
+    make_tree(tmp_path / "src")
+    image = tmp_path / "src" / "a.png"
+    before = image.read_bytes()
+    (tmp_path / "link.png").symlink_to(image)
+    for out in (image, tmp_path / "link.png"):
+        assert main(["preview", str(image), str(out)]) == 2
+    assert image.read_bytes() == before
+
+
+def write_depths(root: Path, src: Path, metres: float = 20.0) -> None:
+    import numpy as np
+
+    for name in NAMES:
+        height, width = load_image(src / name, ImageLoadType.RGB8).shape[-2:]
+        path = (root / name).with_suffix(".npy")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.save(path, np.full((height, width), metres, np.float32))
+
+
+def test_synth_physical_rain_shards_and_depth(tmp_path):
+    make_tree(tmp_path / "src")
+    write_depths(tmp_path / "depth", tmp_path / "src")
+    common = ["--rain-rate", "heavy", "--depth", str(tmp_path / "depth")]
+    for shard in ("1/2", "2/2"):
+        assert main(["synth", str(tmp_path / "src"), str(tmp_path / "out"), *common,
+                     "--shard", shard]) == 0  # fmt: skip
+    whole = tmp_path / "whole"
+    assert main(["synth", str(tmp_path / "src"), str(whole), *common]) == 0
+    sharded = tree_bytes(tmp_path / "out")
+    entries = [
+        json.loads(line)
+        for name in ("manifest.shard-1-of-2.jsonl", "manifest.shard-2-of-2.jsonl")
+        for line in sharded[name].decode().splitlines()
+    ]
+    assert sorted(e["path"] for e in entries) == sorted(NAMES)  # each image once, no overlap
+    assert all(10 <= e["params"]["rain_rate"] <= 50 for e in entries)
+    for name in NAMES:  # the same image whichever shard rained it
+        assert sharded[name] == (whole / name).read_bytes()
+        assert sharded[name] != (tmp_path / "src" / name).read_bytes()
+
+
+def test_synth_physical_refuses_sparse_depth_per_image_and_stray_flags(tmp_path, capsys):
+    make_tree(tmp_path / "src")
+    write_depths(tmp_path / "depth", tmp_path / "src", metres=0.0)  # KITTI's "no measurement"
+    args = ["synth", str(tmp_path / "src"), str(tmp_path / "out"), "--rain-rate", "10"]
+    assert main([*args, "--depth", str(tmp_path / "depth")]) == 1  # reported, the rest goes on
+    assert "sparse" in capsys.readouterr().err
+    plain = ["synth", str(tmp_path / "src"), str(tmp_path / "o2")]
+    assert main([*plain, "--depth", str(tmp_path / "depth")]) == 2
+    assert main([*args[:2], str(tmp_path / "src" / "inside"), "--rain-rate", "10"]) == 2
