@@ -1,4 +1,4 @@
-"""RCFLane as an albumentations transform: ``A.Compose([..., RCFLane("rainkitti")])``.
+"""Rain as albumentations transforms: ``RCFLane("rainkitti")`` and ``PhysicalRain(rain_rate=25)``.
 
 >>> import albumentations as A
 >>> import numpy as np
@@ -14,6 +14,7 @@ reproducible and the user's torch RNG is left alone; ``A.ReplayCompose`` replays
 there, as kornia's intensity augmentations do). A per-sample depth map in metres, passed as an
 additional target (``A.Compose(..., additional_targets={"depth": "mask"})`` and
 ``pipeline(image=..., depth=...)``), gives depth-guided fog; with ``visibility=`` it is required.
+`PhysicalRain` always needs that depth map (dense, in metres).
 """
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ import torch
 
 from rainaug.augmentation import RCFLaneAug
 from rainaug.params import REFERENCE_WIDTH
+from rainaug.physical_augmentation import PhysicalRainAug
 
-__all__ = ["RCFLane"]
+__all__ = ["PhysicalRain", "RCFLane"]
 
 
 class RCFLane(A.ImageOnlyTransform):
@@ -110,3 +112,81 @@ class RCFLane(A.ImageOnlyTransform):
         """
         named = {name: getattr(self, name) for name in self.get_transform_init_args_names()}
         return named | self.ranges
+
+
+class PhysicalRain(A.ImageOnlyTransform):
+    """Physical rain in the scene (`rainaug.PhysicalRainAug`) for albumentations pipelines.
+
+    The depth map (``(H, W)`` metres, dense) comes as an additional target:
+    ``A.Compose([...], additional_targets={"depth": "mask"})`` and ``pipeline(image=...,
+    depth=...)``. A geometric transform before it moves the depth with the image.
+
+    Args:
+        rain_rate: mm/h, a ``(min, max)`` range or a WMO class (``"heavy"``).
+        p: probability of raining an image.
+        depth_key: the additional target holding the depth map.
+        ranges: any other `rainaug.PhysicalRainAug` argument (``speed_kmh``, ``exposure``, ...).
+
+    Shape:
+        - image: ``(H, W, 3)`` or ``(H, W)``, uint8 or float32; output: the same.
+
+    Examples:
+        >>> pipeline = A.Compose(
+        ...     [PhysicalRain(rain_rate=25.0, p=1.0)], additional_targets={"depth": "mask"}, seed=0
+        ... )
+        >>> out = pipeline(image=np.zeros((48, 96, 3), np.uint8), depth=np.full((48, 96), 9.0))
+        >>> out["image"].shape
+        (48, 96, 3)
+    """
+
+    def __init__(
+        self, rain_rate: Any = "heavy", p: float = 0.5, *, depth_key: str = "depth", **ranges: Any
+    ) -> None:
+        super().__init__(p=p)
+        self.rain_rate, self.depth_key, self.ranges = rain_rate, depth_key, ranges
+        self.aug = PhysicalRainAug(rain_rate=rain_rate, p=1.0, **ranges)
+
+    def get_params_dependent_on_data(self, params: dict[str, Any], data: dict[str, Any]):
+        """One draw for this image, from the transform's seeded generator; its depth map."""
+        height, width = params["shape"][:2]
+        depth = data.get(self.depth_key)
+        if depth is None:
+            raise ValueError(
+                f"{self.depth_key}: physical rain needs the scene's depth in metres, passed as "
+                f"the additional target {self.depth_key!r}"
+            )
+        with torch.random.fork_rng(devices=[]):  # the user's torch RNG is not consumed
+            torch.manual_seed(int(self.random_generator.integers(0, 2**63 - 1)))
+            drawn = self.aug.forward_parameters((1, 3, height, width))
+        return {"rain": drawn, "depth": depth}
+
+    def apply(
+        self, img: np.ndarray, rain: dict[str, torch.Tensor], depth: Any = None, **params: Any
+    ) -> np.ndarray:
+        """Rain one image with its drawn parameters in front of its depth map."""
+        if img.dtype not in (np.uint8, np.float32):
+            raise TypeError(f"image: expected uint8 or float32, got {img.dtype}")
+        if img.ndim == 3 and img.shape[2] not in (1, 3):
+            raise ValueError(f"image: expected 3 or 1 channels (H, W, C), got shape {img.shape}")
+        depth = np.asarray(depth, dtype=np.float32)
+        if depth.shape[:2] != img.shape[:2] or depth.ndim not in (2, 3):
+            raise ValueError(
+                f"{self.depth_key}: expected a depth map of the image's size {img.shape[:2]}, "
+                f"got {depth.shape}"
+            )
+        planar = img[..., None] if img.ndim == 2 else img
+        x = torch.from_numpy(np.ascontiguousarray(planar.transpose(2, 0, 1)))[None].float()
+        x = x / 255 if img.dtype == np.uint8 else x
+        z = torch.from_numpy(depth.reshape(1, 1, *img.shape[:2]).copy())
+        out = self.aug(x, params=rain, depth=z)[0].numpy().transpose(1, 2, 0)
+        if img.dtype == np.uint8:
+            out = np.round(out * 255).astype(np.uint8)
+        return out[..., 0] if img.ndim == 2 else np.ascontiguousarray(out)
+
+    def get_transform_init_args_names(self) -> tuple[str, ...]:
+        """The named arguments `A.to_dict` records (the other ranges: `get_transform_init_args`)."""
+        return ("rain_rate", "depth_key")
+
+    def get_transform_init_args(self) -> dict[str, Any]:
+        """What `A.to_dict` records, each range under its own name, for `A.from_dict`/replay."""
+        return {"rain_rate": self.rain_rate, "depth_key": self.depth_key} | self.ranges

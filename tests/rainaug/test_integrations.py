@@ -154,3 +154,27 @@ def test_visibility_and_fog_lambda_are_exclusive_and_need_depth():
     )
     with pytest.raises(ValueError, match="needs depth= in metres"):
         aug(torch.rand(2, 3, 16, 24))
+
+
+def test_physical_rain_in_a_pipeline_equals_the_augmentation_and_replays():
+    from rainaug import PhysicalRainAug
+    from rainaug.integrations.albumentations import PhysicalRain
+
+    image = photo()
+    depth = np.linspace(2, 60, image.shape[0], dtype=np.float32)[:, None].repeat(160, 1)
+    pipe = A.ReplayCompose(
+        [A.HorizontalFlip(p=1.0), PhysicalRain(rain_rate=50.0, p=1.0, speed_kmh=40.0)],
+        additional_targets={"depth": "mask"},
+    )
+    out = pipe(image=image, depth=depth)
+    assert out["image"].dtype == np.uint8 and out["image"].shape == image.shape
+    replayed = A.ReplayCompose.replay(out["replay"], image=image, depth=depth)
+    assert np.array_equal(replayed["image"], out["image"])
+    drawn = out["replay"]["transforms"][1]["params"]["rain"]
+    x = torch.from_numpy(image[:, ::-1].copy()).permute(2, 0, 1)[None].float() / 255
+    z = torch.from_numpy(depth[:, ::-1].copy())[None, None]
+    direct = PhysicalRainAug(rain_rate=50.0, speed_kmh=40.0)(x, params=drawn, depth=z)
+    expected = np.round(direct[0].permute(1, 2, 0).numpy() * 255).astype(np.uint8)
+    assert np.array_equal(out["image"], expected)  # the flipped depth went with the image
+    with pytest.raises(ValueError, match="depth"):
+        A.Compose([PhysicalRain(p=1.0)], seed=0)(image=image)
