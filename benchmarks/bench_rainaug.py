@@ -1,4 +1,8 @@
-"""Rain synthesis speed: RCFLaneAug vs albumentations RandomRain+RandomFog vs kornia RandomRain.
+"""Rain synthesis speed: RCFLaneAug and PhysicalRainAug vs albumentations and kornia's rain.
+
+``physical_batch`` is `rainaug.PhysicalRainAug` at moderate-to-heavy rain, 10 mm/h, in front of
+a road-like depth map (5 m at the bottom row to 80 m at the horizon, sky above): its drops are
+real 3D drops, so the work is the drops between 0.5 and 4 m, not the image size alone.
 
 ``rcflane_compiled`` is ``torch.compile(rcflane, fullgraph=True)`` with static streak bounds
 (``StreakBounds``), a fresh draw each call: one graph for every draw.
@@ -39,6 +43,7 @@ METHODS = (
     "rcflane_compiled",
     "rcflane_numpy",
     "rcflane_workers",
+    "physical_batch",
     "albumentations",
     "kornia_rain",
 )
@@ -47,6 +52,15 @@ METHODS = (
 def make_images(batch: int) -> np.ndarray:
     rng = np.random.default_rng(0)
     return (rng.random((batch, HEIGHT, WIDTH, 3)) * 255).astype(np.uint8)
+
+
+def road_depth(batch: int, device: str) -> torch.Tensor:
+    """A road seen from 1.65 m: 5 m at the bottom row, 80 m at the horizon (40 %), sky above."""
+    rows = torch.arange(HEIGHT, dtype=torch.float32, device=device)
+    horizon = 0.4 * HEIGHT
+    below = (rows - horizon).clamp(min=1e-3) / (HEIGHT - 1 - horizon)
+    metres = torch.where(rows > horizon, 5.0 / below.clamp(min=5.0 / 80.0), math.inf)
+    return metres.view(1, 1, HEIGHT, 1).expand(batch, 1, HEIGHT, WIDTH).contiguous()
 
 
 def as_batch(images: np.ndarray, device: str) -> torch.Tensor:
@@ -101,6 +115,12 @@ def build(method: str, images: np.ndarray, device: str, workers: int = 2):
         return lambda: fn(batch, draw().to(device))
     if method == "rcflane_workers":
         return loader_epochs(images, workers)
+    if method == "physical_batch":
+        from rainaug import PhysicalRainAug
+
+        aug, batch = PhysicalRainAug(rain_rate=10.0), as_batch(images, device)
+        depth = road_depth(len(images), device)
+        return lambda: aug(batch, depth=depth)
     if method in ("rcflane_batch", "rcflane_numpy"):
         from rainaug import RCFLaneAug
 
@@ -221,6 +241,9 @@ def main() -> None:
             timed[m] / timed["rcflane_batch"] for m in ("rcflane_numpy", "rcflane_workers")
         ]
         print(f"per image vs rcflane_batch: numpy {per_image[0]:.2f}x, workers {per_image[1]:.2f}x")
+    if "rcflane_batch" in timed and "physical_batch" in timed:
+        ratio = timed["physical_batch"] / timed["rcflane_batch"]
+        print(f"physical_batch vs rcflane_batch (same batch): {ratio:.2f}x the time")
 
 
 if __name__ == "__main__":

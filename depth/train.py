@@ -1,7 +1,9 @@
 """Depth training with rain synthesised on the device, inside the loop.
 
 Clean batches (LaneScenes rendered on the device, or KITTI from a DataLoader) are rained there by
-`rainaug.RCFLaneAug` (central fog, or fog from the scene's depth with ``depth_fog``),
+`rainaug.RCFLaneAug` (central fog, or fog from the scene's depth with ``depth_fog``), or with
+``rain="physical:R"`` by `rainaug.PhysicalRainAug` at R mm/h (a number, ``LOW-HIGH`` or a WMO
+class) in front of the scenes' exact depth,
 passed through the restorer (frozen, as in the paper, or fine-tuned with the depth model:
 ``finetune_restorer``), then the depth model. One
 function, `train`, runs single-process or under torchrun (DDP) unchanged; rank 0 logs,
@@ -34,7 +36,11 @@ from kpn.engine import (
 from kpn.engine.skeleton import Task, TrainConfig, fit
 from kpn.engine.sources import SCENE_POOL
 from kpn.evaluation import held_out_rain, held_out_scenes
-from rainaug import RCFLaneAug
+from rainaug import PhysicalRainAug, RCFLaneAug, physical_rain, sample_physical
+from rainaug.physics import check_range
+
+PHYSICAL = "physical:"  # rain="physical:25": physical rain at 25 mm/h
+HELD_OUT_PHYSICAL_SEED = 20240613  # the fixed draw of the held-out physical rain
 
 
 @dataclass
@@ -59,7 +65,7 @@ class DepthTrainConfig(TrainConfig):
     gt_root: str | None = None
     split: str | None = None
     eval_split: str | None = None
-    rain: str = "rainkitti"
+    rain: str = "rainkitti"  # an RCFLane preset, or "physical:R" (mm/h, LOW-HIGH, or a class)
     size: tuple[int, int] = (352, 704)  # scene render size / KITTI training crop
     batch: int = 4
     lr: float = 1e-4
@@ -109,6 +115,54 @@ def kitti_batches(config: DepthTrainConfig, dist: Distributed) -> StepLoader:
     return StepLoader(dataset, config.batch, config.seed, dist, config.workers)
 
 
+def physical_rate(rain: str) -> tuple[float, float] | None:
+    """The rain-rate range of ``"physical:R"`` (``R``, ``LOW-HIGH`` or a class); None for RCFLane.
+
+    Example:
+        >>> physical_rate("physical:10-50"), physical_rate("physical:heavy"), physical_rate("light")
+        ((10.0, 50.0), (10.0, 50.0), None)
+    """
+    if not rain.startswith(PHYSICAL):
+        return None
+    spec = rain.removeprefix(PHYSICAL)
+    low, sep, high = spec.partition("-")
+    try:
+        value: object = (float(low), float(high)) if sep else float(spec)
+    except ValueError:
+        value = spec  # a class name
+    return check_range("rain_rate", value)
+
+
+def dense(depth: Tensor) -> Tensor:
+    """The scenes' depth with 0 (sky, ground beyond ``max_depth``) as ``inf``: far away."""
+    return torch.where(depth > 0, depth, torch.full_like(depth, float("inf")))
+
+
+def training_rain(config: DepthTrainConfig, device: torch.device):
+    """``rain(clean, depth)``: the training rain, RCFLane or physical, on the device."""
+    rate = physical_rate(config.rain)
+    if rate is None:  # scenes and KITTI load in [0, 1]: no pixel check (it would read every batch)
+        aug = RCFLaneAug.from_preset(config.rain, validate=False).to(device)
+        return lambda clean, depth: aug(clean, depth=depth) if config.depth_fog else aug(clean)
+    if config.data == "kitti":
+        raise ValueError(
+            f"rain: {config.rain} needs dense depth for occlusion; KITTI's ground truth is "
+            "sparse LiDAR (train on the scenes, or fill the depth first)"
+        )
+    aug = PhysicalRainAug(rain_rate=rate, validate=False)
+    return lambda clean, depth: aug(clean, depth=dense(depth))
+
+
+def held_out_rainy(config: DepthTrainConfig, clean: Tensor, depth: Tensor) -> Tensor:
+    """The fixed held-out rain of ``config.rain`` (one seeded draw, physical or RCFLane)."""
+    rate = physical_rate(config.rain)
+    if rate is None:
+        return held_out_rain(clean, config.rain)
+    generator = torch.Generator().manual_seed(HELD_OUT_PHYSICAL_SEED)
+    params = sample_physical(clean.shape[0], rate, generator=generator)
+    return physical_rain(clean, dense(depth), params)
+
+
 def held_out_set(config: DepthTrainConfig, device: torch.device) -> tuple[Tensor, Tensor, Tensor]:
     """Fixed evaluation batch: ``(clean, rainy, depth)`` with fixed scenes and fixed rain seeds."""
     if config.data == "kitti" and config.eval_split:
@@ -120,7 +174,7 @@ def held_out_set(config: DepthTrainConfig, device: torch.device) -> tuple[Tensor
         clean, depth = held_out_scenes(
             LaneScenes, config.eval_size, size, seed, device, max_depth=config.max_depth
         )
-    return clean, held_out_rain(clean, config.rain), depth
+    return clean, held_out_rainy(config, clean, depth), depth
 
 
 @torch.no_grad()
@@ -185,8 +239,7 @@ class DepthTask(Task):
         config = self.config
         model = build_model(config, dist.device)
         self.batches = (kitti_batches if config.data == "kitti" else scene_batches)(config, dist)
-        # Scenes and KITTI frames load in [0, 1]: no pixel check (it would read every batch).
-        self.rain = RCFLaneAug.from_preset(config.rain, validate=False).to(dist.device)
+        self.rain = training_rain(config, dist.device)
         self.held_out = held_out_set(config, dist.device) if dist.is_main else None
         return model
 
@@ -203,7 +256,7 @@ class DepthTask(Task):
         config = self.config
         clean, depth = self.batches.get(step)
         with torch.no_grad():
-            rainy = self.rain(clean, depth=depth) if config.depth_fog else self.rain(clean)
+            rainy = self.rain(clean, depth)
         pred, restored = forward(rainy, return_restored=True)
         loss = silog_loss(pred, depth)
         if config.gradient_weight:
@@ -254,4 +307,4 @@ def _save_figure(model: KPNDepth, held_out, path: Path, max_depth: float, rows: 
     )
 
 
-__all__ = ["DepthTrainConfig", "evaluate", "held_out_set", "train"]
+__all__ = ["DepthTrainConfig", "evaluate", "held_out_set", "physical_rate", "train"]

@@ -7,6 +7,7 @@
     python examples/train_depth.py --quick --restorer pretrained:dlkpn_t --finetune-restorer \
         --init runs/depth/checkpoints/ckpt_00000300.pt                         # end to end
     python examples/train_depth.py --quick --depth-fog      # fog from the scene's real distance
+    python examples/train_depth.py --quick --rain physical:25   # physical rain, 25 mm/h, in 3D
     python examples/train_depth.py --data kitti --raw-root RAW --gt-root GT --split train.txt \
         --eval-split eval.txt
     torchrun --nproc_per_node 4 examples/train_depth.py --device cuda ...    # DDP, unchanged
@@ -17,9 +18,19 @@ import argparse
 import json
 
 from depth.models import list_models
-from depth.train import DepthTrainConfig, train
+from depth.train import DepthTrainConfig, physical_rate, train
 from kpn.engine import add_training_arguments, config_from_args, parse_size
 from rainaug import preset_names
+
+
+def _rain(text: str) -> str:
+    if text not in preset_names():
+        try:
+            if physical_rate(text) is None:
+                raise ValueError(f"expected a preset of {preset_names()} or physical:R")
+        except (ValueError, TypeError) as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
+    return text
 
 
 def main() -> None:
@@ -42,7 +53,13 @@ def main() -> None:
     parser.add_argument("--gt-root")
     parser.add_argument("--split")
     parser.add_argument("--eval-split")
-    parser.add_argument("--rain", default=defaults.rain, choices=preset_names())
+    parser.add_argument(
+        "--rain",
+        default=defaults.rain,
+        type=_rain,
+        help=f"an RCFLane preset ({', '.join(preset_names())}) or physical:MM_PER_HOUR "
+        "(physical:25, physical:10-50, physical:heavy)",
+    )
     parser.add_argument("--size", type=parse_size, help="HxW of scenes / KITTI training crops")
     for name in ("gradient_weight", "max_depth"):
         parser.add_argument(f"--{name.replace('_', '-')}", type=float)

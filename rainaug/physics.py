@@ -23,7 +23,8 @@ source (every one is tested against the formula written out):
   seconds in all, so summed over the streak tau/T is ``a``, whatever the exposure: a long exposure
   spreads it thinner (faint streaks), a short one keeps it sharp. Overlapping drops combine as
   ``alpha = 1 - exp(-sum tau/T)``. ``E_drop`` is the environment light a drop refracts from its
-  ~165 degree field of view, the image's mean colour here, times ``drop_gain``;
+  ~165 degree field of view, most of it from above the horizon (a drop shows the sky in its
+  lower half): the mean colour of the image rows above the principal point, times ``drop_gain``;
 * attenuation: rain extinction ``beta = 0.312 R^0.67`` per km (Weber et al., as in Tremblay et
   al.'s renderer) (`rain_extinction`), plus a fog visibility V's ``-ln(0.05) / V`` (extinctions
   add), Koschmieder ``t = exp(-beta Z)`` with airlight A: ``I t + A (1 - t)``.
@@ -247,7 +248,7 @@ DEFAULT_RANGES = MappingProxyType(
     {
         "wind": (-3.0, 3.0),
         "speed_kmh": 0.0,
-        "drop_gain": (1.0, 1.6),
+        "drop_gain": (1.0, 1.3),
         "airlight": (0.6, 0.85),
         "visibility": math.inf,
     }
@@ -646,7 +647,9 @@ def physical_rain(
     airlight = column["airlight"]
     attenuated = torch.addcmul(airlight, x - airlight, transmission)  # I t + A (1 - t)
     streaks = _streaks(params, column, camera, z, near, far, slices, min_diameter, bounds)
-    environment = column["drop_gain"] * attenuated.mean(dim=(2, 3), keepdim=True)
+    horizon = max(1, min(height, math.ceil(camera.center()[1])))  # the rows above the horizon
+    above = attenuated[..., :horizon, :].mean(dim=(2, 3), keepdim=True)
+    environment = column["drop_gain"] * above
     output = torch.lerp(attenuated, environment, streaks).clamp_(0, 1).to(img.dtype)
     if not return_layers:
         return output

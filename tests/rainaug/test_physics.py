@@ -179,7 +179,8 @@ def test_photometry_and_attenuation_are_the_written_formulas():
     hazed = img * t + 0.7 * (1 - t)
     assert torch.allclose(layers["attenuated"], hazed, atol=1e-6)
     alpha = layers["streaks"]
-    light = p.drop_gain.view(-1, 1, 1, 1) * hazed.mean(dim=(2, 3), keepdim=True)
+    horizon = math.ceil(Camera().scaled_to(40, 120).center()[1])  # rows above it light drops
+    light = p.drop_gain.view(-1, 1, 1, 1) * hazed[..., :horizon, :].mean(dim=(2, 3), keepdim=True)
     expected = ((1 - alpha) * hazed + alpha * light).clamp(0, 1)
     assert torch.allclose(layers["output"], expected, atol=1e-6)
     assert torch.allclose(
