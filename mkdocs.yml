@@ -13,6 +13,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - rainaug: rainaug.md
+  - Physical rain: physical-rain.md
   - Integrations:
       - kornia: integrations/kornia.md
       - albumentations: integrations/albumentations.md

@@ -12,6 +12,7 @@ evaluates and saves. ``examples/train_depth.py`` is its command line.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -77,6 +78,22 @@ class DepthTrainConfig(TrainConfig):
     out: str = "runs/depth"
     max_depth: float = 80.0
 
+    def __post_init__(self) -> None:
+        """The shared checks, then the size, depth range and rain."""
+        super().__post_init__()
+        size = tuple(self.size)
+        if (
+            len(size) != 2
+            or any(isinstance(v, bool) or not isinstance(v, int) for v in size)
+            or min(size) < 32
+        ):
+            raise ValueError(f"size (--size): expected HxW of at least 32x32, got {self.size!r}")
+        if not (isinstance(self.max_depth, int | float) and 1e-3 < self.max_depth < 1e6):
+            raise ValueError(
+                f"max_depth (--max-depth): expected metres > 0, got {self.max_depth!r}"
+            )
+        physical_rate(self.rain)  # a bad physical:R is refused here, before any step
+
     @classmethod
     def quick(cls, **overrides: Any) -> DepthTrainConfig:
         """A CPU run of a couple of minutes: small images, few steps."""
@@ -110,7 +127,7 @@ def kitti_batches(config: DepthTrainConfig, dist: Distributed) -> StepLoader:
     """KITTI training batches, resumable at a step."""
     for name in ("raw_root", "gt_root", "split"):
         if getattr(config, name) is None:
-            raise ValueError(f"{name}: required with data='kitti'")
+            raise ValueError(f"{name} (--{name.replace('_', '-')}): required with --data kitti")
     dataset = KITTIDepth(config.raw_root, config.gt_root, config.split, "train", tuple(config.size))
     return StepLoader(dataset, config.batch, config.seed, dist, config.workers)
 
@@ -125,9 +142,9 @@ def physical_rate(rain: str) -> tuple[float, float] | None:
     if not rain.startswith(PHYSICAL):
         return None
     spec = rain.removeprefix(PHYSICAL)
-    low, sep, high = spec.partition("-")
+    bounds = re.fullmatch(r"([0-9.]+)-([0-9.]+)", spec)
     try:
-        value: object = (float(low), float(high)) if sep else float(spec)
+        value: object = tuple(map(float, bounds.groups())) if bounds else float(spec)
     except ValueError:
         value = spec  # a class name
     return check_range("rain_rate", value)

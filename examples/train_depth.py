@@ -16,10 +16,11 @@
 
 import argparse
 import json
+import sys
 
 from depth.models import list_models
 from depth.train import DepthTrainConfig, physical_rate, train
-from kpn.engine import add_training_arguments, config_from_args, parse_size
+from kpn.engine import add_training_arguments, config_from_args, parse_size, run_trainer
 from rainaug import preset_names
 
 
@@ -33,7 +34,7 @@ def _rain(text: str) -> str:
     return text
 
 
-def main() -> None:
+def main() -> int:
     defaults = DepthTrainConfig()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_training_arguments(parser, defaults)
@@ -63,7 +64,10 @@ def main() -> None:
     parser.add_argument("--size", type=parse_size, help="HxW of scenes / KITTI training crops")
     for name in ("gradient_weight", "max_depth"):
         parser.add_argument(f"--{name.replace('_', '-')}", type=float)
-    args = vars(parser.parse_args())
+    return run_trainer("train_depth.py", parser, run)
+
+
+def run(args: dict) -> None:
     quick = args.pop("quick")
     config = config_from_args(DepthTrainConfig, args, quick)
     metrics = train(config)
@@ -71,4 +75,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

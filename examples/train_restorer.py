@@ -19,17 +19,18 @@
 
 import argparse
 import json
+import sys
 from functools import partial
 
 import kpn
 from depth.data import LaneScenes
 from depth.data.scenes import EXPOSURE_RANGE
-from kpn.engine import add_training_arguments, config_from_args, parse_size
+from kpn.engine import add_training_arguments, config_from_args, parse_size, run_trainer
 from kpn.rain import rain_names
 from kpn.train import RestorerTrainConfig, train
 
 
-def main() -> None:
+def main() -> int:
     defaults = RestorerTrainConfig()
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_training_arguments(parser, defaults)
@@ -111,7 +112,10 @@ def main() -> None:
     parser.add_argument(
         "--teacher-weight", type=float, help="weight of the loss to the teacher's output (0.5)"
     )
-    args = vars(parser.parse_args())
+    return run_trainer("train_restorer.py", parser, run)
+
+
+def run(args: dict) -> None:
     quick, exposure = args.pop("quick"), tuple(args.pop("scene_exposure"))
     if args["train_only"] is not None:
         args["train_only"] = tuple(args["train_only"])
@@ -122,4 +126,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

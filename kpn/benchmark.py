@@ -32,7 +32,7 @@ def evaluate(
     *,
     metric: str = "y",
     tile: int | None = None,
-    overlap: int = 32,
+    overlap: int | None = None,
     device: torch.device | str = "cpu",
     save: str | Path | None = None,
     progress: bool = False,
@@ -45,7 +45,7 @@ def evaluate(
         data: a `PairedImages` or what it takes as ``root`` (a benchmark folder or list).
         metric: ``"y"`` (the benchmarks') or ``"rgb"``.
         tile: restore in tiles of this size (large images); None: whole.
-        overlap: pixels shared by neighbouring tiles.
+        overlap: pixels shared by neighbouring tiles (None: `kpn.inference.default_overlap`).
         device: where the model runs.
         save: a folder for the restored images (the rainy files' names, PNG).
         progress: a tqdm bar (the [examples] extra).

@@ -185,6 +185,8 @@ def check_model_input(model: nn.Module, x: object, channels: int = 3) -> Tensor:
         raise ValueError(f"x: expected shape (B, {channels}, H, W), got {tuple(x.shape)}")
     if x.shape[-2] == 0 or x.shape[-1] == 0:
         raise ValueError(f"x: expected an image of at least 1x1, got {tuple(x.shape)}")
+    if x.is_meta:
+        raise ValueError("x: a meta tensor has no pixels to restore; give a real device")
     check_input_dtype(model, x)
     check_pixels(x, getattr(model, "validate", None), "x")
     return x

@@ -2,7 +2,7 @@ r"""``kpn derain SRC DST`` restores every PNG/JPEG under a folder; ``kpn export`
 
     kpn derain rainy/ derained/ --model dlkpn_t            # the shipped weights
     kpn derain rainy/ derained/ --checkpoint runs/dlkpn/checkpoints/ckpt_00020000.pt \
-        --tile 512 --overlap 32 --device cuda --mode adaptive
+        --tile 512 --device cuda --mode adaptive
 
 Outputs keep their relative paths under DST (PNG in, PNG out; JPEG in, JPEG out). The run is
 resumable (existing outputs are skipped), each file is written to a temporary name and renamed,
@@ -167,7 +167,19 @@ def evaluation_model(args) -> torch.nn.Module:
     if args.official:
         if args.model not in PRENET_FAMILY:
             raise ValueError(f"--official: needs --model in {PRENET_FAMILY}, got {args.model!r}")
-        state = torch.load(args.official, map_location="cpu", weights_only=True)
+        try:
+            state = torch.load(args.official, map_location="cpu", weights_only=True)
+        except FileNotFoundError:
+            raise
+        except Exception as error:  # random bytes, a truncated zip, a pickle of other objects
+            raise ValueError(
+                f"--official: {args.official} is not a readable PyTorch checkpoint "
+                f"({type(error).__name__})"
+            ) from None
+        if not isinstance(state, dict):
+            raise ValueError(
+                f"--official: expected a state dict in {args.official}, got {type(state).__name__}"
+            )
         return from_official(kpn.create_model(args.model), state).to(args.device).eval()
     return build_model(args)
 
@@ -210,7 +222,9 @@ def parser() -> argparse.ArgumentParser:
     run.add_argument("--model", choices=kpn.list_models(), help="variant (default dlkpn_t)")
     run.add_argument("--checkpoint", help="a trainer checkpoint instead of shipped weights")
     run.add_argument("--tile", type=int, help="tile size for large images (default: whole)")
-    run.add_argument("--overlap", type=int, default=32, help="pixels shared by tiles")
+    run.add_argument(
+        "--overlap", type=int, help="pixels shared by tiles (default: 4x the model's radius)"
+    )
     run.add_argument("--batch", type=int, default=4, help="tiles per model call")
     run.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     run.add_argument("--mode", choices=("full", "single", "adaptive"), help="DLKPN's mode")
@@ -229,7 +243,9 @@ def parser() -> argparse.ArgumentParser:
     bench.add_argument("--metric", choices=CHANNELS[::-1], default="y", help="y: the papers'")
     bench.add_argument("--mode", choices=("full", "single", "adaptive"), help="DLKPN's mode")
     bench.add_argument("--tile", type=int, help="tile size for large images (default: whole)")
-    bench.add_argument("--overlap", type=int, default=32, help="pixels shared by tiles")
+    bench.add_argument(
+        "--overlap", type=int, help="pixels shared by tiles (default: 4x the model's radius)"
+    )
     bench.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     bench.add_argument("--out", help="folder for per_image.csv, summary.json, restored/")
     bench.add_argument("--save-images", action="store_true", help="write the restored images")

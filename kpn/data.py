@@ -6,6 +6,7 @@ every source gives each training step the same batch on a resume.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,15 @@ class ImageFolderCrops(Dataset):
 
     def __init__(self, root: str | Path, crop: tuple[int, int]) -> None:
         root = Path(root)
-        self.files = sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
+        named = sorted(p for p in root.rglob("*") if p.suffix.lower() in IMAGE_SUFFIXES)
+        self.files = [p for p in named if p.is_file()]  # a dangling symlink is not one
+        if len(self.files) < len(named):
+            skipped = [str(p) for p in named if not p.is_file()]
+            warnings.warn(
+                f"data: skipped {len(skipped)} entries under {root} that are not readable files "
+                f"(dangling symlinks?): {', '.join(skipped[:3])}",
+                stacklevel=2,
+            )
         if not self.files:
             raise ValueError(f"data: no PNG/JPEG image under {root}")
         self.crop = crop

@@ -11,6 +11,7 @@ from kpn import recipes
 from kpn._moved import moved_names
 from kpn.blocks import PAD_MULTIPLE, InputChecked, KernelLayer, _pad, check_model_input
 from kpn.zoo import register_model
+from rainaug._checks import should_validate
 
 MODES = ("full", "single", "adaptive")
 GATE_START_LOGIT = 3.0
@@ -87,6 +88,9 @@ class KPN(InputChecked, nn.Module):
     """
 
     pad_multiple = PAD_MULTIPLE  # the input is padded to this inside (tiling pads alike)
+    # Tiles need a margin this wide (px) to equal the whole image (kpn.inference.restore's
+    # default overlap is 4x it): 99.9 % of an output pixel's input sensitivity lies within 23 px.
+    receptive_radius = 32
 
     def __init__(
         self,
@@ -167,6 +171,9 @@ class DLKPN(InputChecked, nn.Module):
     """
 
     pad_multiple = PAD_MULTIPLE  # the input is padded to this inside (tiling pads alike)
+    # Layer 2 reads layer 1's output: measured, tiles of 512 match the whole image to 54 dB at
+    # overlap 256 (4x this) on a rained KITTI-size scene, 38.6 dB at 128 (docs: kpn page).
+    receptive_radius = 64
 
     def __init__(
         self,
@@ -234,7 +241,7 @@ class DLKPN(InputChecked, nn.Module):
         mode = self.mode if mode is None else _checked_mode(mode)
         check_model_input(self, x, self.channels)
         if gate_logit is not None:
-            _check_given_gate_logit(gate_logit, x, self.gate is not None)
+            _check_given_gate_logit(gate_logit, x, self.gate is not None, self.validate)
         padded, (height, width) = _pad(x)
         # Layer 1 through KPN's public forward: in eval mode layer 2 refines exactly the clamped
         # image that mode "single" returns (the input is padded already: no second pad).
@@ -265,8 +272,12 @@ class DLKPN(InputChecked, nn.Module):
         return stages if gate_logit is None else stages | {"gate_logit": gate_logit}
 
 
-def _check_given_gate_logit(gate_logit: Tensor, x: Tensor, gated: bool) -> None:
-    """A ``gate_logit`` passed to `DLKPN.forward` needs a gate and one logit per sample."""
+def _check_given_gate_logit(gate_logit: Tensor, x: Tensor, gated: bool, validate) -> None:
+    """A ``gate_logit`` passed to `DLKPN.forward` needs a gate and one finite logit per sample.
+
+    Finiteness is read where it is free (`should_validate`): a NaN logit makes the whole output
+    NaN.
+    """
     if not gated:
         raise ValueError("gate_logit: given to a DLKPN without a rain gate (gate=False)")
     if gate_logit.shape != x.shape[:1]:
@@ -274,6 +285,8 @@ def _check_given_gate_logit(gate_logit: Tensor, x: Tensor, gated: bool) -> None:
             f"gate_logit: expected shape ({x.shape[0]},), one per sample, "
             f"got {tuple(gate_logit.shape)}"
         )
+    if should_validate(validate, gate_logit) and not bool(torch.isfinite(gate_logit).all()):
+        raise ValueError(f"gate_logit: expected finite logits, got {gate_logit.tolist()}")
 
 
 def _checked_mode(value: str) -> str:

@@ -18,6 +18,7 @@ from torch import nn
 
 from kpn._moved import moved_names
 from kpn.engine import CheckpointError, load_checkpoint
+from kpn.engine.checkpoint import check_finite_weights
 
 WEIGHTS_DIR = Path(__file__).with_name("weights")
 
@@ -113,7 +114,9 @@ def pretrained_state(name: str, folder: Path = WEIGHTS_DIR) -> dict[str, torch.T
             f"pretrained: {path} does not match its card (SHA-256 expected {record['sha256']}, "
             f"got {got})"
         )
-    return torch.load(path, map_location="cpu", weights_only=True)
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    check_finite_weights(state, path)
+    return state
 
 
 def _steps_before(config: dict) -> int:

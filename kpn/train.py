@@ -99,6 +99,17 @@ class RestorerTrainConfig(TrainConfig):
     teacher_weight: float = 0.5
     out: str = "runs/restorer"
 
+    def __post_init__(self) -> None:
+        """The shared checks, then the crop."""
+        super().__post_init__()
+        crop = tuple(self.crop)
+        if (
+            len(crop) != 2
+            or any(isinstance(v, bool) or not isinstance(v, int) for v in crop)
+            or min(crop) < 16
+        ):
+            raise ValueError(f"crop (--crop): expected HxW of at least 16x16, got {self.crop!r}")
+
     @classmethod
     def quick(cls, **overrides: Any) -> RestorerTrainConfig:
         """A CPU run of about two minutes."""

@@ -30,6 +30,29 @@ def check_image(img: object, name: str = "img", channels: tuple[int, ...] = (1, 
     return img
 
 
+def check_augmentation_input(input: object, depth: object = None) -> None:
+    """What a kornia augmentation of ours accepts, checked before kornia's own reshaping.
+
+    A float ``(B, C, H, W)`` or ``(C, H, W)`` tensor with pixels (not on the ``meta`` device),
+    and a depth map, when given, as a tensor.
+    """
+    if not isinstance(input, Tensor):
+        raise TypeError(f"input: expected a tensor or a numpy image, got {type(input).__name__}")
+    if not input.is_floating_point():
+        raise TypeError(f"input: expected a floating-point tensor in [0, 1], got {input.dtype}")
+    if input.ndim not in (3, 4):
+        raise ValueError(
+            f"input: expected shape (B, C, H, W) or (C, H, W), got {tuple(input.shape)}"
+        )
+    for name, value in (("input", input), ("depth", depth)):
+        if isinstance(value, Tensor) and value.is_meta:
+            raise ValueError(f"{name}: a meta tensor has no values to rain; give a real device")
+    if depth is not None and not isinstance(depth, Tensor):
+        raise TypeError(
+            f"depth: expected a (B, 1, H, W) tensor in metres, got {type(depth).__name__}"
+        )
+
+
 def host_array(value: object) -> np.ndarray:
     """``value`` as a numpy array on the host, without a device sync for host data.
 

@@ -12,6 +12,7 @@ from torch import Tensor
 
 from rainaug import _pages
 from rainaug import functional as RF
+from rainaug._checks import check_augmentation_input
 from rainaug.params import (
     MIXTURES,
     PRESETS,
@@ -302,14 +303,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
     def forward(self, input: Any, params: dict[str, Tensor] | None = None, **kwargs: Any) -> Any:
         """Rain a tensor, or a numpy ``(H, W, C)``/``(H, W)`` image returned as the same dtype."""
         if not isinstance(input, np.ndarray):
-            if not isinstance(input, Tensor):
-                raise TypeError(
-                    f"input: expected a tensor or a numpy image, got {type(input).__name__}"
-                )
-            if not input.is_floating_point():
-                raise TypeError(
-                    f"input: expected a floating-point tensor in [0, 1], got {input.dtype}"
-                )
+            check_augmentation_input(input, kwargs.get("depth"))
             if input.ndim == 4 and input.shape[0] == 0:
                 return input  # an empty batch stays empty, as in kornia's augmentations
             return super().forward(input, params, **kwargs)
@@ -318,6 +312,11 @@ class RCFLaneAug(IntensityAugmentationBase2D):
     def _forward_numpy(
         self, image: np.ndarray, params: dict[str, Tensor] | None, **kwargs: Any
     ) -> np.ndarray:
+        if kwargs.get("depth") is not None and not isinstance(kwargs["depth"], Tensor):
+            raise TypeError(
+                f"depth: expected a (1, 1, H, W) tensor in metres, got "
+                f"{type(kwargs['depth']).__name__}"
+            )
         if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (1, 3)):
             raise ValueError(
                 f"input: expected a numpy (H, W, 3), (H, W, 1) or (H, W) image, got shape "

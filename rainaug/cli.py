@@ -286,7 +286,7 @@ def build_parser() -> argparse.ArgumentParser:
             action="store_true",
             help=f"lengths in pixels of this image (default: scaled from {REFERENCE_WIDTH} px)",
         )
-        sub.add_argument("--seed", type=int, default=0)
+        sub.add_argument("--seed", type=_seed, default=0)
         sub.add_argument("--device", default="cpu", help="e.g. cpu, cuda, cuda:1")
     return parser
 
@@ -310,6 +310,13 @@ def _shard(text: str) -> tuple[int, int]:
     if not (sep and index.isdigit() and count.isdigit() and 1 <= int(index) <= int(count)):
         raise argparse.ArgumentTypeError(f"expected K/N with 1 <= K <= N, got {text}")
     return int(index), int(count)
+
+
+def _seed(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed >= 0, got {text}")
+    return value
 
 
 def _positive_int(text: str) -> int:

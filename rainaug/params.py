@@ -214,6 +214,13 @@ class StreakBounds:
         return cls.from_ranges(PRESETS[name], width, reference_width)
 
 
+def _check_image_size(height: object, width: object) -> None:
+    """Parameters are drawn for an image of at least 1x1 pixels: nothing else can be rained."""
+    for name, value in (("height", height), ("width", width)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name}: expected an image size >= 1 pixel, got {value!r}")
+
+
 def sample_params(
     batch_size: int,
     height: int,
@@ -257,6 +264,7 @@ def sample_params(
         >>> sample_params(2, 96, 320, layers=3, reference_width=1242).length.shape
         torch.Size([2, 3])
     """
+    _check_image_size(height, width)
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 0:
         raise ValueError(f"batch_size: expected an int >= 0, got {batch_size!r}")
     if isinstance(layers, bool) or not isinstance(layers, int) or layers < 1:
@@ -358,6 +366,7 @@ def sample_mixture(
         >>> p.batch_size, p.layers
         (5, 3)
     """
+    _check_image_size(height, width)
     if not components or not all(isinstance(c, RainComponent) for c in components):
         raise TypeError(
             f"components: expected a non-empty tuple of RainComponent, got {components!r}"

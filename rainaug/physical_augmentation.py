@@ -11,7 +11,7 @@ from kornia.augmentation import IntensityAugmentationBase2D
 from kornia.augmentation.random_generator import RandomGeneratorBase
 from torch import Tensor
 
-from rainaug._checks import host_array
+from rainaug._checks import check_augmentation_input, host_array
 from rainaug.camera import Camera
 from rainaug.physics import (
     DEFAULT_RANGES,
@@ -179,10 +179,7 @@ class PhysicalRainAug(IntensityAugmentationBase2D):
 
     def forward(self, input: Any, params: dict[str, Tensor] | None = None, **kwargs: Any) -> Any:
         """Rain a float tensor; ``depth=`` (required) gives the scene's depth in metres."""
-        if not isinstance(input, Tensor):
-            raise TypeError(f"input: expected a tensor, got {type(input).__name__}")
-        if not input.is_floating_point():
-            raise TypeError(f"input: expected a floating-point tensor in [0, 1], got {input.dtype}")
+        check_augmentation_input(input, kwargs.get("depth"))
         if input.ndim == 4 and input.shape[0] == 0:
             return input
         depth = kwargs.get("depth")

@@ -11,6 +11,7 @@ RUNNABLE = {
     "integrations/kornia.md": None,
     "integrations/numpy.md": None,
     "integrations/albumentations.md": "albumentations",
+    "physical-rain.md": None,
 }
 
 

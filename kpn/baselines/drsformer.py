@@ -197,6 +197,9 @@ class DRSformer(InputChecked, nn.Module):
         torch.Size([1, 3, 20, 30])
     """
 
+    # Channel attention and pooled routing see the whole image: no overlap makes tiles exact.
+    receptive_radius = 64
+
     def __init__(
         self,
         dim: int = 48,

@@ -48,6 +48,8 @@ class PReNet(InputChecked, nn.Module):
         torch.Size([1, 3, 20, 30])
     """
 
+    receptive_radius = 78  # px, measured (6 stages of 12-13 3x3 convs; the PRN variants: 72)
+
     def __init__(
         self,
         stages: int = 6,

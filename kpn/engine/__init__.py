@@ -23,7 +23,7 @@ from kpn.engine.checkpoint import (
     save_checkpoint,
     training_state,
 )
-from kpn.engine.cli import add_training_arguments, config_from_args, parse_size
+from kpn.engine.cli import add_training_arguments, config_from_args, parse_size, run_trainer
 from kpn.engine.distributed import Distributed, setup_distributed
 from kpn.engine.logs import JsonlLogger, progress_bar
 from kpn.engine.loop import LoopSettings, StopRequest, run_loop, weight_fingerprint
@@ -68,6 +68,7 @@ __all__ = [
     "restore_training",
     "resume_state",
     "run_loop",
+    "run_trainer",
     "save_checkpoint",
     "setup_distributed",
     "training_state",

@@ -100,7 +100,29 @@ def load_checkpoint(
     content = {k: v for k, v in state.items() if k != CHECKSUM}
     if saved is not None and not mmap and saved != tensor_checksum(content):
         raise CheckpointError(f"checkpoint: {path} is corrupt (its tensors fail their checksum)")
+    if not mmap and isinstance(state.get("state_dict"), dict):
+        check_finite_weights(state["state_dict"], path)
     return state
+
+
+def check_finite_weights(state: Mapping[str, Any], source: object) -> None:
+    """Refuse weights holding NaN or inf: they load silently and make every output NaN.
+
+    A checksum only says the file is the one written; a run that diverged writes NaN faithfully.
+    """
+    broken = [
+        name
+        for name, value in state.items()
+        if isinstance(value, torch.Tensor)
+        and value.is_floating_point()
+        and not bool(torch.isfinite(value).all())
+    ]
+    if broken:
+        more = f" and {len(broken) - 3} more" if len(broken) > 3 else ""
+        raise CheckpointError(
+            f"checkpoint: {source} holds non-finite weights ({', '.join(broken[:3])}{more}): "
+            "a diverged run's; resume from an earlier checkpoint"
+        )
 
 
 def latest_checkpoint(folder: str | Path) -> Path | None:

@@ -1,13 +1,17 @@
-"""The command-line options both trainers share, and config building from them."""
+"""The command-line options both trainers share, config building from them, and how they end."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import argparse
+from collections.abc import Callable, Mapping
 from typing import Any
 
-from kpn.engine.precision import (
-    AMP_MODES,
-)
+from kpn.engine.checkpoint import CheckpointError
+from kpn.engine.precision import AMP_MODES
+from rainaug.commands import USAGE_ERRORS, run_command
+
+# A bad flag, file or checkpoint: exit 2. Anything else (out of memory, a NaN loss): exit 1.
+TRAINER_USAGE_ERRORS = (*USAGE_ERRORS, CheckpointError)
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -61,4 +65,26 @@ def add_training_arguments(parser, defaults: Any) -> None:
     )
     parser.add_argument(
         "--compile", action="store_true", default=None, help="torch.compile the training step"
+    )
+
+
+def run_trainer(prog: str, parser: argparse.ArgumentParser, run: Callable[[dict], Any]) -> int:
+    """Parse the command line and ``run(args)``, ending as the console scripts do.
+
+    A failure is one line on stderr naming ``prog`` (exit 2 for bad input, 1 for the rest), the
+    traceback only with ``--debug``: the example trainers are the scripts users run.
+
+    Example:
+        >>> parser = argparse.ArgumentParser()
+        >>> def fails(args):
+        ...     raise ValueError("steps (--steps): expected an int >= 1, got -1")
+        >>> import sys; sys.argv = ["train.py"]
+        >>> run_trainer("train.py", parser, fails)
+        2
+    """
+    parser.add_argument("--debug", action="store_true", help="show the traceback of a failure")
+    args = vars(parser.parse_args())
+    debug = args.pop("debug")
+    return run_command(
+        prog, argparse.Namespace(debug=debug), lambda _: run(args) or 0, TRAINER_USAGE_ERRORS
     )

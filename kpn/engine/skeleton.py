@@ -59,6 +59,30 @@ class TrainConfig:
     compile: bool = False  # torch.compile the model for the training step (not for evaluation)
     rank_logs: bool = False  # every rank logs its own loss and final weights (DDP diagnostics)
 
+    def __post_init__(self) -> None:
+        """Refuse settings that would train nothing or fail steps later, naming the field."""
+        for name in ("steps", "batch", "eval_every", "eval_size", "ckpt_every", "keep"):
+            _check_int(name, getattr(self, name), 1)
+        _check_int("log_every", self.log_every, 1)
+        _check_int("workers", self.workers, 0)
+        if self.lr is not None and not (isinstance(self.lr, int | float) and 0 < self.lr < 1e3):
+            raise ValueError(f"lr: expected a learning rate > 0, got {self.lr!r}")  # NaN too
+        if self.device != "auto":
+            try:
+                torch.device(self.device)
+            except RuntimeError:
+                raise ValueError(
+                    f"device (--device): expected auto, cpu, cuda or cuda:N, got {self.device!r}"
+                ) from None
+        if Path(self.out).exists() and not Path(self.out).is_dir():
+            raise ValueError(f"out (--out): expected a folder for the run, got the file {self.out}")
+
+
+def _check_int(name: str, value: object, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        flag = "--" + name.replace("_", "-")
+        raise ValueError(f"{name} ({flag}): expected an int >= {low}, got {value!r}")
+
 
 class Task:
     """What a trainer trains: its model, optimiser, loss, evaluation and checkpoint extras.

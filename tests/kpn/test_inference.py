@@ -138,3 +138,18 @@ def test_restore_refuses_nan_and_0_255_input_on_the_cpu():
     with pytest.raises(ValueError, match="a 0-255 image"):
         restore(model, torch.rand(1, 3, 16, 16) * 255)
     assert restore(model, broken, validate=False).shape == broken.shape  # the caller's choice
+
+
+def test_the_default_overlap_matches_the_whole_image_and_a_thin_one_warns():
+    from depth.data import LaneScenes
+    from kpn.evaluation import held_out_rain
+
+    rainy = held_out_rain(LaneScenes(1).batch([0])[0])  # a rained 375x1242 scene
+    for name, floor in (("kpn_t", 50.0), ("dlkpn_t", 45.0)):  # the goal, in dB
+        model = kpn.create_model(name, pretrained=True)
+        whole = restore(model, rainy)
+        assert float(kpn.metrics.psnr(restore(model, rainy, tile=512), whole)) >= floor
+    with pytest.warns(UserWarning, match="receptive radius"):
+        restore(model, rainy[..., :64, :64], tile=48, overlap=8)
+    with pytest.warns(UserWarning, match="seams may show"):
+        restore(model, rainy[..., :64, :64], tile=64)
