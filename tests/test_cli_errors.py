@@ -49,3 +49,60 @@ def test_an_unexpected_failure_is_one_line_and_exit_1(tmp_path, capsys, monkeypa
     assert kpn_main(["evaluate", str(tmp_path)]) == 1
     err = capsys.readouterr().err.strip()
     assert err == "kpn evaluate: RuntimeError: out of memory while restoring (--debug: traceback)"
+
+
+def _script_main(name):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"example_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.main
+
+
+TRAINER_MISTAKES = [
+    ("train_restorer", ["--steps", "-1"], "--steps"),
+    ("train_restorer", ["--lr", "nan"], "lr"),
+    ("train_restorer", ["--crop", "0x0"], "--crop"),
+    ("train_restorer", ["--data", "bogus"], "data"),
+    ("train_restorer", ["--rain", "bogus"], "rain"),
+    ("train_restorer", ["--device", "bogus"], "--device"),
+    ("train_restorer", ["--batch", "0"], "--batch"),
+    ("train_restorer", ["--resume", "{missing}.pt"], "checkpoint"),
+    ("train_restorer", ["--init", "{tmp}/garbage.pt"], "checkpoint"),
+    ("train_depth", ["--batch", "0"], "--batch"),
+    ("train_depth", ["--max-depth", "-1"], "--max-depth"),
+    ("train_depth", ["--size", "7x7"], "--size"),
+    ("train_depth", ["--data", "kitti"], "--raw-root"),
+    ("train_depth", ["--out", "{tmp}/garbage.pt"], "--out"),
+    ("train_depth", ["--restorer", "{tmp}/garbage.pt"], "checkpoint"),
+    ("train_depth", ["--eval-size", "0"], "--eval-size"),
+]
+
+
+@pytest.mark.parametrize(("script", "flags", "named"), TRAINER_MISTAKES)
+def test_the_example_trainers_end_a_bad_flag_in_one_line(
+    script, flags, named, tmp_path, capsys, monkeypatch
+):
+    (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint")
+    argv = [f"{script}.py", "--quick", "--out", str(tmp_path / "run"), *filled(flags, tmp_path)]
+    monkeypatch.setattr("sys.argv", argv)
+    assert _script_main(script)() == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err and named in err
+    monkeypatch.setattr("sys.argv", [*argv, "--debug"])
+    with pytest.raises(Exception):  # noqa: B017 - the exception itself, with --debug
+        _script_main(script)()
+
+
+def test_preview_never_overwrites_its_input(tmp_path, capsys):
+    import torch
+    from kornia.io import write_image
+
+    image = tmp_path / "photo.png"
+    write_image(image, torch.zeros(3, 16, 16, dtype=torch.uint8))
+    before = image.read_bytes()
+    assert rainaug_main(["preview", str(image), str(image)]) == 2
+    assert image.read_bytes() == before and "out:" in capsys.readouterr().err

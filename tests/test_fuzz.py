@@ -149,3 +149,64 @@ def test_restore_on_any_size_and_dtype(restorer, height, width, dtype):
         assert bool(torch.isfinite(out.float()).all())
 
     works_or_names(lambda: restore(restorer, image), check)
+
+
+@settings(deadline=None)
+@given(
+    batch=st.integers(0, 2),
+    height=st.integers(0, 24),
+    width=st.integers(0, 24),
+    dtype=FLOATS,
+    rain_rate=st.one_of(st.floats(0.1, 150), st.sampled_from([0.0, -1.0, math.nan, math.inf])),
+    metres=st.one_of(st.floats(0.2, 500), st.sampled_from([0.0, -1.0, math.nan, math.inf])),
+)
+def test_physical_rain_on_any_image_and_rate(batch, height, width, dtype, rain_rate, metres):
+    from rainaug import PhysicalRainAug
+
+    def run():
+        aug = PhysicalRainAug(rain_rate=rain_rate, far=1.5)
+        depth = torch.full((batch, 1, height, width), metres, dtype=dtype)
+        return aug(torch.rand(batch, 3, height, width).to(dtype), depth=depth)
+
+    def check(out):
+        assert out.shape == (batch, 3, height, width) and out.dtype == dtype
+        assert bool(torch.isfinite(out).all())
+
+    works_or_names(run, check)
+
+
+@pytest.mark.parametrize("dtype", [torch.float16, torch.bfloat16, torch.float32, torch.float64])
+@pytest.mark.parametrize("autocast", [None, torch.bfloat16, torch.float16])
+def test_the_augmentations_take_every_float_dtype_in_and_out_of_cpu_autocast(dtype, autocast):
+    """kornia's own augmentations pass these; so must ours (float16 in autocast broke the check)."""
+    from rainaug import PhysicalRainAug
+
+    x, depth = torch.rand(2, 3, 24, 40).to(dtype), torch.full((2, 1, 24, 40), 9.0)
+    with torch.autocast("cpu", dtype=autocast or torch.bfloat16, enabled=autocast is not None):
+        for out in (RCFLaneAug.from_preset("heavy")(x), PhysicalRainAug(far=1.5)(x, depth=depth)):
+            assert out.dtype == dtype and bool(torch.isfinite(out).all())
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda aug: aug(torch.rand(1, 1, 3, 8, 8)), "input: expected shape"),
+        (lambda aug: aug(torch.rand(1, 3, 8, 8, device="meta")), "input: a meta tensor"),
+        (lambda aug: aug(torch.rand(1, 3, 8, 8), depth=[[1.0]]), "depth: expected"),
+        (lambda aug: aug(torch.zeros(1, 3, 8, 8, dtype=torch.uint8)), "input: expected a float"),
+    ],
+)
+def test_augmentation_input_of_the_wrong_kind_is_a_named_error(call, match):
+    from rainaug import PhysicalRainAug
+
+    for aug in (RCFLaneAug.from_preset("light"), PhysicalRainAug()):
+        with pytest.raises((ValueError, TypeError), match=match):
+            call(aug)
+
+
+def test_parameters_for_an_empty_image_are_refused():
+    for height, width in ((0, 10), (10, 0)):
+        with pytest.raises(ValueError, match=r"height|width"):
+            sample_preset("heavy", 2, height, width)
+        with pytest.raises(ValueError, match=r"height|width"):
+            sample_preset("mixed", 2, height, width)

@@ -172,3 +172,36 @@ def test_flipped_bytes_inside_a_tensor_fail_the_checksum_and_resume_falls_back(t
         load_checkpoint(newest)
     with pytest.warns(UserWarning, match="skipping an unreadable checkpoint"):
         assert resume_state("auto", tmp_path, torch.device("cpu"))["step"] == 1
+
+
+def test_checkpoints_and_cards_with_non_finite_weights_are_refused(tmp_path):
+    import kpn
+    from kpn.engine import CheckpointError
+    from kpn.engine.checkpoint import save_checkpoint
+
+    state = kpn.create_model("kpn_t").state_dict()
+    first = next(iter(state))
+    state[first] = torch.full_like(state[first], float("nan"))  # a diverged run, saved faithfully
+    path = save_checkpoint(tmp_path, {"model": "kpn_t", "state_dict": state, "step": 1})
+    with pytest.raises(CheckpointError, match="non-finite weights"):
+        kpn.load_restorer(path)
+
+
+def test_a_nan_gate_logit_is_refused_and_a_folder_source_skips_dangling_links(tmp_path):
+    import warnings
+
+    from kornia.io import write_image
+
+    import kpn
+    from kpn.data import ImageFolderCrops
+
+    model = kpn.create_model("dlkpn_t").eval()
+    with pytest.raises(ValueError, match="gate_logit: expected finite"):
+        model(torch.rand(1, 3, 32, 32), gate_logit=torch.tensor([float("nan")]))
+    write_image(tmp_path / "a.png", torch.zeros(3, 32, 32, dtype=torch.uint8))
+    (tmp_path / "gone.png").symlink_to(tmp_path / "missing.png")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        crops = ImageFolderCrops(tmp_path, (16, 16))
+    assert len(crops) == 1 and crops[0].shape == (3, 16, 16)
+    assert any("dangling" in str(w.message) for w in caught)

@@ -304,7 +304,7 @@ def test_bad_ranges_name_the_argument(kwargs, match):
 def test_bad_params_depth_and_camera_name_the_argument():
     img, depth = scene()
     p = sample_physical(2, rain_rate=10.0)
-    with pytest.raises(ValueError, match="params.rain_rate"):
+    with pytest.raises(ValueError, match=r"params\.rain_rate"):
         physical_rain(img, depth, replace(p, rain_rate=torch.tensor([10.0, -1.0])))
     for bad, match in [(float("nan"), "NaN"), (-2.0, "> 0"), (0.0, "sparse")]:
         broken = depth.clone()
