@@ -44,6 +44,8 @@ def check_augmentation_input(input: object, depth: object = None) -> None:
         raise ValueError(
             f"input: expected shape (B, C, H, W) or (C, H, W), got {tuple(input.shape)}"
         )
+    if input.shape[-2] == 0 or input.shape[-1] == 0:
+        raise ValueError(f"input: expected an image of at least 1x1, got {tuple(input.shape)}")
     for name, value in (("input", input), ("depth", depth)):
         if isinstance(value, Tensor) and value.is_meta:
             raise ValueError(f"{name}: a meta tensor has no values to rain; give a real device")

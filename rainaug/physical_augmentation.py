@@ -179,6 +179,11 @@ class PhysicalRainAug(IntensityAugmentationBase2D):
 
     def forward(self, input: Any, params: dict[str, Tensor] | None = None, **kwargs: Any) -> Any:
         """Rain a float tensor; ``depth=`` (required) gives the scene's depth in metres."""
+        if isinstance(input, np.ndarray):
+            raise TypeError(
+                "input: expected a tensor; for numpy images use "
+                "rainaug.integrations.albumentations.PhysicalRain"
+            )
         check_augmentation_input(input, kwargs.get("depth"))
         if input.ndim == 4 and input.shape[0] == 0:
             return input

@@ -1,4 +1,4 @@
-"""Recount issue 29: every image-taking entry point x every kind of bad or unusual input.
+"""Recount: every image-taking entry point x every kind of bad or unusual input, and the CLIs.
 
     python experiments/reliability/recount.py [--list]
 
@@ -8,18 +8,27 @@ is a *raw error*. A return is *correct* when the output has the expected shape a
 finite in [0, 1] for an image (NaN input may come back as NaN from a metric: visible, not
 silent); a return for an input that must be refused (NaN, 0-255, uint8, wrong layout, ...), or
 a finite metric for NaN input, is *silently wrong*. Every case runs under a 20 s alarm
-(*resource*). The CLI mistakes are counted by tests/test_cli_errors.py, not here.
+(*resource*). The command lines (``rainaug``, ``kpn``, the example trainers) are run in this
+process on bad flags and files: one line on stderr and exit 2 is a *named error*; a traceback,
+another exit code or no message is a *raw error*; exit 0 is *silently wrong*.
 """
 
 from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
+import importlib.util
+import io
 import re
 import signal
+import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import torch
+from kornia.io import write_image
 
 import kpn
 from depth import create_model as create_depth_model
@@ -27,7 +36,7 @@ from depth.framework import KPNDepth
 from depth.metrics import eigen_metrics
 from kpn.inference import restore
 from kpn.metrics import psnr, ssim
-from rainaug import RCFLaneAug, sample_preset
+from rainaug import Camera, PhysicalRainAug, RCFLaneAug, sample_preset
 from rainaug.functional import rcflane
 
 H, W = 24, 40
@@ -102,8 +111,16 @@ def build_targets():
             gt,
         )
 
+    physical = PhysicalRainAug(rain_rate="heavy", far=2.0)
+
+    def physical_rain_on(x):
+        shape = tuple(x.shape) if isinstance(x, torch.Tensor) else (2, 3, H, W)
+        depth = torch.full((shape[0] if len(shape) == 4 else 1, 1, *shape[-2:]), 20.0)
+        return physical(x, depth=depth)
+
     return {
         "rcflane": (("img", "params"), lambda x: rcflane(x, params_for(x)), "image", {}),
+        "PhysicalRainAug": (("input", "img", "depth"), physical_rain_on, "image", kornia_layouts),
         "RCFLaneAug": (("input", "img"), aug, "image", kornia_layouts | {"numpy HWC": "accept"}),
         "restore(kpn_t)": (
             ("images",),
@@ -174,7 +191,143 @@ def settings_cases():
         "kwargs",
     )
     cases = {name: (call, names, "refuse") for name, call in refuse.items()}
-    return cases | {name: (call, names, "accept") for name, call in accept.items()}
+    cases |= {name: (call, names, "accept") for name, call in accept.items()}
+    return cases | physical_settings_cases()
+
+
+def physical_settings_cases():
+    """Physical rain's settings and depth maps a user gets wrong."""
+    img, metres = image(), torch.full((2, 1, H, W), 20.0)
+
+    def rain(depth=metres, **kwargs):
+        return lambda: PhysicalRainAug(**kwargs)(img, depth=depth)
+
+    def depth_with(value):
+        broken = metres.clone()
+        broken[0, 0, 2, 2] = value
+        return broken
+
+    refuse = {
+        "rain_rate -1": rain(rain_rate=-1.0),
+        "rain_rate NaN": rain(rain_rate=float("nan")),
+        "rain class drizzle": rain(rain_rate="drizzle"),
+        "speed -5 km/h": rain(speed_kmh=-5.0),
+        "exposure 0": rain(exposure=0.0),
+        "near >= far": rain(near=5.0, far=4.0),
+        "depth NaN": rain(depth=depth_with(float("nan"))),
+        "depth 0 (sparse)": rain(depth=depth_with(0.0)),
+        "depth negative": rain(depth=depth_with(-3.0)),
+        "depth wrong size": rain(depth=metres[..., :-1]),
+        "depth missing": rain(depth=None),
+        "depth numpy": rain(depth=metres.numpy()),
+        "camera focal 0": lambda: Camera(focal=0.0),
+        "camera f-number NaN": lambda: Camera(f_number=float("nan")),
+    }
+    accept = {
+        "depth inf (sky)": rain(depth=depth_with(float("inf"))),
+        "violent": rain(rain_rate="violent"),
+    }
+    names = ("rain_rate", "speed_kmh", "exposure", "near", "depth", "focal", "f_number")
+    cases = {f"physical {k}": (call, names, "refuse") for k, call in refuse.items()}
+    return cases | {f"physical {k}": (call, names, "accept") for k, call in accept.items()}
+
+
+def cli_cases(tmp: Path) -> dict[str, tuple]:
+    """Command lines a user gets wrong: name -> (main, argv) that must end in one line, exit 2."""
+    from kpn.cli import main as kpn_main
+    from rainaug.cli import main as rainaug_main
+
+    image = tmp / "photo.png"
+    write_image(image, torch.zeros(3, 32, 32, dtype=torch.uint8))
+    (tmp / "junk.pt").write_bytes(b"not a checkpoint")
+    missing = str(tmp / "missing")
+    cases = {
+        "rainaug synth missing src": (rainaug_main, ["synth", missing, str(tmp / "o")]),
+        "rainaug synth --seed -1": (
+            rainaug_main,
+            ["synth", str(tmp), str(tmp / "o"), "--seed", "-1"],
+        ),
+        "rainaug synth --rain-rate -3": (
+            rainaug_main,
+            ["synth", str(tmp), str(tmp / "o"), "--rain-rate", "-3"],
+        ),
+        "rainaug synth --rain-rate drizzle": (
+            rainaug_main,
+            ["synth", str(tmp), str(tmp / "o"), "--rain-rate", "drizzle"],
+        ),
+        "rainaug synth --depth without rate": (
+            rainaug_main,
+            ["synth", str(tmp), str(tmp / "o"), "--depth", str(tmp)],
+        ),
+        "rainaug synth --shard 3/2": (
+            rainaug_main,
+            ["synth", str(tmp), str(tmp / "o"), "--shard", "3/2"],
+        ),
+        "rainaug preview IMG IMG": (rainaug_main, ["preview", str(image), str(image)]),
+        "rainaug preview missing": (
+            rainaug_main,
+            ["preview", missing + ".png", str(tmp / "p.png")],
+        ),
+        "kpn derain missing": (kpn_main, ["derain", missing, str(tmp / "o")]),
+        "kpn evaluate missing": (kpn_main, ["evaluate", missing]),
+        "kpn derain --batch 0": (kpn_main, ["derain", str(tmp), str(tmp / "o"), "--batch", "0"]),
+        "kpn evaluate --device bogus": (kpn_main, ["evaluate", str(tmp), "--device", "bogus"]),
+        "kpn export --checkpoint junk": (
+            kpn_main,
+            ["export", str(tmp / "m.onnx"), "--checkpoint", str(tmp / "junk.pt")],
+        ),
+    }
+    junk = str(tmp / "junk.pt")
+    trainer_flags = {
+        "train_restorer": [
+            ["--steps", "-1"], ["--lr", "nan"], ["--crop", "0x0"], ["--data", "bogus"],
+            ["--rain", "bogus"], ["--device", "bogus"], ["--batch", "0"],
+            ["--resume", missing + ".pt"], ["--init", junk], ["--eval-size", "0"],
+            ["--out", str(image)],
+        ],
+        "train_depth": [
+            ["--batch", "0"], ["--max-depth", "-1"], ["--size", "7x7"], ["--data", "kitti"],
+            ["--restorer", junk], ["--rain", "physical:-3"],
+            ["--rain", "physical:25", "--data", "kitti"], ["--steps", "0"],
+        ],
+    }  # fmt: skip
+    for script, flag_sets in trainer_flags.items():
+        main = _script_main(script)
+        for flags in flag_sets:
+            argv = ["--quick", "--out", str(tmp / "run"), *flags]
+            cases[f"{script} {' '.join(flags)}"] = (main, argv, script)
+    return cases
+
+
+def _script_main(name: str):
+    path = Path(__file__).resolve().parents[2] / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"example_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.main
+
+
+def run_cli_case(main, argv, script=None):
+    """One command line: one line on stderr and exit 2 is a named error."""
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            if script is None:
+                code = main(argv)
+            else:
+                sys.argv = [f"{script}.py", *argv]
+                code = main()
+        except SystemExit as exit_:  # argparse's own usage errors
+            code = exit_.code
+        except Exception as error:
+            return "raw error", f"{type(error).__name__}: {error}"
+    lines = [line for line in stderr.getvalue().strip().splitlines() if line.strip()]
+    last = lines[-1] if lines else ""
+    if code == 0:
+        return "silently wrong", "exit 0"
+    if code == 2 and "Traceback" not in stderr.getvalue() and last:
+        return "named error", last
+    return "raw error", f"exit {code}: {last}"
 
 
 class Timeout(Exception):
@@ -230,7 +383,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--list", action="store_true", help="print every case, not only misses")
     args = parser.parse_args()
-    counts, misses = collections.Counter(), []
+    counts, cli_counts, misses = collections.Counter(), collections.Counter(), []
     for target, (arguments, call, kind, overrides) in build_targets().items():
         for name, (x, expected) in INPUTS.items():
             expected = overrides.get(name, expected)
@@ -243,7 +396,15 @@ def main():
         counts[outcome] += 1
         if args.list or outcome not in ("named error", "correct"):
             misses.append(f"{outcome:15s} {'RCFLaneAug':15s} {name:14s} {detail[:110]}")
+    with tempfile.TemporaryDirectory() as folder:
+        for name, case in cli_cases(Path(folder)).items():
+            outcome, detail = run_cli_case(*case)
+            counts[outcome] += 1
+            cli_counts[outcome] += 1
+            if args.list or outcome != "named error":
+                misses.append(f"{outcome:15s} {'CLI':15s} {name:30s} {detail[:110]}")
     print(f"{sum(counts.values())} cases: " + ", ".join(f"{n} {k}" for k, n in counts.items()))
+    print(f"of which command lines: {sum(cli_counts.values())}: {dict(cli_counts)}")
     print("\n".join(misses))
 
 
