@@ -50,5 +50,8 @@ plugins:
             show_source: false
             show_root_heading: true
             members_order: source
-            filters: ["!^_"]
+            filters: ["!^_", "!^main$"]  # private helpers and CLI entry points stay off
+            merge_init_into_class: true
+            show_signature_annotations: true
+            separate_signature: true
             heading_level: 2

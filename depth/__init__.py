@@ -1,7 +1,8 @@
 """depth: LapDepth, the KPNDepth framework, Eigen metrics, SILog and datasets.
 
->>> from depth import create_model, eigen_metrics
->>> model = create_model("lapdepth_r18")
+Examples:
+    >>> from depth import create_model, eigen_metrics
+    >>> model = create_model("lapdepth_r18")
 """
 
 from depth.framework import KPNDepth

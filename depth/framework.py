@@ -32,7 +32,7 @@ class KPNDepth(InputChecked, nn.Module):
     Shape:
         - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> from depth import create_model
         >>> model = KPNDepth(create_model("lapdepth_r18"), restorer=nn.Identity())
         >>> model(torch.rand(1, 3, 32, 48)).shape

@@ -31,7 +31,7 @@ def silog_loss(pred: Tensor, gt: Tensor, variance_focus: float = SILOG_VARIANCE_
     Shape:
         - pred, gt: ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> gt = torch.rand(2, 1, 8, 8) * 50 + 1
         >>> round(float(silog_loss(gt * 2, gt)), 2)  # 10 * sqrt(0.15) * log(2)
         2.68

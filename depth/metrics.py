@@ -113,7 +113,7 @@ def eigen_metrics(
     Shape:
         - pred, gt: ``(B, 1, H, W)`` or ``(B, H, W)``.
 
-    Example:
+    Examples:
         >>> gt = torch.full((1, 1, 4, 4), 10.0)
         >>> eigen_metrics(gt * 1.1, gt)["a1"]
         1.0
@@ -126,7 +126,7 @@ def eigen_metrics(
 class DepthMetrics:
     """Streaming `eigen_metrics` over a loader; equal to one call on everything.
 
-    Example:
+    Examples:
         >>> metrics = DepthMetrics()
         >>> for _ in range(2):
         ...     metrics.update(torch.full((2, 1, 4, 4), 9.0), torch.full((2, 1, 4, 4), 10.0))

@@ -20,7 +20,7 @@ def resample_indices(
 ) -> tuple[Tensor, Tensor]:
     """Bootstrap draws: ``(resamples, scenes)`` scene indices and ``(resamples, seeds)`` seeds.
 
-    Example:
+    Examples:
         >>> scene_idx, seed_idx = resample_indices(64, seeds=3, resamples=10)
         >>> scene_idx.shape, seed_idx.shape
         (torch.Size([10, 64]), torch.Size([10, 3]))
@@ -44,7 +44,7 @@ def bootstrap_means(values: Tensor, scene_idx: Tensor, seed_idx: Tensor) -> Tens
     Shape:
         - values: ``(S, N)``; Output: ``(R,)``.
 
-    Example:
+    Examples:
         >>> idx = resample_indices(4, resamples=5)
         >>> bootstrap_means(torch.ones(1, 4), *idx).tolist()
         [1.0, 1.0, 1.0, 1.0, 1.0]
@@ -58,7 +58,7 @@ def bootstrap_means(values: Tensor, scene_idx: Tensor, seed_idx: Tensor) -> Tens
 def interval(draws: Tensor, level: float = LEVEL) -> tuple[float, float]:
     """The central ``level`` percentile interval of bootstrap ``draws``.
 
-    Example:
+    Examples:
         >>> [round(v, 2) for v in interval(torch.arange(101.0))]
         [2.5, 97.5]
     """
@@ -74,7 +74,7 @@ def compare(a: Tensor, b: Tensor, lower_is_better: bool = True) -> dict[str, obj
         ``{"difference", "low", "high", "verdict"}`` with verdict ``"A beats B"``,
         ``"B beats A"`` or ``"not distinguishable here"``.
 
-    Example:
+    Examples:
         >>> compare(torch.full((9,), 0.1), torch.full((9,), 0.3))["verdict"]
         'A beats B'
     """

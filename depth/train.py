@@ -135,7 +135,7 @@ def kitti_batches(config: DepthTrainConfig, dist: Distributed) -> StepLoader:
 def physical_rate(rain: str) -> tuple[float, float] | None:
     """The rain-rate range of ``"physical:R"`` (``R``, ``LOW-HIGH`` or a class); None for RCFLane.
 
-    Example:
+    Examples:
         >>> physical_rate("physical:10-50"), physical_rate("physical:heavy"), physical_rate("light")
         ((10.0, 50.0), (10.0, 50.0), None)
     """

@@ -24,7 +24,7 @@ MIN_VISIBLE_DEPTH = 1.0  # m: log depth is normalised between 1 m and max_depth
 def colorize(depth: Tensor, max_depth: float = 80.0) -> Tensor:
     """Map depth ``(B, 1, H, W)`` to RGB ``(B, 3, H, W)`` by log depth; invalid (<= 0) is black.
 
-    Example:
+    Examples:
         >>> colorize(torch.tensor([[[[1.0, 80.0, 0.0]]]])).shape
         torch.Size([1, 3, 1, 3])
     """

@@ -49,7 +49,7 @@ def create_model(
         ValueError: an unknown name or tag, or both weight sources.
         CheckpointError: another model's weights, weights that do not fit, a failed SHA-256.
 
-    Example:
+    Examples:
         >>> create_model("lapdepth_r18").max_depth
         80.0
     """
@@ -69,7 +69,7 @@ def create_model(
 def pretrained_tags(name: str) -> list[str]:
     """Tags of the weights shipped for ``name`` (empty when there are none).
 
-    Example:
+    Examples:
         >>> pretrained_tags("lapdepth_rx101")
         []
     """
@@ -94,7 +94,7 @@ def _stem(name: str, tag: str) -> str:
 def list_models() -> list[str]:
     """Names of the registered depth models.
 
-    Example:
+    Examples:
         >>> list_models()[0]
         'lapdepth_r18'
     """

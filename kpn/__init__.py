@@ -1,7 +1,8 @@
 """kpn: per-pixel kernel prediction networks (KPN, DLKPN) that restore rainy images.
 
->>> from kpn import create_model
->>> model = create_model("dlkpn_s")
+Examples:
+    >>> from kpn import create_model
+    >>> model = create_model("dlkpn_s")
 """
 
 from kpn.zoo import MODELS, create_model, list_models, load_restorer, recipe  # isort: split

@@ -1,8 +1,9 @@
 """Any restorer on a paired benchmark: PSNR, SSIM and milliseconds per image, image by image.
 
->>> import kpn
->>> result = kpn.evaluate("kpn_t", "path/to/Rain100H")  # doctest: +SKIP
->>> result["psnr"], result["ssim"], result["ms_per_image"]  # doctest: +SKIP
+Examples:
+    >>> import kpn
+    >>> result = kpn.evaluate("kpn_t", "path/to/Rain100H")  # doctest: +SKIP
+    >>> result["psnr"], result["ssim"], result["ms_per_image"]  # doctest: +SKIP
 
 The deraining papers' convention is the default: the restored image as saved (8-bit), scored on
 the BT.601 luma (``metric="y"``, `kpn.metrics.luma`); ``metric="rgb"`` is ours.

@@ -33,7 +33,7 @@ def channels_last_on_cpu(x: Tensor) -> Tensor:
     Shape:
         - Input: any ``(B, C, H, W)``; Output: the same shape and values.
 
-    Example:
+    Examples:
         >>> x = channels_last_on_cpu(torch.rand(1, 3, 4, 4))
         >>> x.is_contiguous(memory_format=torch.channels_last)
         True

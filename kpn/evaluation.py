@@ -43,7 +43,7 @@ def held_out_rain(
     Shape:
         - clean: ``(B, 3, H, W)``; Output: ``(B, 3, H, W)`` (or RCFLane's layers).
 
-    Example:
+    Examples:
         >>> clean = torch.rand(2, 3, 16, 24)
         >>> torch.equal(held_out_rain(clean), held_out_rain(clean))
         True
@@ -84,7 +84,7 @@ def streak_mask(rain_layer: Tensor, level: float = STREAK_LEVEL) -> Tensor:
     Shape:
         - rain_layer: ``(B, 1, H, W)`` in [0, 1]; Output: boolean, the same shape.
 
-    Example:
+    Examples:
         >>> streak_mask(torch.tensor([[[[0.0, 0.05, 0.5]]]])).tolist()
         [[[[False, False, True]]]]
     """

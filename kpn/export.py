@@ -61,7 +61,7 @@ def export_onnx(
     Shape:
         - The graph's input ``image``: ``(B, 3, H, W)`` float32.
 
-    Example:
+    Examples:
         >>> import tempfile, kpn
         >>> with tempfile.TemporaryDirectory() as tmp:  # doctest: +SKIP
         ...     export_onnx(kpn.create_model("kpn_t"), f"{tmp}/kpn_t.onnx", size=(32, 48))

@@ -267,7 +267,7 @@ def pixel_filter(x: Tensor, kernels: Tensor, dilation: int = 1, impl: str = "aut
         - x: ``(B, C, H, W)``; kernels: ``(B, C*K*K, H, W)`` or ``(B, K*K, H, W)``.
         - Output: ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> x = torch.rand(2, 3, 8, 8)
         >>> identity = torch.zeros(2, 9, 8, 8); identity[:, 4] = 1  # centre tap only
         >>> torch.allclose(pixel_filter(x, identity), x)
@@ -293,7 +293,7 @@ def pixel_filter_dilations(
     Shape:
         - Output: ``(B, len(dilations) * C, H, W)``.
 
-    Example:
+    Examples:
         >>> pixel_filter_dilations(torch.rand(1, 3, 8, 8), torch.rand(1, 27, 8, 8)).shape
         torch.Size([1, 12, 8, 8])
     """

@@ -71,7 +71,7 @@ def default_overlap(model: nn.Module, tile: int | None = None) -> int:
     inner edge (the cross-fade spans the overlap's middle half). Capped at ``tile / 2``; a
     tile too small for it gets a warning (seams may show).
 
-    Example:
+    Examples:
         >>> import kpn
         >>> [default_overlap(kpn.create_model(name)) for name in ("kpn_t", "dlkpn_t")]
         [128, 256]
@@ -201,7 +201,7 @@ def restore(
     Shape:
         - images: ``(B, 3, H, W)``, ``(3, H, W)`` or numpy ``(H, W, 3)``; Output: the same.
 
-    Example:
+    Examples:
         >>> import kpn
         >>> model = kpn.create_model("kpn_t")
         >>> restore(model, torch.rand(1, 3, 40, 50), tile=32, overlap=8).shape

@@ -25,7 +25,7 @@ def weighted_l1(pred: Tensor, target: Tensor, weight: Tensor | None = None) -> T
     Shape:
         - pred, target: ``(B, C, H, W)``; weight: broadcastable to them, e.g. ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> import torch
         >>> pred, target = torch.zeros(1, 1, 1, 2), torch.tensor([[[[1.0, 3.0]]]])
         >>> float(weighted_l1(pred, target))

@@ -53,7 +53,7 @@ def luma(img: Tensor) -> Tensor:
     Shape:
         - img: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 1, H, W)`` in [16/255, 235/255].
 
-    Example:
+    Examples:
         >>> luma(torch.ones(1, 3, 1, 1)).mul(255).round().item()
         235.0
     """
@@ -85,7 +85,7 @@ def psnr(
     Shape:
         - pred, target: ``(B, C, H, W)``; mask: e.g. ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> x = torch.rand(2, 3, 16, 16)
         >>> round(float(psnr((x + 0.1).clamp(0, 1), x)), 0) >= 20
         True
@@ -125,7 +125,7 @@ def ssim(
     Shape:
         - pred, target: ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> x = torch.rand(1, 3, 16, 16)
         >>> float(ssim(x, x))
         1.0

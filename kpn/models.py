@@ -36,7 +36,7 @@ class RainGate(nn.Module):
     Shape:
         - Input: ``(B, C, H, W)``; Output: ``(B,)`` logits.
 
-    Example:
+    Examples:
         >>> RainGate()(torch.rand(2, 3, 40, 64)).shape
         torch.Size([2])
     """
@@ -82,7 +82,7 @@ class KPN(InputChecked, nn.Module):
     Shape:
         - Input: ``(B, C, H, W)`` in [0, 1]; Output: ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> KPN(widths=(8, 16, 16, 32, 32))(torch.rand(1, 3, 30, 41)).shape
         torch.Size([1, 3, 30, 41])
     """
@@ -161,7 +161,7 @@ class DLKPN(InputChecked, nn.Module):
     Shape:
         - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 3, H, W)``.
 
-    Example:
+    Examples:
         >>> model = DLKPN(widths=(8, 16, 16, 32, 32), light_widths=(8, 8, 16, 16, 16))
         >>> stages = model(torch.rand(2, 3, 32, 48), return_stages=True)
         >>> sorted(stages)

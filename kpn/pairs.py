@@ -65,7 +65,7 @@ class PairedImages(Dataset):
     Shape:
         - Item: ``(rainy, clean)``, each ``(3, H, W)`` float in [0, 1].
 
-    Example:
+    Examples:
         >>> import tempfile
         >>> from rainaug.images import write_atomic
         >>> root = Path(tempfile.mkdtemp())

@@ -45,7 +45,7 @@ def value_noise(u: Tensor, v: Tensor, seed: Tensor | int) -> Tensor:
     Shape:
         - u, v: ``(B, H, W)``; seed: broadcastable to them. Output: ``(B, H, W)``.
 
-    Example:
+    Examples:
         >>> value_noise(torch.zeros(1, 2, 3), torch.zeros(1, 2, 3), 1).shape
         torch.Size([1, 2, 3])
     """
@@ -98,7 +98,7 @@ def fractal_noise(
 def brick_mortar(u: Tensor, v: Tensor, brick: tuple[float, float], mortar: float) -> Tensor:
     """1 on the mortar lines of a running-bond brick wall, else 0 (``u`` along, ``v`` up).
 
-    Example:
+    Examples:
         >>> brick_mortar(torch.tensor([0.01, 0.2]), torch.tensor([0.1, 0.1]), (0.5, 0.25), 0.03)
         tensor([1., 0.])
     """
@@ -180,7 +180,7 @@ class DeadLeaves(Dataset):
     Shape:
         - ``dataset[i]``: ``(3, H, W)`` in [0, 1].
 
-    Example:
+    Examples:
         >>> images, = DeadLeaves(4, size=(32, 48)).batch([0, 1])
         >>> images.shape
         torch.Size([2, 3, 32, 48])

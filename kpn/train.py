@@ -286,7 +286,7 @@ class RestorerTask(Task):
 def clean_jitter(strength: float) -> nn.Module | None:
     """Colour jitter (kornia ``ColorJitter``) of ``strength`` times `CLEAN_JITTER`, or None.
 
-    Example:
+    Examples:
         >>> clean_jitter(0.0) is None
         True
         >>> clean_jitter(0.5)(torch.rand(2, 3, 8, 8)).shape

@@ -12,7 +12,7 @@ from torch import Tensor
 def write_grid(path: str | Path, columns: list[Tensor]) -> Path:
     """One row per sample, one column per ``(B, 3, H, W)`` tensor in [0, 1]; written as PNG.
 
-    Example:
+    Examples:
         >>> import tempfile, os
         >>> path = os.path.join(tempfile.mkdtemp(), "g.png")
         >>> out = write_grid(path, [torch.rand(2, 3, 4, 4)] * 3)

@@ -49,7 +49,7 @@ def create_model(
         ValueError: an unknown name, both weight sources, or no shipped weights for ``name``.
         CheckpointError: the weights are another model's, do not fit, or fail their SHA-256.
 
-    Example:
+    Examples:
         >>> type(create_model("kpn_s")).__name__
         'KPN'
         >>> shipped = create_model("dlkpn_t", pretrained=True)
@@ -94,7 +94,7 @@ def load_restorer(spec: str | Path, device: torch.device | str = "cpu") -> nn.Mo
     ``FOLDER/NAME.json`` a weight card; anything else a trainer checkpoint, rebuilt with the
     settings it was trained with.
 
-    Example:
+    Examples:
         >>> load_restorer("pretrained:kpn_t").training
         False
     """
@@ -117,7 +117,7 @@ def load_restorer(spec: str | Path, device: torch.device | str = "cpu") -> nn.Mo
 def list_models() -> list[str]:
     """Names of the registered restorers.
 
-    Example:
+    Examples:
         >>> "dlkpn_t" in list_models()
         True
     """
@@ -127,7 +127,7 @@ def list_models() -> list[str]:
 def recipe(name: str):
     """How ``name`` is trained: its authors' loss, optimiser and learning rate.
 
-    Example:
+    Examples:
         >>> recipe("prenet").lr
         0.001
     """

@@ -39,7 +39,7 @@ def add_rain(img: Tensor, rain: Tensor, beta: Scalar) -> Tensor:
     Shape:
         - img: ``(B, C, H, W)``; rain: ``(B, 1, H, W)``; Output: ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> add_rain(torch.full((1, 3, 2, 2), 0.5), torch.ones(1, 1, 2, 2), 0.8)[0, 0, 0, 0].item()
         0.800000011920929
     """
@@ -61,7 +61,7 @@ def darken(img: Tensor, gamma: Scalar, mask: Scalar | Tensor = 0.0) -> Tensor:
     Shape:
         - img: ``(B, C, H, W)``; Output: ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> round(darken(torch.ones(1, 3, 2, 2), 0.6, 0.1)[0, 0, 0, 0].item(), 4)
         0.64
     """
@@ -107,7 +107,7 @@ def fog_transmission(
     Shape:
         - Output: ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> td = fog_transmission(5, 7, torch.tensor([0.0, 0.1]))
         >>> td.shape, td[0].unique().tolist()
         (torch.Size([2, 1, 5, 7]), [1.0])
@@ -175,7 +175,7 @@ def central_fog(
     Shape:
         - img: ``(B, C, H, W)``; Output: ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> central_fog(torch.zeros(1, 3, 8, 8), 0.1, 0.8).shape
         torch.Size([1, 3, 8, 8])
     """
@@ -211,7 +211,7 @@ def depth_fog(img: Tensor, depth: Tensor, lam: Scalar, A: Scalar) -> Tensor:
     Shape:
         - img: ``(B, C, H, W)``; depth: ``(B, 1, H, W)``; Output: ``(B, C, H, W)``.
 
-    Example:
+    Examples:
         >>> depth_fog(torch.ones(1, 3, 2, 2), torch.full((1, 1, 2, 2), 10.0), 0.05, 0.5).shape
         torch.Size([1, 3, 2, 2])
     """

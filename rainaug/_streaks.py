@@ -108,7 +108,7 @@ def drop_noise(
     Shape:
         - Output: ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> noise = drop_noise(4, 5, 0.25, torch.tensor([0, 1]))
         >>> noise.shape, noise.sum(dim=(1, 2, 3)).tolist()
         (torch.Size([2, 1, 4, 5]), [5.0, 5.0])
@@ -143,7 +143,7 @@ def drop_lists(height: int, width: int, density: Scalar, seed: Tensor | int) -> 
 
     What the CPU scatters (`rain_layer` reads them back from a noise image otherwise).
 
-    Example:
+    Examples:
         >>> drops = drop_lists(4, 5, 0.25, torch.tensor([0, 1]))
         >>> noise = drop_noise(4, 5, 0.25, torch.tensor([0, 1]))
         >>> [d.tolist() for d in drops] == [n.flatten().nonzero()[:, 0].tolist() for n in noise]
@@ -258,7 +258,7 @@ def streak_kernel(
     Shape:
         - Output: ``(B, S, S)``.
 
-    Example:
+    Examples:
         >>> k = streak_kernel(torch.tensor([5, 9]), torch.tensor([0.0, 30.0]), width=3)
         >>> k.shape
         torch.Size([2, 9, 9])
@@ -383,7 +383,7 @@ def rain_layer(noise: Tensor, kernel: Tensor, *, opacity: Tensor | None = None) 
         - kernel: ``(B, S, S)`` or ``(1, S, S)``
         - Output: ``(B, 1, H, W)``
 
-    Example:
+    Examples:
         >>> noise = drop_noise(32, 48, 0.01, torch.tensor([3]))
         >>> rain = rain_layer(noise, streak_kernel(9, 20.0))
         >>> rain.shape, float(rain.max())

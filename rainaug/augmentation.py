@@ -136,7 +136,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         - Input: ``(B, C, H, W)`` or ``(C, H, W)``, C = 1 or 3, values in [0, 1].
         - Output: ``(B, C, H, W)`` (or the input's shape with ``keepdim=True``).
 
-    Example:
+    Examples:
         >>> aug = RCFLaneAug.from_preset("heavy")
         >>> aug(torch.rand(2, 3, 64, 96)).shape
         torch.Size([2, 3, 64, 96])
@@ -203,7 +203,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         ``fog_lambda``); a mixture takes only ``p``, ``same_on_batch``, ``keepdim`` and
         ``reference_width``.
 
-        Example:
+        Examples:
             >>> RCFLaneAug.from_preset("light", p=0.5).p
             0.5
             >>> RCFLaneAug.from_preset("mixed")(torch.rand(2, 3, 64, 96)).shape
@@ -231,7 +231,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         Only ``p``, ``same_on_batch``, ``keepdim``, ``validate`` and ``reference_width`` apply:
         ranges, ``layers`` or ``visibility`` would be ignored by the components, so they raise.
 
-        Example:
+        Examples:
             >>> from rainaug.params import MIXTURES
             >>> len(RCFLaneAug.from_mixture(MIXTURES["mixed"]).components)
             4
@@ -256,7 +256,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         ``aug(x, params=aug.last_params.to_dict())`` rains ``x`` again the same way; kornia's
         ``forward_parameters(shape)`` draws a replayable set ahead of the call instead.
 
-        Example:
+        Examples:
             >>> aug = RCFLaneAug.from_preset("light")
             >>> x = torch.rand(2, 3, 32, 48)
             >>> torch.equal(aug(x), aug(x, params=aug.last_params.to_dict()))

@@ -21,7 +21,7 @@ def run_command(
 ) -> int:
     """``command(args)``'s exit code; a failure is one line (2: bad input, 1: anything else).
 
-    Example:
+    Examples:
         >>> import argparse
         >>> def fails(args):
         ...     raise ValueError("src: expected a folder, got 'x'")

@@ -21,7 +21,7 @@ def check_folders(src: str | Path, dst: str | Path) -> tuple[Path, Path]:
     SRC must be a folder; DST must not be a file, SRC itself, inside SRC, or hold SRC (with
     SRC inside DST, an output path could name a source image).
 
-    Example:
+    Examples:
         >>> import tempfile
         >>> root = Path(tempfile.mkdtemp())
         >>> check_folders(root, root / "out")  # doctest: +ELLIPSIS
@@ -48,7 +48,7 @@ def check_settings(dst: Path, settings: dict[str, Any]) -> None:
     on, another seed, preset or model into the same DST stops before any file is written,
     naming the first setting that differs (the error names it as its flag).
 
-    Example:
+    Examples:
         >>> import tempfile
         >>> dst = Path(tempfile.mkdtemp())
         >>> check_settings(dst, {"seed": 0})

@@ -104,7 +104,7 @@ def rcflane(
         - img: ``(B, C, H, W)``; Output: ``(B, C, H, W)``.
         - ``rain`` and ``transmission`` layers: ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> img = torch.rand(2, 3, 32, 48)
         >>> params = sample_params(2, 32, 48, generator=torch.Generator().manual_seed(0))
         >>> rcflane(img, params).shape
@@ -197,7 +197,7 @@ def streak_layers(
     Shape:
         - Output: ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> p = sample_params(2, 32, 48, layers=3, generator=torch.Generator().manual_seed(0))
         >>> streak_layers(p, 32, 48).shape
         torch.Size([2, 1, 32, 48])

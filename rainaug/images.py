@@ -69,7 +69,7 @@ def read_rgb(path: str | Path) -> tuple[Tensor, list[str]]:
     viewer shows them; 16-bit images are refused
     rather than misread as 8-bit.
 
-    Example:
+    Examples:
         >>> import tempfile
         >>> path = Path(tempfile.mkdtemp()) / "gray.png"
         >>> write_atomic(path, torch.full((1, 4, 6), 0.5))

@@ -158,7 +158,7 @@ class StreakBounds:
         width: the widest Gaussian blur.
         density: the largest drop density.
 
-    Example:
+    Examples:
         >>> StreakBounds.for_preset("rainkitti", width=621)  # streaks scaled to half of 1242 px
         StreakBounds(length=20, width=1, density=0.016)
     """
@@ -257,7 +257,7 @@ def sample_params(
     Returns:
         The draw, every field of batch size B.
 
-    Example:
+    Examples:
         >>> p = sample_params(4, 374, 1238, generator=torch.Generator().manual_seed(0))
         >>> p.batch_size, p.length.dtype
         (4, torch.int64)
@@ -361,7 +361,7 @@ def sample_mixture(
     Returns:
         The draw, with streak fields of shape ``(B, layers)`` when any component has several.
 
-    Example:
+    Examples:
         >>> p = sample_mixture(5, 96, 320, MIXTURES["mixed"], reference_width=REFERENCE_WIDTH)
         >>> p.batch_size, p.layers
         (5, 3)
@@ -436,7 +436,7 @@ def sample_preset(
     What ``RCFLaneAug.from_preset(name)`` draws, with an explicit generator: the way to build a
     fixed (held-out) rainy set.
 
-    Example:
+    Examples:
         >>> g = torch.Generator().manual_seed(0)
         >>> sample_preset("rainkitti", 2, 96, 320, generator=g).length.tolist()  # 20-40 at 1242
         [6, 7]

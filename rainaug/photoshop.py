@@ -18,10 +18,11 @@ RCFLane's ``rainkitti``. No darkening, no fog: the benchmarks have none. Every v
 sample and per layer; the noise is a counter-based hash of ``(seed, pixel)`` (Box-Muller), the
 same on CPU and GPU for a seed.
 
->>> img = torch.rand(2, 3, 48, 64)
->>> params = sample_photoshop("photoshop_heavy", 2, 48, 64)
->>> photoshop_rain(img, params).shape
-torch.Size([2, 3, 48, 64])
+Examples:
+    >>> img = torch.rand(2, 3, 48, 64)
+    >>> params = sample_photoshop("photoshop_heavy", 2, 48, 64)
+    >>> photoshop_rain(img, params).shape
+    torch.Size([2, 3, 48, 64])
 """
 
 from __future__ import annotations
@@ -126,7 +127,7 @@ def sample_photoshop(
     noise specks pass the Levels threshold, a per-pixel statistic (scaled, a narrow image would
     get far denser rain).
 
-    Example:
+    Examples:
         >>> p = sample_photoshop("photoshop_heavy", 4, 64, 96)
         >>> p.length.shape
         torch.Size([4, 3])
@@ -190,7 +191,7 @@ def photoshop_streaks(
     Shape:
         - Output: ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> p = sample_photoshop("photoshop_light", 2, 32, 48)
         >>> photoshop_streaks(p, 32, 48).shape
         torch.Size([2, 1, 32, 48])
@@ -221,7 +222,7 @@ def photoshop_rain(
     Shape:
         - img: ``(B, C, H, W)`` in [0, 1]; Output: the same; ``rain``: ``(B, 1, H, W)``.
 
-    Example:
+    Examples:
         >>> img = torch.zeros(1, 3, 32, 32)
         >>> p = sample_photoshop("photoshop_heavy", 1, 32, 32)
         >>> bool((photoshop_rain(img, p) >= img).all())  # screen only brightens

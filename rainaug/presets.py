@@ -292,7 +292,7 @@ def check_ranges(
     Returns:
         A complete dict of ``(min, max)`` ranges.
 
-    Example:
+    Examples:
         >>> check_ranges({"beta": 0.5})["beta"]
         (0.5, 0.5)
     """

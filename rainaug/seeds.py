@@ -27,7 +27,7 @@ def derive_seed(*parts: int | str) -> int:
     Returns:
         The seed.
 
-    Example:
+    Examples:
         >>> derive_seed(2, 5)
         2000011
         >>> derive_seed(0, "a/b.png") == derive_seed(0, "a/b.png") != derive_seed(1, "a/b.png")

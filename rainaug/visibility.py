@@ -45,7 +45,7 @@ VISIBILITY_LADDER = MappingProxyType(
 def extinction(visibility: float | Tensor) -> float | Tensor:
     """``beta = -ln(0.05) / V``: the extinction per metre of a visibility ``V`` in metres.
 
-    Example:
+    Examples:
         >>> round(extinction(1000.0), 6)
         0.002996
         >>> round(math.exp(-extinction(80.0) * 80.0), 6)  # at V, 5 % of the contrast is left

@@ -390,7 +390,7 @@ class LaneScenes(Dataset):
     Shape:
         - ``dataset[i]``: image ``(3, H, W)`` in [0, 1], depth ``(1, H, W)`` in m (0 = invalid).
 
-    Example:
+    Examples:
         >>> scenes = LaneScenes(4, size=(64, 208))
         >>> image, depth = scenes[0]
         >>> image.shape, depth.shape

@@ -153,7 +153,7 @@ class LapDepth(InputChecked, nn.Module):
         - Input: ``(B, 3, H, W)`` in [0, 1], any H, W (padded to a multiple of 16 inside).
         - Output: ``(B, 1, H, W)`` metric depth in ``(0, max_depth)``.
 
-    Example:
+    Examples:
         >>> model = LapDepth("resnet18")
         >>> model(torch.rand(1, 3, 50, 70)).shape
         torch.Size([1, 1, 50, 70])

@@ -191,7 +191,7 @@ class DRSformer(InputChecked, nn.Module):
         - Input: ``(B, 3, H, W)`` in [0, 1], any H and W (reflect-padded to a multiple of 8
           inside); Output: ``(B, 3, H, W)``, clamped to [0, 1] in eval mode.
 
-    Example:
+    Examples:
         >>> model = DRSformer(dim=8, blocks=(1, 1, 1, 1), heads=(1, 1, 1, 1))
         >>> model(torch.rand(1, 3, 20, 30)).shape
         torch.Size([1, 3, 20, 30])

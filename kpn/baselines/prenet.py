@@ -42,7 +42,7 @@ class PReNet(InputChecked, nn.Module):
         - Input: ``(B, 3, H, W)`` in [0, 1], any H and W; Output: ``(B, 3, H, W)``, clamped to
           [0, 1] in eval mode. ``return_stages=True`` returns every stage's output.
 
-    Example:
+    Examples:
         >>> model = PReNet(stages=2)
         >>> model(torch.rand(1, 3, 20, 30)).shape
         torch.Size([1, 3, 20, 30])
@@ -118,7 +118,7 @@ def from_official(model: PReNet, state_dict: Mapping[str, Tensor]) -> PReNet:
     must be there and nothing else: a checkpoint of another variant (say PRN weights into a
     PReNet) raises `kpn.engine.CheckpointError` naming what is missing or extra.
 
-    Example:
+    Examples:
         >>> official = PReNet(stages=1, recurrent=False)
         >>> state = {k: torch.zeros(shape) for k, shape in official_keys_and_shapes(official)}
         >>> from_official(official, state).tail.weight.abs().sum().item()

@@ -74,7 +74,7 @@ def run_trainer(prog: str, parser: argparse.ArgumentParser, run: Callable[[dict]
     A failure is one line on stderr naming ``prog`` (exit 2 for bad input, 1 for the rest), the
     traceback only with ``--debug``: the example trainers are the scripts users run.
 
-    Example:
+    Examples:
         >>> parser = argparse.ArgumentParser()
         >>> def fails(args):
         ...     raise ValueError("steps (--steps): expected an int >= 1, got -1")

@@ -11,7 +11,7 @@ from torch import nn
 class Registry:
     """A timm-style registry of named model variants: ``name -> factory(**kwargs)``.
 
-    Example:
+    Examples:
         >>> models = Registry("toy")
         >>> @models.register("toy_linear")
         ... def toy_linear(width: int = 4) -> nn.Module:

@@ -1,10 +1,11 @@
 """Rain as albumentations transforms: ``RCFLane("rainkitti")`` and ``PhysicalRain(rain_rate=25)``.
 
->>> import albumentations as A
->>> import numpy as np
->>> pipeline = A.Compose([A.HorizontalFlip(), RCFLane("rainkitti", p=1.0)], seed=0)
->>> pipeline(image=np.zeros((64, 96, 3), np.uint8))["image"].shape
-(64, 96, 3)
+Examples:
+    >>> import albumentations as A
+    >>> import numpy as np
+    >>> pipeline = A.Compose([A.HorizontalFlip(), RCFLane("rainkitti", p=1.0)], seed=0)
+    >>> pipeline(image=np.zeros((64, 96, 3), np.uint8))["image"].shape
+    (64, 96, 3)
 
 Rain only changes the image: masks, bounding boxes and keypoints pass untouched. The draw comes
 from the transform's own seeded generator, so ``A.Compose(seed=...)`` makes a pipeline
