@@ -14,6 +14,7 @@ Examples:
 from rainaug import functional, physics
 from rainaug.augmentation import RCFLaneAug
 from rainaug.camera import Camera
+from rainaug.lens import LensDropParams, LensDropsAug, lens_drops, sample_lens_drops
 from rainaug.params import (
     MIXTURES,
     PRESETS,
@@ -33,6 +34,8 @@ __all__ = [
     "RAIN_CLASSES",
     "REFERENCE_WIDTH",
     "Camera",
+    "LensDropParams",
+    "LensDropsAug",
     "PhysicalRainAug",
     "PhysicalRainParams",
     "RCFLaneAug",
@@ -40,9 +43,11 @@ __all__ = [
     "RainComponent",
     "StreakBounds",
     "functional",
+    "lens_drops",
     "physical_rain",
     "physics",
     "preset_names",
+    "sample_lens_drops",
     "sample_physical",
     "sample_preset",
 ]

@@ -58,11 +58,12 @@ class PhysicalRainAug(IntensityAugmentationBase2D):
     """Physically based rain in the scene, from a depth map in metres, as a kornia augmentation.
 
     Each argument is a number or a ``(min, max)`` range drawn uniformly per sample; the call
-    needs the batch's dense depth: ``aug(images, depth=depth)``. It composes in
-    ``kornia.augmentation.AugmentationSequential`` (pass ``depth=`` to it the same way), replays
-    `last_params` exactly (the drops come from the stored ``seed``), and reads no value on the
-    accelerator (the drop counts are sized from the ranges' upper ends). As in kornia, an empty
-    batch comes back empty, ``p=0`` returns the input, and the output is clamped to [0, 1].
+    needs the batch's dense depth: ``aug(images, depth=depth)`` (kornia's
+    ``AugmentationSequential`` passes no depth: call it on its own, before or after one). It
+    replays `last_params` exactly (the drops come from the stored ``seed``) and reads no value
+    on the accelerator (the drop counts are sized from the ranges' upper ends). As in kornia,
+    an empty batch comes back empty, ``p=0`` returns the input, and the output is clamped to
+    [0, 1].
 
     Args:
         rain_rate: mm/h, or a WMO class of `rainaug.physics.RAIN_CLASSES` (``"heavy"``).
