@@ -1,4 +1,4 @@
-"""The figures of the "Physical rain" page: the rain-rate ladder, near and far, exposure, speed.
+"""The figures of the "Physical rain" page: rain-rate ladder, near and far, exposure, lens drops.
 
     python examples/make_physical_figures.py --out docs/img     (needs matplotlib: [examples])
 
@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 import torch
 
 from depth.data import LaneScenes
-from rainaug import physical_rain, sample_physical
+from rainaug import lens_drops, physical_rain, sample_lens_drops, sample_physical
 
 LADDER = (1, 5, 10, 25, 50, 100)  # mm/h: light, moderate, heavy, violent
 CLASSES = {1: "light", 5: "moderate", 10: "heavy", 25: "heavy", 50: "violent", 100: "violent"}
@@ -93,12 +93,25 @@ def exposure_and_speed(out: Path) -> None:
     panels(images, titles, out / "physical_exposure_speed.png")
 
 
+def lens(out: Path) -> None:
+    """Heavy rain, then drops on the windshield: each shows the scene upside down."""
+    image, depth = lane_scene()
+    rainy = physical_rain(image, depth, draw(rain_rate=25.0))
+    drops = sample_lens_drops(1, *image.shape[-2:], count=(8, 8), radius=(25.0, 55.0),
+                              generator=torch.Generator().manual_seed(4))  # fmt: skip
+    layers = lens_drops(rainy, drops, return_alpha=True)
+    crop = (slice(None), slice(100, 375), slice(700, 1242))
+    images = [layers["output"][0], layers["output"][0][crop]]
+    titles = ["25 mm/h and eight drops on the lens", "full resolution: inverted views"]
+    panels(images, titles, out / "physical_lens_drops.png", columns=1)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default="docs/img")
     out = Path(parser.parse_args().out)
     out.mkdir(parents=True, exist_ok=True)
-    for make in (ladder, near_and_far, exposure_and_speed):
+    for make in (ladder, near_and_far, exposure_and_speed, lens):
         make(out)
         print(f"wrote {make.__name__}")
 
