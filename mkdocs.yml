@@ -12,6 +12,7 @@ theme:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
+  - Training at scale: training.md
   - rainaug: rainaug.md
   - Physical rain: physical-rain.md
   - Integrations:

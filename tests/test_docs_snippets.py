@@ -12,6 +12,7 @@ RUNNABLE = {
     "integrations/numpy.md": None,
     "integrations/albumentations.md": "albumentations",
     "physical-rain.md": None,
+    "getting-started.md": None,
 }
 
 
@@ -20,7 +21,8 @@ def python_blocks(page: Path) -> list[str]:
 
 
 @pytest.mark.parametrize("page", RUNNABLE)
-def test_every_snippet_of_the_page_runs(page):
+def test_every_snippet_of_the_page_runs(page, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # what a snippet writes lands here
     if RUNNABLE[page]:
         pytest.importorskip(RUNNABLE[page])
     blocks = python_blocks(DOCS / page)
