@@ -1,4 +1,5 @@
-"""The documentation's self-contained snippets run as written."""
+"""The documentation's snippets run as pasted; one that needs what a test machine lacks (a
+benchmark folder, a GPU, KITTI) says so on its first line, ``# needs: ...``."""
 
 import re
 from pathlib import Path
@@ -13,6 +14,9 @@ RUNNABLE = {
     "integrations/albumentations.md": "albumentations",
     "physical-rain.md": None,
     "getting-started.md": None,
+    "rainaug.md": None,
+    "restorers.md": None,
+    "benchmarks.md": None,
 }
 
 
@@ -28,4 +32,6 @@ def test_every_snippet_of_the_page_runs(page, tmp_path, monkeypatch):
     blocks = python_blocks(DOCS / page)
     assert blocks, f"{page}: no python snippet"
     for block in blocks:
+        if block.startswith("# needs:"):  # data, hardware or an extra this machine lacks
+            continue
         exec(compile(block, f"{page} snippet", "exec"), {})
