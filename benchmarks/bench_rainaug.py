@@ -198,6 +198,7 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=1, help="best of this many turns each")
     parser.add_argument("--workers", type=int, default=torch.get_num_threads())
     parser.add_argument("--warmup", type=int, default=5, help="untimed calls first, each method")
+    parser.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
     parser.add_argument("--worker", choices=METHODS, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.worker:
@@ -206,7 +207,7 @@ def main() -> None:
         return
     best = {}
     for _ in range(args.rounds):  # the methods take turns: a noisy minute hits them all alike
-        for method in METHODS:
+        for method in args.methods:
             command = [sys.executable, __file__, "--worker", method, "--device", args.device]
             command += ["--batch", str(args.batch), "--repeats", str(args.repeats)]
             command += ["--workers", str(args.workers), "--warmup", str(args.warmup)]
@@ -215,8 +216,9 @@ def main() -> None:
             slowest = {"ms_per_batch": math.inf}
             if row.get("ms_per_batch", math.inf) <= best.get(method, slowest)["ms_per_batch"]:
                 best[method] = row
-    rows = [best[method] for method in METHODS]
-    reference = next(r for r in rows if r["method"] == "albumentations").get("images_per_s")
+    rows = [best[method] for method in args.methods]
+    albumentations = [r for r in rows if r["method"] == "albumentations"]
+    reference = albumentations[0].get("images_per_s") if albumentations else None
     threads = torch.get_num_threads()
     print(f"device={args.device} threads={threads} batch={args.batch} {WIDTH}x{HEIGHT} RGB")
     print(

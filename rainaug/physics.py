@@ -456,18 +456,27 @@ def sample_drops(
     return out
 
 
+RING = 2  # px of border around the coverage canvas: splats that leave the image land there
+
+
 def _splat_bilinear(canvas: Tensor, x: Tensor, y: Tensor, value: Tensor) -> Tensor:
-    """Add ``value`` at sub-pixel ``(x, y)`` into ``canvas`` ``(B, H, W)`` bilinearly (in place)."""
-    height, width = canvas.shape[-2:]
+    """Add ``value`` at sub-pixel ``(x, y)`` into a ringed canvas bilinearly (in place).
+
+    ``canvas`` is ``(B, H + 2 RING, W + 2 RING)``: a point off the image is clamped into the
+    ring, which is cut away afterwards, so no corner needs an inside-the-image mask.
+    """
+    rows, cols = canvas.shape[-2:]
     flat = canvas.view(canvas.shape[0], -1)
     x0, y0 = x.detach().floor(), y.detach().floor()
     fx, fy = x - x0, y - y0
-    for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
-        col, row = x0 + dx, y0 + dy
-        inside = (col >= 0) & (col < width) & (row >= 0) & (row < height)
-        weight = (fx if dx else 1 - fx) * (fy if dy else 1 - fy)
-        index = row.clamp(0, height - 1) * width + col.clamp(0, width - 1)
-        flat.scatter_add_(1, index.long().flatten(1), (value * weight * inside).flatten(1))
+    col = x0.clamp(-RING, cols - 2 * RING) + RING
+    row = y0.clamp(-RING, rows - 2 * RING) + RING
+    base = (row * cols + col).long().flatten(1)
+    below = value * fy
+    above = value - below
+    for offset, share in ((0, above * (1 - fx)), (1, above * fx), (cols, below * (1 - fx)),
+                          (cols + 1, below * fx)):  # fmt: skip
+        flat.scatter_add_(1, base + offset, share.flatten(1))
     return canvas
 
 
@@ -478,14 +487,18 @@ def _splat_slice(canvas: Tensor, drops: dict, p: dict[str, Tensor], camera, dept
     f, z, diameter = camera.focal, drops["z"][..., None], drops["diameter"][..., None]
     steps = (torch.arange(part.points, device=depth.device, dtype=depth.dtype) + 0.5) / part.points
     t = p["exposure"] * (steps - 0.5)  # (B, 1, P) seconds from mid-exposure
+    # per drop (B, M, 1) first, then per point: X = (x - cx) Z / f moves by wind t, Y by v t
+    across, down = (drops["x"][..., None] - cx) * (z / f), (drops["y"][..., None] - cy) * (z / f)
     zt = (z - p["speed"] * t).clamp(min=_MIN_PATH_DEPTH)
-    xt = f * ((drops["x"][..., None] - cx) * z / f + p["wind"] * t) / zt + cx
-    yt = f * ((drops["y"][..., None] - cy) * z / f + fall_speed(diameter) * t) / zt + cy
-    area = math.pi / 4 * (f * diameter * 1e-3 / zt) ** 2  # px^2 the drop covers at each instant
-    energy = drops["presence"][..., None] * area / part.points
-    col = xt.detach().round().clamp(0, width - 1)
-    row = yt.detach().round().clamp(0, height - 1)
-    scene = depth.view(batch, -1).gather(1, (row * width + col).long().flatten(1))
+    scale = f / zt  # px per metre at each instant
+    xt = torch.addcmul(across, p["wind"], t).mul_(scale).add_(cx)
+    yt = torch.addcmul(down, fall_speed(diameter), t).mul_(scale).add_(cy)
+    # the drop covers pi/4 (f D / Z)^2 px^2 at each instant, each point 1/P of the exposure
+    size = drops["presence"][..., None] * (math.pi / 4 / part.points) * (diameter * 1e-3) ** 2
+    energy = size * scale.square()
+    col = xt.detach().round().clamp_(0, width - 1)
+    row = yt.detach().round().clamp_(0, height - 1)
+    scene = depth.view(batch, -1).gather(1, row.mul_(width).add_(col).long().flatten(1))
     energy = energy * (scene.view_as(zt) > zt.detach())  # hidden behind nearer scene: not drawn
     if part.max_sigma < 0.5:  # the bilinear splat is already about that wide
         return _splat_bilinear(canvas, xt, yt, energy)
@@ -518,11 +531,12 @@ def _splat_gaussian(canvas: Tensor, x, y, value: Tensor, sigma: Tensor, radius: 
     Splatting the footprint costs taps per drop point; blurring the slice's canvas instead would
     cost taps per pixel of the image, far more for the few near drops that need a blur.
     """
-    height, width = canvas.shape[-2:]
+    height, width = (size - 2 * RING for size in canvas.shape[-2:])
     taps_x, cols = _gaussian(x, sigma, radius, width)
     taps_y, rows = _gaussian(y, sigma, radius, height)
     weight = taps_y[..., :, None] * taps_x[..., None, :]
-    index = (rows[..., :, None] * width + cols[..., None, :]).long().flatten(1)
+    ringed = width + 2 * RING
+    index = ((rows[..., :, None] + RING) * ringed + cols[..., None, :] + RING).long().flatten(1)
     flat = canvas.view(canvas.shape[0], -1)
     flat.scatter_add_(1, index, (value[..., None, None] * weight).flatten(1))
     return canvas
@@ -645,16 +659,25 @@ def physical_rain(
     )
     transmission = torch.exp2(z * (-math.log2(math.e) * beta))  # exp(-beta z); exp2 is faster
     airlight = column["airlight"]
-    attenuated = torch.addcmul(airlight, x - airlight, transmission)  # I t + A (1 - t)
     streaks = _streaks(params, column, camera, z, near, far, slices, min_diameter, bounds)
     horizon = max(1, min(height, math.ceil(camera.center()[1])))  # the rows above the horizon
-    above = attenuated[..., :horizon, :].mean(dim=(2, 3), keepdim=True)
-    environment = column["drop_gain"] * above
-    output = torch.lerp(attenuated, environment, streaks).clamp_(0, 1).to(img.dtype)
+    seen_above = _attenuated(x[..., :horizon, :], transmission[..., :horizon, :], airlight)
+    environment = column["drop_gain"] * seen_above.mean(dim=(2, 3), keepdim=True)
+    # (1 - alpha) (I t + A (1 - t)) + alpha E = I t (1 - alpha) + (A (1 - t) (1 - alpha) + alpha E):
+    # the per-pixel maps are one channel, so only two passes touch the three-channel image
+    uncovered = 1 - streaks
+    light = torch.addcmul(airlight * (1 - transmission) * uncovered, streaks, environment)
+    output = torch.addcmul(light, x, transmission * uncovered).clamp_(0, 1).to(img.dtype)
     if not return_layers:
         return output
+    attenuated = _attenuated(x, transmission, airlight)
     layers = {"streaks": streaks, "transmission": transmission, "attenuated": attenuated}
     return {k: v.to(img.dtype) for k, v in layers.items()} | {"output": output}
+
+
+def _attenuated(x: Tensor, transmission: Tensor, airlight: Tensor) -> Tensor:
+    """Koschmieder: ``I t + A (1 - t)``."""
+    return torch.addcmul(airlight, x - airlight, transmission)
 
 
 def _streaks(params, column, camera, depth, near, far, slices, min_diameter, bounds) -> Tensor:
@@ -671,8 +694,9 @@ def _streaks(params, column, camera, depth, near, far, slices, min_diameter, bou
         "rain_rate": column["rain_rate"].view(-1),
         "min_diameter": min_diameter,
     }
-    coverage = torch.zeros(depth.shape[0], height, width, device=depth.device, dtype=depth.dtype)
+    ringed = (depth.shape[0], height + 2 * RING, width + 2 * RING)
+    coverage = torch.zeros(ringed, device=depth.device, dtype=depth.dtype)
     for part in drops:
         coverage = _splat_slice(coverage, part, per_drop, camera, depth)
-    coverage = coverage.view_as(depth)
+    coverage = coverage[:, RING:-RING, RING:-RING].reshape_as(depth)
     return -torch.expm1(-coverage)

@@ -82,8 +82,10 @@ def splat(drop, depth, exposure=0.004, speed=0.0, wind=0.0, camera=None):
         "rain_rate": torch.tensor([10.0], dtype=torch.float64),
         "min_diameter": 1.0,
     }
-    canvas = torch.zeros(1, *depth.shape[-2:], dtype=torch.float64)
-    return P._splat_slice(canvas, drop, per_drop, camera, depth)[0], camera
+    height, width = depth.shape[-2:]
+    canvas = torch.zeros(1, height + 2 * P.RING, width + 2 * P.RING, dtype=torch.float64)
+    ring = P.RING
+    return P._splat_slice(canvas, drop, per_drop, camera, depth)[0, ring:-ring, ring:-ring], camera
 
 
 def test_one_drop_covers_its_area_and_falls_its_streak_length():
