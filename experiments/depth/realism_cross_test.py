@@ -9,7 +9,7 @@ draw). Intervals: 95 % bootstrap over scenes and seeds (`depth.stats`), paired b
     python experiments/depth/realism_cross_test.py [--steps 300] [--seeds 0 1 2] [--device cpu]
 
 Resumable: a finished run is skipped (its last checkpoint exists). Writes
-results/realism_cross_test.json and prints the table the docs page quotes.
+experiments/depth/realism_cross_test.json and prints the table the docs page quotes.
 """
 
 from __future__ import annotations
@@ -114,7 +114,7 @@ def report(values: dict[str, dict[str, torch.Tensor]], seeds: int) -> None:
         print(f"| {row} | " + " | ".join(cells) + " |")
     for test, result in comparisons.items():
         print(f"physical - rcflane on {test}: {result}")
-    out = Path("results/realism_cross_test.json")
+    out = Path(__file__).with_suffix(".json")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"table": table, "physical_minus_rcflane": comparisons}, indent=2))
 
