@@ -15,6 +15,7 @@ nav:
   - Training at scale: training.md
   - rainaug: rainaug.md
   - Physical rain: physical-rain.md
+  - Using the gradients: gradients.md
   - Integrations:
       - kornia: integrations/kornia.md
       - albumentations: integrations/albumentations.md

@@ -37,7 +37,16 @@ from kpn.engine import (
 from kpn.engine.skeleton import Task, TrainConfig, fit
 from kpn.engine.sources import SCENE_POOL
 from kpn.evaluation import held_out_rain, held_out_scenes
-from rainaug import PhysicalRainAug, RCFLaneAug, physical_rain, sample_physical
+from rainaug import (
+    PRESETS,
+    PhysicalRainAug,
+    RCFLaneAug,
+    physical_rain,
+    sample_physical,
+    sample_preset,
+)
+from rainaug.adversarial import adversarial_rcflane, mix_params
+from rainaug.functional import rcflane
 from rainaug.physics import check_range
 
 PHYSICAL = "physical:"  # rain="physical:25": physical rain at 25 mm/h
@@ -67,6 +76,10 @@ class DepthTrainConfig(TrainConfig):
     split: str | None = None
     eval_split: str | None = None
     rain: str = "rainkitti"  # an RCFLane preset, or "physical:R" (mm/h, LOW-HIGH, or a class)
+    # Adversarial rain (rainaug.adversarial): this many ascent steps on the RCFLane parameters
+    # against the model's own SILog, for a share adversarial_mix of each batch (0: random rain)
+    adversarial_rain: int = 0
+    adversarial_mix: float = 0.5
     size: tuple[int, int] = (352, 704)  # scene render size / KITTI training crop
     batch: int = 4
     lr: float = 1e-4
@@ -93,6 +106,19 @@ class DepthTrainConfig(TrainConfig):
                 f"max_depth (--max-depth): expected metres > 0, got {self.max_depth!r}"
             )
         physical_rate(self.rain)  # a bad physical:R is refused here, before any step
+        self._check_adversarial()
+
+    def _check_adversarial(self) -> None:
+        steps, flag = self.adversarial_rain, "adversarial_rain (--adversarial-rain)"
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+            raise ValueError(f"{flag}: expected ascent steps >= 0, got {steps!r}")
+        if steps and self.rain not in PRESETS:
+            raise ValueError(f"{flag}: needs an RCFLane preset of {sorted(PRESETS)} as --rain")
+        if not 0 <= self.adversarial_mix <= 1:
+            raise ValueError(
+                f"adversarial_mix (--adversarial-mix): expected a share in [0, 1], "
+                f"got {self.adversarial_mix!r}"
+            )
 
     @classmethod
     def quick(cls, **overrides: Any) -> DepthTrainConfig:
@@ -257,6 +283,7 @@ class DepthTask(Task):
         model = build_model(config, dist.device)
         self.batches = (kitti_batches if config.data == "kitti" else scene_batches)(config, dist)
         self.rain = training_rain(config, dist.device)
+        self.model = model  # unwrapped: the adversarial rain's ascent runs it directly
         self.held_out = held_out_set(config, dist.device) if dist.is_main else None
         return model
 
@@ -272,8 +299,11 @@ class DepthTask(Task):
         """SILog (+ gradient and restoration terms when asked) on this step's rained batch."""
         config = self.config
         clean, depth = self.batches.get(step)
-        with torch.no_grad():
-            rainy = self.rain(clean, depth)
+        if config.adversarial_rain:
+            rainy = self.adversarial_rainy(clean, depth, forward)
+        else:
+            with torch.no_grad():
+                rainy = self.rain(clean, depth)
         pred, restored = forward(rainy, return_restored=True)
         loss = silog_loss(pred, depth)
         if config.gradient_weight:
@@ -281,6 +311,28 @@ class DepthTask(Task):
         if config.finetune_restorer:
             loss = loss + config.restoration_weight * (restored - clean).abs().mean()
         return loss
+
+    def adversarial_rainy(self, clean: Tensor, depth: Tensor, forward) -> Tensor:
+        """This step's rain: a random draw, ascended on a share of the batch against SILog.
+
+        The ascent runs the model itself, not its DDP wrapper (each rank attacks its own batch,
+        no gradient is synchronised), in eval mode (batch norm keeps the training batches'
+        statistics, not the attack's) and float32; the step then trains as usual.
+        """
+        config, model = self.config, self.model
+        fog = depth if config.depth_fog else None
+        params = sample_preset(config.rain, clean.shape[0], *clean.shape[-2:])
+        model.eval()
+        try:
+            worst = adversarial_rcflane(
+                clean, params, lambda rainy: silog_loss(model(rainy), depth),
+                preset=config.rain, steps=config.adversarial_rain, depth=fog,
+            )  # fmt: skip
+        finally:
+            model.train()
+        chosen = torch.rand(clean.shape[0]) < config.adversarial_mix  # drawn on the host
+        with torch.no_grad():
+            return rcflane(clean, mix_params(params, worst, chosen), depth=fog, validate=False)
 
     def evaluate(self, step: int, model: KPNDepth) -> dict[str, float]:
         """Eigen metrics and SILog on the held-out set; the figure of its first scenes."""

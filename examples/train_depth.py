@@ -8,6 +8,7 @@
         --init runs/depth/checkpoints/ckpt_00000300.pt                         # end to end
     python examples/train_depth.py --quick --depth-fog      # fog from the scene's real distance
     python examples/train_depth.py --quick --rain physical:25   # physical rain, 25 mm/h, in 3D
+    python examples/train_depth.py --quick --adversarial-rain 2  # half of each batch: worst rain
     python examples/train_depth.py --data kitti --raw-root RAW --gt-root GT --split train.txt \
         --eval-split eval.txt
     torchrun --nproc_per_node 4 examples/train_depth.py --device cuda ...    # DDP, unchanged
@@ -62,6 +63,14 @@ def main() -> int:
         "(physical:25, physical:10-50, physical:heavy)",
     )
     parser.add_argument("--size", type=parse_size, help="HxW of scenes / KITTI training crops")
+    parser.add_argument(
+        "--adversarial-rain",
+        type=int,
+        help="K ascent steps towards the worst rain for the model (rainaug.adversarial; 0)",
+    )
+    parser.add_argument(
+        "--adversarial-mix", type=float, help="share of each batch rained adversarially (0.5)"
+    )
     for name in ("gradient_weight", "max_depth"):
         parser.add_argument(f"--{name.replace('_', '-')}", type=float)
     return run_trainer("train_depth.py", parser, run)

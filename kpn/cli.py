@@ -54,6 +54,13 @@ KPN_ERRORS = (CheckpointError, ExportError)  # bad checkpoints and unexportable 
 PRENET_FAMILY = ("prenet", "prenet_r", "prn", "prn_r")  # what from_official loads
 
 
+def _model_name(text: str) -> str:
+    """A registered variant, optionally with a weight tag: ``dlkpn_t`` or ``dlkpn_t.heavy``."""
+    if text.partition(".")[0] not in kpn.list_models():
+        raise argparse.ArgumentTypeError(f"expected one of {kpn.list_models()} (.TAG), got {text}")
+    return text
+
+
 def build_model(args) -> torch.nn.Module:
     """The restorer: ``--checkpoint`` (a trainer checkpoint) or ``--model``'s shipped weights."""
     if args.checkpoint:
@@ -219,7 +226,9 @@ def parser() -> argparse.ArgumentParser:
     run = commands.add_parser("derain", help="restore every PNG/JPEG under SRC into DST")
     run.add_argument("src")
     run.add_argument("dst")
-    run.add_argument("--model", choices=kpn.list_models(), help="variant (default dlkpn_t)")
+    run.add_argument(
+        "--model", type=_model_name, help="variant, or variant.TAG for tagged weights (dlkpn_t)"
+    )
     run.add_argument("--checkpoint", help="a trainer checkpoint instead of shipped weights")
     run.add_argument("--tile", type=int, help="tile size for large images (default: whole)")
     run.add_argument(

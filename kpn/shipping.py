@@ -1,7 +1,7 @@
 """Ship a trainer checkpoint as fp16 weights with their card (``kpn/weights`` by default).
 
 python -m kpn.shipping RUN/checkpoints/ckpt_00002500.pt dlkpn_t --metrics M.json \
-        [--threshold T]
+        [--threshold T] [--tag heavy]
 """
 
 from __future__ import annotations
@@ -101,16 +101,18 @@ def _atomic(path: Path, write) -> None:
 
 
 def main() -> None:
-    """``python -m kpn.pretrained CKPT NAME [--metrics FILE]``."""
+    """``python -m kpn.shipping CKPT NAME [--tag TAG] [--metrics FILE] [--threshold T]``."""
     parser = argparse.ArgumentParser(description="Ship a restorer checkpoint's weights.")
     parser.add_argument("checkpoint")
     parser.add_argument("name")
     parser.add_argument("--metrics", help="a JSON file of held-out metrics for the card")
     parser.add_argument("--threshold", type=float, help="DLKPN's calibrated adaptive threshold")
+    parser.add_argument("--tag", help="ship as NAME.TAG beside the default weights (heavy)")
     args = parser.parse_args()
     metrics = json.loads(Path(args.metrics).read_text()) if args.metrics else {}
     extra = {} if args.threshold is None else {"threshold": args.threshold}
-    print(export(args.checkpoint, args.name, metrics, calibration=extra))
+    stem = None if args.tag is None else f"{args.name}.{args.tag}"
+    print(export(args.checkpoint, args.name, metrics, calibration=extra, stem=stem))
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from torch import nn
 from kpn.engine import CheckpointError, load_checkpoint
 from kpn.engine.checkpoint import load_weights
 from kpn.engine.registry import Registry
-from kpn.pretrained import apply_calibration, card, card_source, load_pretrained
+from kpn.pretrained import apply_calibration, available, card, card_source, load_pretrained
 
 MODELS = Registry("kpn")
 
@@ -29,14 +29,16 @@ def register_model(name: str, factory: Callable[..., nn.Module], recipe: Any) ->
 
 
 def create_model(
-    name: str, pretrained: bool = False, checkpoint: str | Path | None = None, **kwargs: Any
+    name: str, pretrained: bool | str = False, checkpoint: str | Path | None = None, **kwargs: Any
 ) -> nn.Module:
     """Build a registered restorer by name (see `list_models`).
 
     Args:
         name: a registered variant; it fixes the architecture.
         pretrained: load the weights shipped in the repository (``kpn/weights``, SHA-256
-            checked; `kpn.pretrained.available` lists them).
+            checked; `kpn.pretrained.available` lists them): ``True`` the default weights, a
+            tag such as ``"heavy"`` another set (``NAME.TAG.pt``). The tag may also come in the
+            name, as timm writes it: ``create_model("dlkpn_t.heavy", pretrained=True)``.
         checkpoint: load these weights instead: a trainer checkpoint (``ckpt_*.pt``) or a
             weight card (``FOLDER/NAME.json``); they must be ``name``'s.
         **kwargs: override the variant's settings (``gate=False`` takes the shipped DLKPN
@@ -59,15 +61,42 @@ def create_model(
     """
     if pretrained and checkpoint is not None:
         raise ValueError("pretrained, checkpoint: give one source of weights, not both")
+    name, tag = _name_and_tag(name, pretrained)
     model = MODELS.create(name, **kwargs)
     if pretrained:
-        load_pretrained(model, name)
-        apply_calibration(model, card(name), kwargs)
+        stem = _shipped_stem(name, tag)
+        load_pretrained(model, stem)
+        apply_calibration(model, card(stem), kwargs)
     elif checkpoint is not None:
         _load_checkpoint_weights(model, name, checkpoint, kwargs)
     else:
         return model
     return model.eval()
+
+
+def _name_and_tag(name: str, pretrained: bool | str) -> tuple[str, str | None]:
+    """``"dlkpn_t.heavy"`` -> ``("dlkpn_t", "heavy")``; a string ``pretrained`` is the tag."""
+    base, sep, named_tag = name.partition(".")
+    tag = pretrained if isinstance(pretrained, str) else None
+    if sep and base in MODELS.names():
+        if tag is not None and tag != named_tag:
+            raise ValueError(f"pretrained: the name says {named_tag!r}, pretrained {tag!r}")
+        return base, named_tag
+    return name, tag
+
+
+def _shipped_stem(name: str, tag: str | None) -> str:
+    """The weight files' stem of ``name``'s ``tag`` (None: its default weights)."""
+    stem = name if tag is None else f"{name}.{tag}"
+    if stem in available():
+        return stem
+    if name not in available():
+        raise ValueError(f"pretrained: no weights are shipped for {name!r}")
+    tags = [s.removeprefix(f"{name}.") for s in available() if s.startswith(f"{name}.")]
+    raise ValueError(
+        f"pretrained: no shipped {stem!r} weights; {name!r} ships its default weights"
+        + (f" and the tags {tags}" if tags else " only")
+    )
 
 
 def _load_checkpoint_weights(model: nn.Module, name: str, path: str | Path, kwargs: dict) -> None:

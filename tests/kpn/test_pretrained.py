@@ -173,3 +173,16 @@ def test_a_broken_weight_card_is_named(tmp_path):
     (tmp_path / "mine.json").write_text('{"model": "kpn_t"}')
     with pytest.raises(CheckpointError, match=r"mine.json has no \['sha256'\]"):
         card("mine", tmp_path)
+
+
+def test_a_weight_tag_goes_in_pretrained_or_in_the_name():
+    import kpn
+
+    assert type(kpn.create_model("dlkpn_t.heavy")).__name__ == "DLKPN"  # the architecture only
+    for name, pretrained in (("dlkpn_t", "heavy"), ("dlkpn_t.heavy", True)):
+        with pytest.raises(ValueError, match="pretrained: no shipped 'dlkpn_t.heavy'"):
+            kpn.create_model(name, pretrained=pretrained)
+    with pytest.raises(ValueError, match="the name says"):
+        kpn.create_model("dlkpn_t.heavy", pretrained="light")
+    default = kpn.create_model("dlkpn_t", pretrained=True)  # unchanged by the tags
+    assert default.state_dict().keys() == kpn.create_model("dlkpn_t").state_dict().keys()

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Ship the heavy-rain tags once train_heavy.sh has reached its last step (5000): the last
+# checkpoints of runs/heavy_kpn_t and runs/heavy_dlkpn_t become kpn/weights/kpn_t.heavy.* and
+# dlkpn_t.heavy.* (fp16 weights, card with config, history and SHA-256); the default tags stay.
+# Then measure them (docs/restorers.md, heavy tags):
+#   python examples/eval_real_photos.py pretrained:dlkpn_t.heavy --folder data/opencv_photos/held_out
+# A start point committed by a session that could not finish: experiments/restorers/heavy_start/
+# (copy its checkpoints into runs/heavy_*/checkpoints/ and rerun train_heavy.sh to go on).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+steps=${STEPS:-5000}
+for model in kpn_t dlkpn_t; do
+    ckpt=$(printf 'runs/heavy_%s/checkpoints/ckpt_%08d.pt' "$model" "$steps")
+    [[ -f $ckpt ]] || { echo "$0: $ckpt missing: train_heavy.sh has not finished" >&2; exit 2; }
+    python -m kpn.shipping "$ckpt" "$model" --tag heavy
+done
