@@ -180,7 +180,7 @@ def test_a_weight_tag_goes_in_pretrained_or_in_the_name():
 
     assert type(kpn.create_model("dlkpn_t.heavy")).__name__ == "DLKPN"  # the architecture only
     for name, pretrained in (("dlkpn_t", "heavy"), ("dlkpn_t.heavy", True)):
-        with pytest.raises(ValueError, match="pretrained: no shipped 'dlkpn_t.heavy'"):
+        with pytest.raises(ValueError, match=r"pretrained: no shipped 'dlkpn_t\.heavy'"):
             kpn.create_model(name, pretrained=pretrained)
     with pytest.raises(ValueError, match="the name says"):
         kpn.create_model("dlkpn_t.heavy", pretrained="light")
