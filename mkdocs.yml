@@ -6,35 +6,39 @@ theme:
   name: material
   features:
     - navigation.sections
+    - navigation.footer
     - content.code.copy
   palette:
     primary: indigo
 nav:
   - Home: index.md
   - Getting started: getting-started.md
-  - Training at scale: training.md
-  - rainaug: rainaug.md
-  - Physical rain: physical-rain.md
-  - Using the gradients: gradients.md
-  - Integrations:
+  - rainaug:
+      - RCFLane: rainaug.md
+      - Physical rain: physical-rain.md
+      - Using the gradients: gradients.md
       - kornia: integrations/kornia.md
       - albumentations: integrations/albumentations.md
       - numpy and DataLoaders: integrations/numpy.md
       - torchvision: integrations/torchvision.md
-  - Restorers: restorers.md
-  - Restorer results: restorer-results.md
-  - Benchmarks: benchmarks.md
-  - depth: depth.md
-  - Reproducing the paper: reproduce.md
-  - Generated report: results/README.md
-  - Speed: speed.md
+  - kpn:
+      - Restorers: restorers.md
+      - Deraining benchmarks: benchmarks.md
+  - depth:
+      - LapDepth and KPNDepth: depth.md
+      - Reproducing the paper: reproduce.md
+      - Generated report: results/README.md
+  - Training at scale: training.md
+  - Performance: speed.md
   - Reliability: reliability.md
   - Development: development.md
-  - Training log: training-log.md
   - API:
       - rainaug: api/rainaug.md
       - kpn: api/kpn.md
       - depth: api/depth.md
+  - Research notes:
+      - Restorer results: restorer-results.md
+      - Training log: training-log.md
 markdown_extensions:
   - tables
   - admonition

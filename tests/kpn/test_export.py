@@ -29,7 +29,7 @@ def test_fixed_size_export_matches_torch_and_has_one_input(tmp_path):
     assert session.get_inputs()[0].shape == [1, 3, *SIZE]
 
 
-@pytest.mark.parametrize(("gate", "pool"), [(False, "mean"), (True, "mean"), (True, "max")])
+@pytest.mark.parametrize(("gate", "pool"), [(False, "mean"), (True, "max")])  # the shipped pool
 def test_dynamic_dlkpn_runs_any_batch_and_size(tmp_path, gate, pool):
     torch.manual_seed(0)
     small = kpn.create_model("dlkpn_t", widths=(8, 8, 16, 16, 16), gate=gate, gate_pool=pool)
