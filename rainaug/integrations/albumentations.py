@@ -33,6 +33,14 @@ from rainaug.physical_augmentation import PhysicalRainAug
 __all__ = ["PhysicalRain", "RCFLane"]
 
 
+def _check_image(img: np.ndarray) -> None:
+    """What the transforms take: uint8 or float32, ``(H, W)`` or ``(H, W, 1 or 3)``."""
+    if img.dtype not in (np.uint8, np.float32):
+        raise TypeError(f"image: expected uint8 or float32, got {img.dtype}")
+    if img.ndim == 3 and img.shape[2] not in (1, 3):  # an RGBA image, say
+        raise ValueError(f"image: expected 3 or 1 channels (H, W, C), got shape {img.shape}")
+
+
 class RCFLane(A.ImageOnlyTransform):
     """RCFLane rain, darkening and fog (`rainaug.RCFLaneAug`) for albumentations pipelines.
 
@@ -86,10 +94,7 @@ class RCFLane(A.ImageOnlyTransform):
         self, img: np.ndarray, rain: dict[str, torch.Tensor], depth: Any = None, **params: Any
     ) -> np.ndarray:
         """Rain one image with its drawn parameters."""
-        if img.dtype not in (np.uint8, np.float32):
-            raise TypeError(f"image: expected uint8 or float32, got {img.dtype}")
-        if img.ndim == 3 and img.shape[2] not in (1, 3):  # an RGBA image, say
-            raise ValueError(f"image: expected 3 or 1 channels (H, W, C), got shape {img.shape}")
+        _check_image(img)
         if depth is None:
             return self.aug(img, params=rain)
         depth = np.asarray(depth, dtype=np.float32)
@@ -165,10 +170,7 @@ class PhysicalRain(A.ImageOnlyTransform):
         self, img: np.ndarray, rain: dict[str, torch.Tensor], depth: Any = None, **params: Any
     ) -> np.ndarray:
         """Rain one image with its drawn parameters in front of its depth map."""
-        if img.dtype not in (np.uint8, np.float32):
-            raise TypeError(f"image: expected uint8 or float32, got {img.dtype}")
-        if img.ndim == 3 and img.shape[2] not in (1, 3):
-            raise ValueError(f"image: expected 3 or 1 channels (H, W, C), got shape {img.shape}")
+        _check_image(img)
         depth = np.asarray(depth, dtype=np.float32)
         if depth.shape[:2] != img.shape[:2] or depth.ndim not in (2, 3):
             raise ValueError(
