@@ -370,7 +370,8 @@ def _plan(maxima, camera: Camera, height: int, width: int, near, far, slices, mi
     fastest = 9.65  # m/s: the Atlas law's limit, above any drop's speed
     speed = maxima["speed_kmh"] / 3.6
     half_diagonal = math.hypot(height, width) / 2
-    widest = min(min_diameter + 3 / slope(maxima["rain_rate"]), MAX_DIAMETER) * 1e-3
+    # the energy-weighted drop size at the largest rate (_slice_sigma's, for every sample)
+    typical = min(min_diameter + 3 / slope(maxima["rain_rate"]), MAX_DIAMETER) * 1e-3
     concentration = drop_concentration(maxima["rain_rate"], min_diameter)
     plan = []
     for lo, hi in itertools.pairwise(edges):
@@ -383,7 +384,7 @@ def _plan(maxima, camera: Camera, height: int, width: int, near, far, slices, mi
         drops = math.ceil(expected + 6 * math.sqrt(expected) + 8)  # Poisson's tail, 6 sigma
         points = min(_MAX_POINTS, max(2, math.ceil(longest) + 1))
         middle = math.sqrt(lo * hi)
-        blur = math.hypot(camera.focal * widest / middle, circle_of_confusion(middle, camera)) / 4
+        blur = math.hypot(camera.focal * typical / middle, circle_of_confusion(middle, camera)) / 4
         plan.append(_Slice(lo, hi, drops, points, margin, volume, blur))
     return plan
 

@@ -17,6 +17,7 @@ RUNNABLE = {
     "rainaug.md": None,
     "restorers.md": None,
     "benchmarks.md": None,
+    "gradients.md": None,
 }
 
 

@@ -121,7 +121,7 @@ def report(values, seeds: int, seconds) -> None:
             table.setdefault(row, {})[test] = [float(per_image.mean()), low, high]
     random, adversarial = list(values)
     verdicts = {test: compare(draws[adversarial, test], draws[random, test]) for test in TESTS}
-    print("| fine-tuned on | " + " | ".join(TESTS) + " |\n|---" * (len(TESTS) + 1) + "|")
+    print("| fine-tuned on | " + " | ".join(TESTS) + " |\n" + "|---" * (len(TESTS) + 1) + "|")
     for row, tests in table.items():
         cells = [f"{m:.4f} [{lo:.4f}, {hi:.4f}]" for m, lo, hi in tests.values()]
         print(f"| {row} | " + " | ".join(cells) + " |")
