@@ -91,7 +91,7 @@ def _shipped_stem(name: str, tag: str | None) -> str:
     if stem in available():
         return stem
     if name not in available():
-        raise ValueError(f"pretrained: no weights are shipped for {name!r}")
+        return name  # card() then names the variants that have weights
     tags = [s.removeprefix(f"{name}.") for s in available() if s.startswith(f"{name}.")]
     raise ValueError(
         f"pretrained: no shipped {stem!r} weights; {name!r} ships its default weights"
