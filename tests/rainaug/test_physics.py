@@ -323,3 +323,24 @@ def test_bad_params_depth_and_camera_name_the_argument():
         Camera(focal=0.0)
     with pytest.raises(ValueError, match=r"depth: PhysicalRainAug needs"):
         PhysicalRainAug()(img)
+
+
+@pytest.mark.slow
+def test_physical_rain_compiles_fullgraph_once_for_every_draw():
+    from functools import partial
+
+    from torch._dynamo.testing import CompileCounterWithBackend
+
+    torch._dynamo.reset()
+    counter = CompileCounterWithBackend("inductor")
+    bounds = {"rain_rate": 50.0, "exposure": 0.005, "wind": 3.0, "speed_kmh": 0.0}
+    kwargs = {"bounds": bounds, "far": 1.0, "slices": 2, "validate": False}
+    compiled = torch.compile(
+        partial(physical_rain, **kwargs), backend=counter, fullgraph=True, dynamic=False
+    )
+    img, depth = scene(2, 24, 64)
+    for seed in (0, 1):  # another draw, the same static sizes: the same graph
+        p = sample_physical(2, rain_rate=(10, 50), generator=torch.Generator().manual_seed(seed))
+        expected = physical_rain(img, depth, p, **kwargs)
+        torch.testing.assert_close(compiled(img, depth, p), expected, atol=1e-5, rtol=0)
+    assert counter.frame_count == 1
