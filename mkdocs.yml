@@ -37,8 +37,8 @@ nav:
       - kpn: api/kpn.md
       - depth: api/depth.md
   - Research notes:
-      - Restorer results: restorer-results.md
-      - Training log: training-log.md
+      - Restorer results: research/restorer-results.md
+      - Training log: research/training-log.md
 markdown_extensions:
   - tables
   - admonition

@@ -3,7 +3,7 @@
 # (2000 steps at 96x320, 1200 at 128x416, 4200 at 160x512: 7400 steps in all, each round's rain,
 # clean share, colour jitter and learning rate as the shipped kpn_t and dlkpn_t had them), then
 # for a DLKPN the gate refit (1000 gate-only steps). The round table below is the whole record;
-# the round-by-round history is in docs/training-log.md. Each round starts from the last
+# the round-by-round history is in docs/research/training-log.md. Each round starts from the last
 # checkpoint of the one before, is resumable, and is skipped once its last checkpoint exists:
 # rerun the script to go on. Two sessions a model on the 2-core CPU, minutes on a GPU.
 #
