@@ -50,7 +50,6 @@ Examples:
 
 from __future__ import annotations
 
-import itertools
 import math
 import warnings
 from dataclasses import dataclass, fields
@@ -60,11 +59,24 @@ import torch
 from torch import Tensor
 
 from rainaug._checks import check_image, check_unit_range, host_array, should_validate
-from rainaug._streaks import _GOLDEN32, _MASK32, _compute_dtype, _hash32, _mul32
+from rainaug._drops import _plan, draw_slices, streak_alpha
+from rainaug._streaks import _compute_dtype
 from rainaug.camera import Camera
+from rainaug.rainfall import (
+    MAX_DIAMETER,
+    RAIN_CLASSES,
+    circle_of_confusion,
+    drop_concentration,
+    fall_speed,
+    marshall_palmer,
+    rain_extinction,
+    rain_rate_of,
+    slope,
+)
 from rainaug.visibility import CONTRAST_THRESHOLD
 
 __all__ = [
+    "MAX_DIAMETER",
     "RAIN_CLASSES",
     "Camera",
     "PhysicalRainParams",
@@ -81,99 +93,6 @@ __all__ = [
 ]
 
 # WMO rain-rate classes in mm/h (violent: capped at 100 for sampling; any rate renders).
-RAIN_CLASSES = MappingProxyType(
-    {"light": (0.5, 2.5), "moderate": (2.5, 10.0), "heavy": (10.0, 50.0), "violent": (50.0, 100.0)}
-)
-MAX_DIAMETER = 6.0  # mm: larger drops break up as they fall (Pruppacher & Klett)
-MIN_FALL_DIAMETER = 0.1  # mm: below it the Atlas fit is negative; such drops hardly fall
-
-
-def slope(rain_rate: float | Tensor) -> float | Tensor:
-    """Marshall-Palmer's ``Lambda = 4.1 R^-0.21`` per mm, R in mm/h (> 0).
-
-    Examples:
-        >>> round(slope(1.0), 3)
-        4.1
-    """
-    return 4.1 * rain_rate**-0.21
-
-
-def marshall_palmer(diameter: Tensor, rain_rate: float | Tensor) -> Tensor:
-    """``N(D) = 8000 exp(-Lambda D)``: drops per m^3 per mm of diameter (D in mm).
-
-    Examples:
-        >>> float(marshall_palmer(torch.tensor(0.0), 10.0))
-        8000.0
-    """
-    return 8000.0 * torch.exp(-slope(rain_rate) * diameter)
-
-
-def drop_concentration(rain_rate: float | Tensor, min_diameter: float = 0.0) -> float | Tensor:
-    """Drops per m^3 with ``D >= min_diameter`` mm: ``(8000 / Lambda) exp(-Lambda d)``.
-
-    Examples:
-        >>> round(drop_concentration(1.0))  # N0 / Lambda at 1 mm/h
-        1951
-    """
-    lam = slope(rain_rate)
-    decay = (
-        torch.exp(-lam * min_diameter) if isinstance(lam, Tensor) else math.exp(-lam * min_diameter)
-    )
-    return 8000.0 / lam * decay
-
-
-def fall_speed(diameter: Tensor) -> Tensor:
-    """Atlas et al. (1973): ``v = 9.65 - 10.3 exp(-0.6 D)`` m/s, D in mm; 0 below 0.1 mm.
-
-    Examples:
-        >>> round(float(fall_speed(torch.tensor(2.0))), 2)
-        6.55
-    """
-    speed = 9.65 - 10.3 * torch.exp(-0.6 * diameter)
-    return torch.where(diameter < MIN_FALL_DIAMETER, torch.zeros_like(speed), speed.clamp(min=0))
-
-
-def rain_rate_of(rain_rate: float, steps: int = 4000) -> float:
-    """The rain rate the two laws give back: ``6 pi 10^-4 int_0^6 D^3 v(D) N(D) dD`` (mm/h).
-
-    The trapezoid rule over D in [0, `MAX_DIAMETER`] mm: a self-check of the laws this module
-    draws drops with (about 1.18, 11.6, 28.2 and 105 for R = 1, 10, 25 and 100).
-
-    Examples:
-        >>> round(rain_rate_of(10.0), 1)
-        11.6
-    """
-    diameter = torch.linspace(0.0, 12.0, steps + 1, dtype=torch.float64)
-    flux = diameter**3 * fall_speed(diameter) * marshall_palmer(diameter, rain_rate)
-    return float(6 * math.pi * 1e-4 * torch.trapezoid(flux, diameter))
-
-
-def rain_extinction(rain_rate: float | Tensor) -> float | Tensor:
-    """Extinction by rain in metres^-1: ``0.312 R^0.67`` per km (Weber et al.).
-
-    Examples:
-        >>> round(-math.log(0.05) / rain_extinction(25.0))  # the visibility at 25 mm/h, metres
-        1111
-    """
-    return 0.312e-3 * rain_rate**0.67
-
-
-def circle_of_confusion(distance: Tensor | float, camera: Camera) -> Tensor | float:
-    """Defocus blur diameter in pixels: ``|Z - z_f| f^2 / (Z (z_f - f) N p)`` (thin lens).
-
-    ``z_f = inf`` (focus at infinity) is the limit ``f^2 / (Z N p)``.
-
-    Examples:
-        >>> round(circle_of_confusion(1.0, Camera()), 2)  # px at 1 m, focus at infinity
-        1.21
-    """
-    f, zf = camera.focal_length_m, camera.focus_distance
-    scale = f * f / (camera.f_number * camera.pixel_pitch)
-    if math.isinf(zf):
-        return scale / distance
-    return abs(distance - zf) * scale / (distance * (zf - f))
-
-
 _FIELDS_HELP = {
     "rain_rate": "mm/h (> 0)",
     "exposure": "seconds (> 0)",
@@ -327,21 +246,6 @@ def sample_physical(
 
 
 SKY_DEPTH = 1e5  # metres: depth beyond it (the sky, inf) is treated as this far: airlight only
-_MIN_PATH_DEPTH = 0.05  # metres: a drop's path is kept in front of the camera
-_MAX_POINTS = 48  # samples along the longest streaks (about one a pixel, at most this many)
-
-
-@dataclass(frozen=True)
-class _Slice:
-    """One depth slice's static sizes: its distances, drop and point counts, margin in px."""
-
-    near: float
-    far: float
-    drops: int
-    points: int
-    margin: float
-    volume: float  # m^3 of the frustum slice over the image and its margin
-    max_sigma: float  # px: the widest blur a sample of the batch can need
 
 
 def _maxima(params: PhysicalRainParams, bounds: dict[str, float] | None) -> dict[str, float]:
@@ -362,43 +266,6 @@ def _maxima(params: PhysicalRainParams, bounds: dict[str, float] | None) -> dict
         "wind": float(abs(host["wind"]).max(initial=0.0)),
         "speed_kmh": float(host["speed_kmh"].max(initial=0.0)),
     }
-
-
-def _plan(maxima, camera: Camera, height: int, width: int, near, far, slices, min_diameter):
-    """Static sizes of each slice for the batch's maxima (no device value is read)."""
-    edges = [near * (far / near) ** (i / slices) for i in range(slices + 1)]
-    fastest = 9.65  # m/s: the Atlas law's limit, above any drop's speed
-    speed = maxima["speed_kmh"] / 3.6
-    half_diagonal = math.hypot(height, width) / 2
-    # the energy-weighted drop size at the largest rate (_slice_sigma's, for every sample)
-    typical = min(min_diameter + 3 / slope(maxima["rain_rate"]), MAX_DIAMETER) * 1e-3
-    concentration = drop_concentration(maxima["rain_rate"], min_diameter)
-    plan = []
-    for lo, hi in itertools.pairwise(edges):
-        image_speed = camera.focal * math.hypot(fastest, maxima["wind"]) + half_diagonal * speed
-        longest = maxima["exposure"] * image_speed / lo  # px: the longest streak in the slice
-        margin = longest / 2 + 2
-        area = (width + 2 * margin) * (height + 2 * margin) / camera.focal**2  # per m^2 at 1 m
-        volume = (hi**3 - lo**3) / 3 * area
-        expected = concentration * volume
-        drops = math.ceil(expected + 6 * math.sqrt(expected) + 8)  # Poisson's tail, 6 sigma
-        points = min(_MAX_POINTS, max(2, math.ceil(longest) + 1))
-        middle = math.sqrt(lo * hi)
-        blur = math.hypot(camera.focal * typical / middle, circle_of_confusion(middle, camera)) / 4
-        plan.append(_Slice(lo, hi, drops, points, margin, volume, blur))
-    return plan
-
-
-def _uniforms(seed: Tensor, stream: int, count: int, channels: int, device) -> Tensor:
-    """``(B, count, channels)`` float64 uniforms in (0, 1), hashed from ``(seed, stream, i)``.
-
-    Counter-based: the same numbers on every device for a seed, no generator state.
-    """
-    offset = ((stream + 1) * 0x632BE5AB) & _MASK32  # a Weyl step per slice
-    key = _hash32((seed.to(device)[:, None] + offset) & _MASK32)
-    index = torch.arange(count * channels, device=device)
-    bits = _hash32((key + _mul32(index, _GOLDEN32)) & _MASK32)
-    return ((bits.double() + 0.5) / 2**32).view(-1, count, channels)
 
 
 def sample_drops(
@@ -432,115 +299,7 @@ def sample_drops(
     camera = camera.scaled_to(height, width)
     plan = _plan(_maxima(params, bounds), camera, height, width, near, far, slices, min_diameter)
     rate = params.rain_rate.to(device=device, dtype=dtype)[:, None]
-    lam = slope(rate)
-    out = []
-    for index, part in enumerate(plan):
-        u = _uniforms(params.seed, index, part.drops, 5, device)
-        margin = part.margin
-        x = u[..., 0] * (width + 2 * margin) - margin - 0.5
-        y = u[..., 1] * (height + 2 * margin) - margin - 0.5
-        z = (part.near**3 + u[..., 2] * (part.far**3 - part.near**3)) ** (1 / 3)
-        size, arrival = -torch.log(u[..., 3]), torch.cumsum(-torch.log(u[..., 4]), dim=1)
-        expected = drop_concentration(rate, min_diameter) * part.volume
-        out.append(
-            {
-                "x": x.to(dtype),
-                "y": y.to(dtype),
-                "z": z.to(dtype),
-                "diameter": (min_diameter + size.to(dtype) / lam).clamp(max=MAX_DIAMETER),
-                "presence": (expected - arrival.to(dtype)).clamp(0, 1),
-                "expected": expected[:, 0],
-                "volume": part.volume,
-                "plan": part,
-            }
-        )
-    return out
-
-
-RING = 2  # px of border around the coverage canvas: splats that leave the image land there
-
-
-def _splat_bilinear(canvas: Tensor, x: Tensor, y: Tensor, value: Tensor) -> Tensor:
-    """Add ``value`` at sub-pixel ``(x, y)`` into a ringed canvas bilinearly (in place).
-
-    ``canvas`` is ``(B, H + 2 RING, W + 2 RING)``: a point off the image is clamped into the
-    ring, which is cut away afterwards, so no corner needs an inside-the-image mask.
-    """
-    rows, cols = canvas.shape[-2:]
-    flat = canvas.view(canvas.shape[0], -1)
-    x0, y0 = x.detach().floor(), y.detach().floor()
-    fx, fy = x - x0, y - y0
-    col = x0.clamp(-RING, cols - 2 * RING) + RING
-    row = y0.clamp(-RING, rows - 2 * RING) + RING
-    base = (row * cols + col).long().flatten(1)
-    below = value * fy
-    above = value - below
-    for offset, share in ((0, above * (1 - fx)), (1, above * fx), (cols, below * (1 - fx)),
-                          (cols + 1, below * fx)):  # fmt: skip
-        flat.scatter_add_(1, base + offset, share.flatten(1))
-    return canvas
-
-
-def _splat_slice(canvas: Tensor, drops: dict, p: dict[str, Tensor], camera, depth: Tensor):
-    """Add one slice's drop paths as tau/T into ``canvas``, hidden where the scene is nearer."""
-    part, (batch, _, height, width) = drops["plan"], depth.shape
-    cx, cy = camera.center()
-    f, z, diameter = camera.focal, drops["z"][..., None], drops["diameter"][..., None]
-    steps = (torch.arange(part.points, device=depth.device, dtype=depth.dtype) + 0.5) / part.points
-    t = p["exposure"] * (steps - 0.5)  # (B, 1, P) seconds from mid-exposure
-    # per drop (B, M, 1) first, then per point: X = (x - cx) Z / f moves by wind t, Y by v t
-    across, down = (drops["x"][..., None] - cx) * (z / f), (drops["y"][..., None] - cy) * (z / f)
-    zt = (z - p["speed"] * t).clamp(min=_MIN_PATH_DEPTH)
-    scale = f / zt  # px per metre at each instant
-    xt = torch.addcmul(across, p["wind"], t).mul_(scale).add_(cx)
-    yt = torch.addcmul(down, fall_speed(diameter), t).mul_(scale).add_(cy)
-    # the drop covers pi/4 (f D / Z)^2 px^2 at each instant, each point 1/P of the exposure
-    size = drops["presence"][..., None] * (math.pi / 4 / part.points) * (diameter * 1e-3) ** 2
-    energy = size * scale.square()
-    col = xt.detach().round().clamp_(0, width - 1)
-    row = yt.detach().round().clamp_(0, height - 1)
-    scene = depth.view(batch, -1).gather(1, row.mul_(width).add_(col).long().flatten(1))
-    energy = energy * (scene.view_as(zt) > zt.detach())  # hidden behind nearer scene: not drawn
-    if part.max_sigma < 0.5:  # the bilinear splat is already about that wide
-        return _splat_bilinear(canvas, xt, yt, energy)
-    sigma, radius = _slice_sigma(part, p, camera), math.ceil(3 * part.max_sigma)
-    return _splat_gaussian(canvas, xt, yt, energy, sigma, radius)
-
-
-def _slice_sigma(part: _Slice, p: dict[str, Tensor], camera: Camera) -> Tensor:
-    """Per-sample blur sigma ``(B, 1, 1)`` of a slice, ``sqrt(w^2 + c^2) / 4``: size, defocus."""
-    middle = math.sqrt(part.near * part.far)
-    # the slice's energy-weighted drop size (E[D^3] / E[D^2] of an exponential tail: d + 3 / Lambda)
-    typical = (p["min_diameter"] + 3 / slope(p["rain_rate"])).clamp(max=MAX_DIAMETER) * 1e-3
-    defocus = torch.full_like(typical, circle_of_confusion(middle, camera))
-    sigma = (torch.hypot(camera.focal * typical / middle, defocus) / 4).clamp(min=0.3)
-    return sigma.view(-1, 1, 1)
-
-
-def _gaussian(x: Tensor, sigma: Tensor, radius: int, size: int) -> tuple[Tensor, Tensor]:
-    """Normalised Gaussian taps ``(..., 2r+1)`` around ``round(x)`` and their pixel indices."""
-    offsets = torch.arange(-radius, radius + 1, device=x.device, dtype=x.dtype)
-    pixel = x.detach().round()[..., None] + offsets
-    taps = torch.exp(-0.5 * ((pixel - x[..., None]) / sigma[..., None]) ** 2)
-    taps = taps * ((pixel >= 0) & (pixel < size))
-    return taps / taps.sum(-1, keepdim=True).clamp_min(1e-12), pixel.clamp(0, size - 1)
-
-
-def _splat_gaussian(canvas: Tensor, x, y, value: Tensor, sigma: Tensor, radius: int) -> Tensor:
-    """Add ``value`` at ``(x, y)`` into ``canvas`` as a Gaussian of ``sigma`` px (in place).
-
-    Splatting the footprint costs taps per drop point; blurring the slice's canvas instead would
-    cost taps per pixel of the image, far more for the few near drops that need a blur.
-    """
-    height, width = (size - 2 * RING for size in canvas.shape[-2:])
-    taps_x, cols = _gaussian(x, sigma, radius, width)
-    taps_y, rows = _gaussian(y, sigma, radius, height)
-    weight = taps_y[..., :, None] * taps_x[..., None, :]
-    ringed = width + 2 * RING
-    index = ((rows[..., :, None] + RING) * ringed + cols[..., None, :] + RING).long().flatten(1)
-    flat = canvas.view(canvas.shape[0], -1)
-    flat.scatter_add_(1, index, (value[..., None, None] * weight).flatten(1))
-    return canvas
+    return draw_slices(params.seed, rate, plan, (height, width), min_diameter, dtype)
 
 
 def check_depth(depth: object, img: Tensor, validate: bool | None) -> Tensor:
@@ -660,7 +419,11 @@ def physical_rain(
     )
     transmission = torch.exp2(z * (-math.log2(math.e) * beta))  # exp(-beta z); exp2 is faster
     airlight = column["airlight"]
-    streaks = _streaks(params, column, camera, z, near, far, slices, min_diameter, bounds)
+    drops = sample_drops(
+        params, camera, height, width, near=near, far=far, slices=slices,
+        min_diameter=min_diameter, bounds=bounds, device=z.device, dtype=z.dtype,
+    )  # fmt: skip
+    streaks = streak_alpha(drops, column, camera, z, min_diameter)
     horizon = max(1, min(height, math.ceil(camera.center()[1])))  # the rows above the horizon
     seen_above = _attenuated(x[..., :horizon, :], transmission[..., :horizon, :], airlight)
     environment = column["drop_gain"] * seen_above.mean(dim=(2, 3), keepdim=True)
@@ -679,25 +442,3 @@ def physical_rain(
 def _attenuated(x: Tensor, transmission: Tensor, airlight: Tensor) -> Tensor:
     """Koschmieder: ``I t + A (1 - t)``."""
     return torch.addcmul(airlight, x - airlight, transmission)
-
-
-def _streaks(params, column, camera, depth, near, far, slices, min_diameter, bounds) -> Tensor:
-    """The streak alpha, 1 - exp(-sum of tau/T) over the slices' drops: ``(B, 1, H, W)``."""
-    height, width = depth.shape[-2:]
-    drops = sample_drops(
-        params, camera, height, width, near=near, far=far, slices=slices,
-        min_diameter=min_diameter, bounds=bounds, device=depth.device, dtype=depth.dtype,
-    )  # fmt: skip
-    per_drop = {
-        "exposure": column["exposure"].view(-1, 1, 1),
-        "speed": column["speed_kmh"].view(-1, 1, 1) / 3.6,
-        "wind": column["wind"].view(-1, 1, 1),
-        "rain_rate": column["rain_rate"].view(-1),
-        "min_diameter": min_diameter,
-    }
-    ringed = (depth.shape[0], height + 2 * RING, width + 2 * RING)
-    coverage = torch.zeros(ringed, device=depth.device, dtype=depth.dtype)
-    for part in drops:
-        coverage = _splat_slice(coverage, part, per_drop, camera, depth)
-    coverage = coverage[:, RING:-RING, RING:-RING].reshape_as(depth)
-    return -torch.expm1(-coverage)

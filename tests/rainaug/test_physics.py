@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from rainaug import Camera, PhysicalRainAug, physical_rain, sample_physical
+from rainaug import _drops as D
 from rainaug import physics as P
 from tests.host_syncs import HostSyncCounter
 
@@ -67,7 +68,7 @@ def test_extinction_and_circle_of_confusion_are_the_written_formulas():
 
 
 def one_drop(x, y, z, diameter, points=64, sigma=0.0):
-    plan = P._Slice(z, z, 1, points, 0.0, 1.0, sigma)
+    plan = D._Slice(z, z, 1, points, 0.0, 1.0, sigma)
     as_row = lambda v: torch.tensor([[v]], dtype=torch.float64)  # noqa: E731
     return {"x": as_row(x), "y": as_row(y), "z": as_row(z), "diameter": as_row(diameter),
             "presence": as_row(1.0), "plan": plan}  # fmt: skip
@@ -83,9 +84,9 @@ def splat(drop, depth, exposure=0.004, speed=0.0, wind=0.0, camera=None):
         "min_diameter": 1.0,
     }
     height, width = depth.shape[-2:]
-    canvas = torch.zeros(1, height + 2 * P.RING, width + 2 * P.RING, dtype=torch.float64)
-    ring = P.RING
-    return P._splat_slice(canvas, drop, per_drop, camera, depth)[0, ring:-ring, ring:-ring], camera
+    canvas = torch.zeros(1, height + 2 * D.RING, width + 2 * D.RING, dtype=torch.float64)
+    ring = D.RING
+    return D._splat_slice(canvas, drop, per_drop, camera, depth)[0, ring:-ring, ring:-ring], camera
 
 
 def test_one_drop_covers_its_area_and_falls_its_streak_length():

@@ -1,0 +1,210 @@
+"""Physical rain's drops: their static counts per depth slice, their draw, their splats.
+
+Private to `rainaug.physics`: each slice's drops are drawn from a counter-based hash of the
+draw's seed, their paths over the exposure sampled and splatted (bilinear where a pixel is wider
+than the drop and its blur, a Gaussian footprint nearer) into one ringed canvas.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from rainaug._streaks import _GOLDEN32, _MASK32, _hash32, _mul32
+from rainaug.camera import Camera
+from rainaug.rainfall import (
+    MAX_DIAMETER,
+    circle_of_confusion,
+    drop_concentration,
+    fall_speed,
+    slope,
+)
+
+_MIN_PATH_DEPTH = 0.05  # metres: a drop's path is kept in front of the camera
+_MAX_POINTS = 48  # samples along the longest streaks (about one a pixel, at most this many)
+
+
+@dataclass(frozen=True)
+class _Slice:
+    """One depth slice's static sizes: its distances, drop and point counts, margin in px."""
+
+    near: float
+    far: float
+    drops: int
+    points: int
+    margin: float
+    volume: float  # m^3 of the frustum slice over the image and its margin
+    max_sigma: float  # px: the widest blur a sample of the batch can need
+
+
+def _plan(maxima, camera: Camera, height: int, width: int, near, far, slices, min_diameter):
+    """Static sizes of each slice for the batch's maxima (no device value is read)."""
+    edges = [near * (far / near) ** (i / slices) for i in range(slices + 1)]
+    fastest = 9.65  # m/s: the Atlas law's limit, above any drop's speed
+    speed = maxima["speed_kmh"] / 3.6
+    half_diagonal = math.hypot(height, width) / 2
+    # the energy-weighted drop size at the largest rate (_slice_sigma's, for every sample)
+    typical = min(min_diameter + 3 / slope(maxima["rain_rate"]), MAX_DIAMETER) * 1e-3
+    concentration = drop_concentration(maxima["rain_rate"], min_diameter)
+    plan = []
+    for lo, hi in itertools.pairwise(edges):
+        image_speed = camera.focal * math.hypot(fastest, maxima["wind"]) + half_diagonal * speed
+        longest = maxima["exposure"] * image_speed / lo  # px: the longest streak in the slice
+        margin = longest / 2 + 2
+        area = (width + 2 * margin) * (height + 2 * margin) / camera.focal**2  # per m^2 at 1 m
+        volume = (hi**3 - lo**3) / 3 * area
+        expected = concentration * volume
+        drops = math.ceil(expected + 6 * math.sqrt(expected) + 8)  # Poisson's tail, 6 sigma
+        points = min(_MAX_POINTS, max(2, math.ceil(longest) + 1))
+        middle = math.sqrt(lo * hi)
+        blur = math.hypot(camera.focal * typical / middle, circle_of_confusion(middle, camera)) / 4
+        plan.append(_Slice(lo, hi, drops, points, margin, volume, blur))
+    return plan
+
+
+def _uniforms(seed: Tensor, stream: int, count: int, channels: int, device) -> Tensor:
+    """``(B, count, channels)`` float64 uniforms in (0, 1), hashed from ``(seed, stream, i)``.
+
+    Counter-based: the same numbers on every device for a seed, no generator state.
+    """
+    offset = ((stream + 1) * 0x632BE5AB) & _MASK32  # a Weyl step per slice
+    key = _hash32((seed.to(device)[:, None] + offset) & _MASK32)
+    index = torch.arange(count * channels, device=device)
+    bits = _hash32((key + _mul32(index, _GOLDEN32)) & _MASK32)
+    return ((bits.double() + 0.5) / 2**32).view(-1, count, channels)
+
+
+RING = 2  # px of border around the coverage canvas: splats that leave the image land there
+
+
+def _splat_bilinear(canvas: Tensor, x: Tensor, y: Tensor, value: Tensor) -> Tensor:
+    """Add ``value`` at sub-pixel ``(x, y)`` into a ringed canvas bilinearly (in place).
+
+    ``canvas`` is ``(B, H + 2 RING, W + 2 RING)``: a point off the image is clamped into the
+    ring, which is cut away afterwards, so no corner needs an inside-the-image mask.
+    """
+    rows, cols = canvas.shape[-2:]
+    flat = canvas.view(canvas.shape[0], -1)
+    x0, y0 = x.detach().floor(), y.detach().floor()
+    fx, fy = x - x0, y - y0
+    col = x0.clamp(-RING, cols - 2 * RING) + RING
+    row = y0.clamp(-RING, rows - 2 * RING) + RING
+    base = (row * cols + col).long().flatten(1)
+    below = value * fy
+    above = value - below
+    for offset, share in ((0, above * (1 - fx)), (1, above * fx), (cols, below * (1 - fx)),
+                          (cols + 1, below * fx)):  # fmt: skip
+        flat.scatter_add_(1, base + offset, share.flatten(1))
+    return canvas
+
+
+def _splat_slice(canvas: Tensor, drops: dict, p: dict[str, Tensor], camera, depth: Tensor):
+    """Add one slice's drop paths as tau/T into ``canvas``, hidden where the scene is nearer."""
+    part, (batch, _, height, width) = drops["plan"], depth.shape
+    cx, cy = camera.center()
+    f, z, diameter = camera.focal, drops["z"][..., None], drops["diameter"][..., None]
+    steps = (torch.arange(part.points, device=depth.device, dtype=depth.dtype) + 0.5) / part.points
+    t = p["exposure"] * (steps - 0.5)  # (B, 1, P) seconds from mid-exposure
+    # per drop (B, M, 1) first, then per point: X = (x - cx) Z / f moves by wind t, Y by v t
+    across, down = (drops["x"][..., None] - cx) * (z / f), (drops["y"][..., None] - cy) * (z / f)
+    zt = (z - p["speed"] * t).clamp(min=_MIN_PATH_DEPTH)
+    scale = f / zt  # px per metre at each instant
+    xt = torch.addcmul(across, p["wind"], t).mul_(scale).add_(cx)
+    yt = torch.addcmul(down, fall_speed(diameter), t).mul_(scale).add_(cy)
+    # the drop covers pi/4 (f D / Z)^2 px^2 at each instant, each point 1/P of the exposure
+    size = drops["presence"][..., None] * (math.pi / 4 / part.points) * (diameter * 1e-3) ** 2
+    energy = size * scale.square()
+    col = xt.detach().round().clamp_(0, width - 1)
+    row = yt.detach().round().clamp_(0, height - 1)
+    scene = depth.view(batch, -1).gather(1, row.mul_(width).add_(col).long().flatten(1))
+    energy = energy * (scene.view_as(zt) > zt.detach())  # hidden behind nearer scene: not drawn
+    if part.max_sigma < 0.5:  # the bilinear splat is already about that wide
+        return _splat_bilinear(canvas, xt, yt, energy)
+    sigma, radius = _slice_sigma(part, p, camera), math.ceil(3 * part.max_sigma)
+    return _splat_gaussian(canvas, xt, yt, energy, sigma, radius)
+
+
+def _slice_sigma(part: _Slice, p: dict[str, Tensor], camera: Camera) -> Tensor:
+    """Per-sample blur sigma ``(B, 1, 1)`` of a slice, ``sqrt(w^2 + c^2) / 4``: size, defocus."""
+    middle = math.sqrt(part.near * part.far)
+    # the slice's energy-weighted drop size (E[D^3] / E[D^2] of an exponential tail: d + 3 / Lambda)
+    typical = (p["min_diameter"] + 3 / slope(p["rain_rate"])).clamp(max=MAX_DIAMETER) * 1e-3
+    defocus = torch.full_like(typical, circle_of_confusion(middle, camera))
+    sigma = (torch.hypot(camera.focal * typical / middle, defocus) / 4).clamp(min=0.3)
+    return sigma.view(-1, 1, 1)
+
+
+def _gaussian(x: Tensor, sigma: Tensor, radius: int, size: int) -> tuple[Tensor, Tensor]:
+    """Normalised Gaussian taps ``(..., 2r+1)`` around ``round(x)`` and their pixel indices."""
+    offsets = torch.arange(-radius, radius + 1, device=x.device, dtype=x.dtype)
+    pixel = x.detach().round()[..., None] + offsets
+    taps = torch.exp(-0.5 * ((pixel - x[..., None]) / sigma[..., None]) ** 2)
+    taps = taps * ((pixel >= 0) & (pixel < size))
+    return taps / taps.sum(-1, keepdim=True).clamp_min(1e-12), pixel.clamp(0, size - 1)
+
+
+def _splat_gaussian(canvas: Tensor, x, y, value: Tensor, sigma: Tensor, radius: int) -> Tensor:
+    """Add ``value`` at ``(x, y)`` into ``canvas`` as a Gaussian of ``sigma`` px (in place).
+
+    Splatting the footprint costs taps per drop point; blurring the slice's canvas instead would
+    cost taps per pixel of the image, far more for the few near drops that need a blur.
+    """
+    height, width = (size - 2 * RING for size in canvas.shape[-2:])
+    taps_x, cols = _gaussian(x, sigma, radius, width)
+    taps_y, rows = _gaussian(y, sigma, radius, height)
+    weight = taps_y[..., :, None] * taps_x[..., None, :]
+    ringed = width + 2 * RING
+    index = ((rows[..., :, None] + RING) * ringed + cols[..., None, :] + RING).long().flatten(1)
+    flat = canvas.view(canvas.shape[0], -1)
+    flat.scatter_add_(1, index, (value[..., None, None] * weight).flatten(1))
+    return canvas
+
+
+def draw_slices(seed: Tensor, rate: Tensor, plan: list[_Slice], size, min_diameter, dtype):
+    """Each slice's drops for a ``(B,)`` seed and ``(B, 1)`` rain rate on the rate's device."""
+    height, width = size
+    lam, device = slope(rate), rate.device
+    out = []
+    for index, part in enumerate(plan):
+        u = _uniforms(seed, index, part.drops, 5, device)
+        margin = part.margin
+        x = u[..., 0] * (width + 2 * margin) - margin - 0.5
+        y = u[..., 1] * (height + 2 * margin) - margin - 0.5
+        z = (part.near**3 + u[..., 2] * (part.far**3 - part.near**3)) ** (1 / 3)
+        size_draw, arrival = -torch.log(u[..., 3]), torch.cumsum(-torch.log(u[..., 4]), dim=1)
+        expected = drop_concentration(rate, min_diameter) * part.volume
+        out.append(
+            {
+                "x": x.to(dtype),
+                "y": y.to(dtype),
+                "z": z.to(dtype),
+                "diameter": (min_diameter + size_draw.to(dtype) / lam).clamp(max=MAX_DIAMETER),
+                "presence": (expected - arrival.to(dtype)).clamp(0, 1),
+                "expected": expected[:, 0],
+                "volume": part.volume,
+                "plan": part,
+            }
+        )
+    return out
+
+
+def streak_alpha(drops: list[dict], column: dict, camera: Camera, depth: Tensor, min_diameter):
+    """The streak alpha, 1 - exp(-sum of tau/T) over the slices' drops: ``(B, 1, H, W)``."""
+    height, width = depth.shape[-2:]
+    per_drop = {
+        "exposure": column["exposure"].view(-1, 1, 1),
+        "speed": column["speed_kmh"].view(-1, 1, 1) / 3.6,
+        "wind": column["wind"].view(-1, 1, 1),
+        "rain_rate": column["rain_rate"].view(-1),
+        "min_diameter": min_diameter,
+    }
+    ringed = (depth.shape[0], height + 2 * RING, width + 2 * RING)
+    coverage = torch.zeros(ringed, device=depth.device, dtype=depth.dtype)
+    for part in drops:
+        coverage = _splat_slice(coverage, part, per_drop, camera, depth)
+    coverage = coverage[:, RING:-RING, RING:-RING].reshape_as(depth)
+    return -torch.expm1(-coverage)
