@@ -104,11 +104,9 @@ def worst_case(
             )
         for (name, tensor), grad in zip(moving.items(), grads, strict=True):
             low, high = bounds[name]
-            moved = (
-                tensor.detach()
-                if grad is None
-                else tensor.detach() + step * (high - low) * grad.sign()
-            )
+            moved = tensor.detach()
+            if grad is not None:  # a parameter the loss does not see stays where it is
+                moved = moved + step * (high - low) * grad.sign()
             current[name] = moved.clamp(low, high)
     return current
 
