@@ -48,6 +48,8 @@ def main() -> None:
     print(f"wrote {out / 'mixed_rain.png'} (the 'mixed' preset on the four scenes)")
     print(f"wrote {out / 'rcflane_layers.png'} (clean | rain | o1 / o2 | transmission | output)")
     preset_grid(out / "presets.png", images[1:2], args.seed)
+    parameter_strip(out / "rcflane_parameters.png", images[1:2], args.seed)
+    print(f"wrote {out / 'rcflane_parameters.png'} (one parameter a row, three values)")
     layering_figure(out / "layers.png")
     photoshop_figure(out / "photoshop_rain.png", args.seed)
     visibility_figure(out / "visibility_ladder.png", images[2:3], depths[2:3], args.seed)
@@ -55,6 +57,42 @@ def main() -> None:
     print(f"wrote {out / 'photoshop_rain.png'} (clean | photoshop_light | photoshop_heavy)")
     print(f"wrote {out / 'visibility_ladder.png'} (one scene, one rain, each visibility grade)")
     print(f"wrote {out / 'layers.png'} (the packages and what imports what)")
+
+
+# One RCFLane parameter at a time, the rest as one rainkitti draw: (field, values, label).
+STRIP = (
+    ("density", (0.001, 0.005, 0.02), "density (share of pixels that are drops)"),
+    ("angle", (-30.0, 0.0, 30.0), "angle (degrees from vertical)"),
+    ("length", (5, 15, 30), "length (px at 621 wide)"),
+    ("opacity", (1.0, 3.0, 8.0), "opacity (streak gain)"),
+    ("fog_lambda", (0.0, 0.04, 0.1), "fog_lambda (central fog)"),
+)
+
+
+def parameter_strip(path: Path, image: torch.Tensor, seed: int) -> None:
+    """kornia-style: each row one parameter at three values, everything else fixed."""
+    import dataclasses
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    height, width = image.shape[-2:]
+    base = sample_preset(
+        "rainkitti", 1, height, width, generator=torch.Generator().manual_seed(seed)
+    )
+    figure, axes = plt.subplots(len(STRIP), 3, figsize=(12, 1.55 * len(STRIP)))
+    for row, (field, values, label) in zip(axes, STRIP, strict=True):
+        for axis, value in zip(row, values, strict=True):
+            like = getattr(base, field)
+            params = dataclasses.replace(base, **{field: torch.full_like(like, value)})
+            axis.imshow(RF.rcflane(image, params)[0].permute(1, 2, 0).numpy())
+            axis.set_title(f"{label} = {value:g}", fontsize=9)
+            axis.axis("off")
+    figure.tight_layout()
+    figure.savefig(path, dpi=80)
+    plt.close(figure)
 
 
 def preset_grid(path: Path, image: torch.Tensor, seed: int) -> None:
