@@ -49,6 +49,8 @@ def main() -> None:
     print(f"wrote {out / 'rcflane_layers.png'} (clean | rain | o1 / o2 | transmission | output)")
     preset_grid(out / "presets.png", images[1:2], args.seed)
     parameter_strip(out / "rcflane_parameters.png", images[1:2], args.seed)
+    before_after(out / "restorer_before_after.png", args.seed)
+    print(f"wrote {out / 'restorer_before_after.png'} (rained | dlkpn_t | clean, full resolution)")
     print(f"wrote {out / 'rcflane_parameters.png'} (one parameter a row, three values)")
     layering_figure(out / "layers.png")
     photoshop_figure(out / "photoshop_rain.png", args.seed)
@@ -92,6 +94,37 @@ def parameter_strip(path: Path, image: torch.Tensor, seed: int) -> None:
             axis.axis("off")
     figure.tight_layout()
     figure.savefig(path, dpi=80)
+    plt.close(figure)
+
+
+def before_after(path: Path, seed: int) -> None:
+    """A held-out-style scene at KITTI's size: rained | restored by the shipped dlkpn_t | clean."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import kpn
+    from kpn.evaluation import held_out_rain
+
+    clean, _ = LaneScenes(1, size=(375, 1242), seed=seed + 1000).batch([0])
+    rainy = held_out_rain(clean)
+    with torch.no_grad():
+        restored = kpn.create_model("dlkpn_t", pretrained=True)(rainy)
+    psnr = kpn.metrics.psnr
+    crop = (slice(None), slice(120, 375), slice(300, 940))  # 640x255 px at full resolution
+    panels = [
+        (rainy, f"rainkitti rain ({float(psnr(rainy, clean)):.1f} dB)"),
+        (restored, f"dlkpn_t ({float(psnr(restored, clean)):.1f} dB)"),
+        (clean, "clean"),
+    ]
+    figure, axes = plt.subplots(3, 1, figsize=(8, 10))
+    for axis, (image, title) in zip(axes, panels, strict=True):
+        axis.imshow(image[0][crop].clamp(0, 1).permute(1, 2, 0).numpy())
+        axis.set_title(title, fontsize=10)
+        axis.axis("off")
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
     plt.close(figure)
 
 
