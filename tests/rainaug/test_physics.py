@@ -220,6 +220,10 @@ def test_the_augmentation_replays_and_p_zero_is_identity():
     assert torch.equal(first, aug(img, params=aug.last_params.to_dict(), depth=depth))
     assert not torch.equal(first, aug(img, depth=depth))  # a new draw
     assert torch.equal(PhysicalRainAug(p=0.0)(img, depth=depth), img)
+    torch.manual_seed(0)
+    some = PhysicalRainAug(p=0.5, far=1.5)(img.repeat(4, 1, 1, 1), depth=depth.repeat(4, 1, 1, 1))
+    kept = [torch.equal(a, b) for a, b in zip(some, img.repeat(4, 1, 1, 1), strict=True)]
+    assert 0 < sum(kept) < len(kept)  # p = 0.5: some rained, some left alone
     assert PhysicalRainAug(rain_rate="violent").ranges["rain_rate"] == (50.0, 100.0)
     same = PhysicalRainAug(same_on_batch=True)
     same(img, depth=depth)
