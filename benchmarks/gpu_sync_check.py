@@ -4,8 +4,9 @@
 
 RCFLaneAug (rainkitti and the mixed preset, central and depth-guided fog), rcflane with its
 parameters on the device and static ``StreakBounds``, DLKPN in full and
-single mode, KPNDepth(D) forward and a training forward + backward, each after one warm-up
-call (the first call may allocate and synchronise).
+single mode, KPNDepth(D) forward and a training forward + backward, PhysicalRainAug,
+LensDropsAug and an adversarial-rain ascent, each after one warm-up call (the first call may
+allocate and synchronise).
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import torch
 
 import depth
 import kpn
-from rainaug import RCFLaneAug, StreakBounds, sample_preset
+from rainaug import LensDropsAug, PhysicalRainAug, RCFLaneAug, StreakBounds, sample_preset
+from rainaug.adversarial import adversarial_rcflane
 from rainaug.functional import rcflane
 
 
@@ -41,6 +43,13 @@ def checks(device: torch.device) -> dict:
         "DLKPN full, rain gate": lambda: gated(images, mode="full"),
         "KPNDepth(D) eval": lambda: pipeline.eval()(images),
         "KPNDepth(D) train step": lambda: pipeline.train()(images).mean().backward(),
+        "PhysicalRainAug heavy, validate=False": lambda: PhysicalRainAug(validate=False)(
+            images, depth=distance
+        ),
+        "LensDropsAug, validate=False": lambda: LensDropsAug(validate=False)(images),
+        "adversarial rcflane, 2 steps": lambda: adversarial_rcflane(
+            images, sample_preset("rainkitti", 4, 192, 640), lambda r: -r.mean(), steps=2
+        ),
     }
 
 
