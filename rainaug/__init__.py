@@ -11,7 +11,7 @@ Examples:
     >>> rainy = PhysicalRainAug(rain_rate=25.0)(torch.rand(2, 3, 64, 128), depth=depth)
 """
 
-from rainaug import adversarial, functional, physics
+from rainaug import adversarial, fit, functional, physics
 from rainaug.augmentation import RCFLaneAug
 from rainaug.camera import Camera
 from rainaug.lens import LensDropParams, LensDropsAug, lens_drops, sample_lens_drops
@@ -43,6 +43,7 @@ __all__ = [
     "RainComponent",
     "StreakBounds",
     "adversarial",
+    "fit",
     "functional",
     "lens_drops",
     "physical_rain",
