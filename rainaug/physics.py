@@ -252,20 +252,27 @@ def _maxima(params: PhysicalRainParams, bounds: dict[str, float] | None) -> dict
     """The batch's largest rain rate, exposure, |wind| and speed: from ``bounds`` or the host."""
     if bounds is not None:
         return dict(bounds)
-    host = {
-        f: host_array(getattr(params, f)) for f in ("rain_rate", "exposure", "wind", "speed_kmh")
-    }
-    for name, values in host.items():
-        least, most, closed = _VALID[name]
-        ok = (values >= least) if closed else (values > least)
-        if not (ok & (values <= most)).all():  # NaN fails too
-            raise ValueError(f"params.{name}: expected {_FIELDS_HELP[name]}, got {values.tolist()}")
+    host = _checked_on_host(params, ("rain_rate", "exposure", "wind", "speed_kmh"))
     return {
         "rain_rate": float(host["rain_rate"].max(initial=1.0)),
         "exposure": float(host["exposure"].max(initial=1e-3)),
         "wind": float(abs(host["wind"]).max(initial=0.0)),
         "speed_kmh": float(host["speed_kmh"].max(initial=0.0)),
     }
+
+
+def _checked_on_host(params: PhysicalRainParams, names) -> dict:
+    """``names``' values as host arrays, each refused by name when out of its range or NaN.
+
+    A CPU tensor is viewed, not copied: free. On an accelerator it is one device-to-host copy.
+    """
+    host = {name: host_array(getattr(params, name)) for name in names}
+    for name, values in host.items():
+        least, most, closed = _VALID[name]
+        ok = (values >= least) if closed else (values > least)
+        if not (ok & (values <= most)).all():  # NaN fails too
+            raise ValueError(f"params.{name}: expected {_FIELDS_HELP[name]}, got {values.tolist()}")
+    return host
 
 
 def sample_drops(
@@ -396,6 +403,9 @@ def physical_rain(
         raise TypeError(f"params: expected PhysicalRainParams, got {type(params).__name__}")
     if params.batch_size != img.shape[0]:
         raise ValueError(f"params: expected batch size {img.shape[0]}, got {params.batch_size}")
+    on_host = all(getattr(params, name).device.type == "cpu" for name in _VALID)
+    if on_host and not torch.compiler.is_compiling():  # free to read (a graph cannot branch)
+        _checked_on_host(params, tuple(_VALID))
     if not 0 < near < far < math.inf:
         raise ValueError(f"near/far: expected 0 < near < far metres, got {near!r}, {far!r}")
     if isinstance(slices, bool) or not isinstance(slices, int) or slices < 1:
