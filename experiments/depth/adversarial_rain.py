@@ -10,6 +10,7 @@ steps) finds against each model on the test scenes, (c) rain outside the trainin
 and seeds (`depth.stats`); the wall-clock of each run is logged.
 
     python experiments/depth/adversarial_rain.py [--steps 300] [--attack 2] [--seeds 0 1 2]
+    python experiments/depth/adversarial_rain.py --restorer pretrained:dlkpn_t   # KPNDepth(D)
 """
 
 from __future__ import annotations
@@ -21,12 +22,13 @@ from pathlib import Path
 
 import torch
 
-from depth import create_model
+from depth import KPNDepth, create_model
 from depth.data import LaneScenes
 from depth.losses import silog_loss
 from depth.metrics import METRIC_NAMES, per_image_metrics
 from depth.stats import bootstrap_means, compare, interval, resample_indices
 from depth.train import DepthTrainConfig, train
+from kpn import load_restorer
 from kpn.engine import load_checkpoint
 from kpn.evaluation import held_out_rain
 from rainaug import sample_preset
@@ -40,13 +42,14 @@ TESTS = ("held-out rainkitti", "worst rainkitti (8-step attack)", "heavy", "mixe
          "photoshop_heavy")  # fmt: skip
 
 
-def fine_tune(out: Path, seed: int, steps: int, attack: int) -> tuple[Path, float]:
+def fine_tune(out: Path, seed: int, steps: int, attack: int, restorer=None):
     last = out / "checkpoints" / f"ckpt_{steps:08d}.pt"
     start = time.perf_counter()
     if not last.exists():
         train(DepthTrainConfig.quick(
             rain="rainkitti", seed=seed, steps=steps, init="pretrained:clean", eval_every=steps,
             ckpt_every=100, eval_size=8, out=str(out), resume="auto", adversarial_rain=attack,
+            restorer=restorer,
         ))  # fmt: skip
     return last, time.perf_counter() - start
 
@@ -90,6 +93,9 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--attack", type=int, default=2)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument(
+        "--restorer", help="KPNDepth: a frozen restorer in front (pretrained:dlkpn_t)"
+    )
     args = parser.parse_args()
     clean, gt = LaneScenes(TEST_SCENES, size=(96, 320), seed=TEST_SEED).batch(range(TEST_SCENES))
     inputs = test_inputs(clean)
@@ -97,21 +103,32 @@ def main() -> None:
         "random rainkitti": Path("runs/realism_cross_test/rcflane_s{seed}"),  # the same runs
         f"adversarial rainkitti (K={args.attack})": Path("runs/adversarial_rain/adv_s{seed}"),
     }
+    if args.restorer:  # behind the restorer: both rows trained here
+        tag = args.restorer.removeprefix("pretrained:")
+        roots = {
+            row: Path(f"runs/adversarial_rain_{tag}/{row.split()[0]}_s{{seed}}") for row in roots
+        }
     values, seconds = {}, {}
     for row, root in roots.items():
         rows = []
         for seed in args.seeds:
             attack = 0 if row.startswith("random") else args.attack
-            path, took = fine_tune(Path(str(root).format(seed=seed)), seed, args.steps, attack)
+            out = Path(str(root).format(seed=seed))
+            path, took = fine_tune(out, seed, args.steps, attack, args.restorer)
             seconds.setdefault(row, []).append(took)
             model = create_model("lapdepth_r18")
             model.load_state_dict(load_checkpoint(path)["state_dict"])
+            if args.restorer:
+                model = KPNDepth(model, load_restorer(args.restorer))
             rows.append(abs_rel(model, clean, gt, inputs))
         values[row] = {name: torch.stack([r[name] for r in rows]) for name in TESTS}
-    report(values, len(args.seeds), seconds)
+    stem = "adversarial_rain" + (
+        f"_{args.restorer.removeprefix('pretrained:')}" if args.restorer else ""
+    )
+    report(values, len(args.seeds), seconds, Path(__file__).with_name(f"{stem}.json"))
 
 
-def report(values, seeds: int, seconds) -> None:
+def report(values, seeds: int, seconds, out: Path) -> None:
     idx = resample_indices(TEST_SCENES, seeds=seeds)
     table, draws = {}, {}
     for row, tests in values.items():
@@ -128,7 +145,6 @@ def report(values, seeds: int, seconds) -> None:
     for test, result in verdicts.items():
         print(f"adversarial - random on {test}: {result}")
     print("seconds per run (new runs only; 0 = reused):", seconds)
-    out = Path(__file__).with_suffix(".json")
     out.write_text(json.dumps({"table": table, "adversarial_minus_random": verdicts,
                                "seconds": seconds}, indent=2))  # fmt: skip
 
