@@ -4,12 +4,7 @@ RCFLane paints a 2D layer over the picture; here every drop has a diameter, a di
 speed, and the rain rate R (mm/h) sets how many there are. The physics, each formula with its
 source (every one is tested against the formula written out):
 
-* drop sizes, Marshall & Palmer (1948): ``N(D) = 8000 exp(-Lambda D)`` per m^3 per mm,
-  ``Lambda = 4.1 R^-0.21`` per mm; drops per m^3 with ``D >= d``: ``(8000 / Lambda)
-  exp(-Lambda d)`` (`drop_concentration`);
-* fall speed, Atlas, Srivastava & Sekhon (1973): ``v(D) = 9.65 - 10.3 exp(-0.6 D)`` m/s (D in
-  mm, 0 below 0.1 mm, where the fit turns negative) (`fall_speed`); together the two laws give
-  back ``R = 6 pi 10^-4 int D^3 v(D) N(D) dD`` within 18 % for 1-100 mm/h (`rain_rate_of`);
+* drop sizes (Marshall & Palmer) and fall speeds (Atlas et al.): `rainaug.rainfall`;
 * geometry, pinhole (`rainaug.camera.Camera`): a drop at distance Z is ``f D / Z`` pixels wide;
   over the exposure T it moves by ``(wind, v(D), -speed) T`` (x right, y down, z forward) and
   its streak is the projection of that path, so near streaks are long and wide, far ones short
