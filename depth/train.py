@@ -300,7 +300,7 @@ class DepthTask(Task):
         config = self.config
         clean, depth = self.batches.get(step)
         if config.adversarial_rain:
-            rainy = self.adversarial_rainy(clean, depth, forward)
+            rainy = self.adversarial_rainy(clean, depth)
         else:
             with torch.no_grad():
                 rainy = self.rain(clean, depth)
@@ -312,7 +312,7 @@ class DepthTask(Task):
             loss = loss + config.restoration_weight * (restored - clean).abs().mean()
         return loss
 
-    def adversarial_rainy(self, clean: Tensor, depth: Tensor, forward) -> Tensor:
+    def adversarial_rainy(self, clean: Tensor, depth: Tensor) -> Tensor:
         """This step's rain: a random draw, ascended on a share of the batch against SILog.
 
         The ascent runs the model itself, not its DDP wrapper (each rank attacks its own batch,

@@ -92,18 +92,14 @@ def check_tiling(tile: int | None, overlap: int | None) -> None:
     """Raise a ValueError naming ``tile`` or ``overlap`` when they cannot tile an image."""
     if tile is None:
         return
-    _check_tile(tile)
+    if isinstance(tile, bool) or not isinstance(tile, int) or tile <= 0:
+        raise ValueError(f"tile: expected a positive int or None, got {tile!r}")
     if overlap is None:  # the model's default_overlap
         return
     if isinstance(overlap, bool) or not isinstance(overlap, int) or overlap < 0:
         raise ValueError(f"overlap: expected an int >= 0, got {overlap!r}")
     if tile < 2 * overlap:
         raise ValueError(f"tile: expected at least twice the overlap ({2 * overlap}), got {tile}")
-
-
-def _check_tile(tile: object) -> None:
-    if isinstance(tile, bool) or not isinstance(tile, int) or tile <= 0:
-        raise ValueError(f"tile: expected a positive int or None, got {tile!r}")
 
 
 def _warn_if_thin(model: nn.Module, overlap: int) -> None:

@@ -42,7 +42,7 @@ from torch import Tensor
 
 from rainaug._checks import host_array
 from rainaug.functional import rcflane
-from rainaug.params import PRESETS, RCFLaneParams
+from rainaug.params import PRESETS, RCFLaneParams, check_ranges
 from rainaug.physics import PhysicalRainParams, check_range, physical_rain
 
 __all__ = [
@@ -136,7 +136,8 @@ def adversarial_rcflane(
         raise ValueError(
             f"fields: {unknown} are not continuous RCFLane parameters {RCFLANE_FIELDS}"
         )
-    ranges = {name: _as_pair(PRESETS[preset][name]) for name in fields}
+    preset_ranges = check_ranges(dict(PRESETS[preset]))  # (lo, hi) pairs, checked
+    ranges = {name: tuple(map(float, preset_ranges[name])) for name in fields}
     # on the image's device: a gradient flowing back to host tensors would be a device sync
     movable = {
         name: getattr(params, name).to(img.device) for name, (lo, hi) in ranges.items() if hi > lo
@@ -206,9 +207,3 @@ def mix_params(random: RCFLaneParams, worst: RCFLaneParams, adversarial: Tensor)
         mask = adversarial.to(other.device).view(-1, *([1] * (value.ndim - 1)))
         picked[name] = torch.where(mask, other.to(value.dtype), value.to(other.device))
     return type(random)(**picked)
-
-
-def _as_pair(value: object) -> tuple[float, float]:
-    if isinstance(value, tuple | list):
-        return float(value[0]), float(value[1])
-    return float(value), float(value)

@@ -208,7 +208,8 @@ def synth(args: argparse.Namespace) -> int:
             if all(name in done for name in chunk):
                 continue
             entries = []
-            groups = read_chunk(src, chunk, failed, args.rain_rate and args.depth)
+            depth_root = args.depth if args.rain_rate is not None else None  # physical only
+            groups = read_chunk(src, chunk, failed, depth_root)
             for name, image, record in rain_chunk(groups, args):
                 write_atomic(dst / name, image)
                 rain = (

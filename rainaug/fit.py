@@ -14,7 +14,8 @@ statistics, since a random drop pattern cannot match drop for drop:
 
 The drop density and streak length (integers and drop counts: no gradient) stay at the preset's
 middle unless given. Each parameter is kept inside the preset's range by a sigmoid. The result
-is a preset-like set of ranges (mean ± spread over the pairs) to train with: "rain like my
+is a preset-like set of ranges (the smallest to the largest value over the pairs) to train
+with: "rain like my
 camera's".
 
 Examples:
@@ -38,7 +39,7 @@ from torch import Tensor
 
 from rainaug._checks import check_image
 from rainaug.functional import rcflane
-from rainaug.params import PRESETS, REFERENCE_WIDTH, RCFLaneParams, sample_params
+from rainaug.params import PRESETS, REFERENCE_WIDTH, RCFLaneParams, check_ranges, sample_params
 
 __all__ = ["FITTED_FIELDS", "FittedRain", "fit_rcflane", "streak_statistics"]
 
@@ -120,7 +121,7 @@ def fit_rcflane(
     if preset not in PRESETS:
         raise ValueError(f"preset: expected one of {sorted(PRESETS)}, got {preset!r}")
     batch, _, height, width = clean.shape
-    ranges = {k: _pair(v) for k, v in PRESETS[preset].items()}
+    ranges = {k: tuple(map(float, v)) for k, v in check_ranges(dict(PRESETS[preset])).items()}
     middle = {k: (lo + hi) / 2 for k, (lo, hi) in ranges.items()}
     middle["length"] = round(middle["length"])
     middle["width"] = ranges["width"][0]  # the narrowest: an odd blur size
@@ -131,7 +132,8 @@ def fit_rcflane(
         batch, height, width, fixed_ranges, generator=generator, reference_width=REFERENCE_WIDTH
     )
     movable = [k for k in FITTED_FIELDS if ranges[k][1] > ranges[k][0]]
-    logits = {k: torch.zeros(batch, requires_grad=True) for k in movable}
+    # on the images' device: no gradient flows back to the host
+    logits = {k: torch.zeros(batch, device=clean.device, requires_grad=True) for k in movable}
     optimizer = torch.optim.Adam(list(logits.values()), lr=lr)
     target_low = _low_pass(rainy, sigma)
     # the scene's own edges are in both images: the streak statistics are of what rain added
@@ -152,20 +154,13 @@ def fit_rcflane(
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-        losses.append(float(loss.detach()))
+        losses.append(loss.detach())
     fitted = replace(start, **{k: _bounded(logits[k], *ranges[k]).detach() for k in movable})
     spread = {k: getattr(fitted, k).float() for k in movable}
     found = {k: (float(v.min()), float(v.max())) for k, v in spread.items()}
-    return FittedRain(fitted, {k: found.get(k, ranges[k]) for k in FITTED_FIELDS}, losses)
+    ranges_found = {k: found.get(k, ranges[k]) for k in FITTED_FIELDS}
+    return FittedRain(fitted, ranges_found, torch.stack(losses).tolist())  # one host read
 
 
 def _bounded(logit: Tensor, low: float, high: float) -> Tensor:
     return low + (high - low) * torch.sigmoid(logit)
-
-
-def _pair(value: object) -> tuple[float, float]:
-    return (
-        (float(value[0]), float(value[1]))
-        if isinstance(value, tuple | list)
-        else (float(value),) * 2
-    )

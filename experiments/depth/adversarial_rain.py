@@ -21,12 +21,13 @@ import time
 from pathlib import Path
 
 import torch
+from intervals import interval_table, print_table  # experiments/depth/intervals.py
 
 from depth import KPNDepth, create_model
 from depth.data import LaneScenes
 from depth.losses import silog_loss
 from depth.metrics import METRIC_NAMES, per_image_metrics
-from depth.stats import bootstrap_means, compare, interval, resample_indices
+from depth.stats import compare
 from depth.train import DepthTrainConfig, train
 from kpn import load_restorer
 from kpn.engine import load_checkpoint
@@ -129,24 +130,15 @@ def main() -> None:
 
 
 def report(values, seeds: int, seconds, out: Path) -> None:
-    idx = resample_indices(TEST_SCENES, seeds=seeds)
-    table, draws = {}, {}
-    for row, tests in values.items():
-        for test, per_image in tests.items():
-            draws[row, test] = bootstrap_means(per_image, *idx)
-            low, high = interval(draws[row, test])
-            table.setdefault(row, {})[test] = [float(per_image.mean()), low, high]
+    table, draws = interval_table(values, TEST_SCENES, seeds)
     random, adversarial = list(values)
     verdicts = {test: compare(draws[adversarial, test], draws[random, test]) for test in TESTS}
-    print("| fine-tuned on | " + " | ".join(TESTS) + " |\n" + "|---" * (len(TESTS) + 1) + "|")
-    for row, tests in table.items():
-        cells = [f"{m:.4f} [{lo:.4f}, {hi:.4f}]" for m, lo, hi in tests.values()]
-        print(f"| {row} | " + " | ".join(cells) + " |")
+    print_table(table, "fine-tuned on")
     for test, result in verdicts.items():
         print(f"adversarial - random on {test}: {result}")
     print("seconds per run (new runs only; 0 = reused):", seconds)
-    out.write_text(json.dumps({"table": table, "adversarial_minus_random": verdicts,
-                               "seconds": seconds}, indent=2))  # fmt: skip
+    record = {"table": table, "adversarial_minus_random": verdicts, "seconds": seconds}
+    out.write_text(json.dumps(record, indent=2))
 
 
 if __name__ == "__main__":

@@ -19,11 +19,12 @@ import json
 from pathlib import Path
 
 import torch
+from intervals import interval_table, print_table  # experiments/depth/intervals.py
 
 from depth import create_model
 from depth.data import LaneScenes
 from depth.metrics import METRIC_NAMES, per_image_metrics
-from depth.stats import bootstrap_means, compare, interval, resample_indices
+from depth.stats import compare
 from depth.train import DepthTrainConfig, held_out_rainy, train
 from kpn.engine import load_checkpoint
 
@@ -96,26 +97,15 @@ def main() -> None:
 
 
 def report(values: dict[str, dict[str, torch.Tensor]], seeds: int) -> None:
-    idx = resample_indices(TEST_SCENES, seeds=seeds)
-    table, draws = {}, {}
-    for row, tests in values.items():
-        for test, per_image in tests.items():
-            draws[row, test] = bootstrap_means(per_image, *idx)
-            low, high = interval(draws[row, test])
-            table.setdefault(row, {})[test] = {"abs_rel": float(per_image.mean()), "low": low,
-                                               "high": high}  # fmt: skip
+    table, draws = interval_table(values, TEST_SCENES, seeds)
     comparisons = {
         test: compare(draws["trained on physical", test], draws["trained on rcflane", test])
         for test in TRAIN_RAINS
     }
-    print("| model | test: rcflane rainkitti | test: physical heavy |\n|---|---|---|")
-    for row, tests in table.items():
-        cells = [f"{t['abs_rel']:.4f} [{t['low']:.4f}, {t['high']:.4f}]" for t in tests.values()]
-        print(f"| {row} | " + " | ".join(cells) + " |")
+    print_table(table, "model")
     for test, result in comparisons.items():
         print(f"physical - rcflane on {test}: {result}")
     out = Path(__file__).with_suffix(".json")
-    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"table": table, "physical_minus_rcflane": comparisons}, indent=2))
 
 

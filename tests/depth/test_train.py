@@ -165,3 +165,25 @@ def test_init_starts_from_a_depth_checkpoint(tmp_path):
         torch.testing.assert_close(value, saved[name], msg=name)
     with pytest.raises(ValueError, match="init"):
         trainer.build_model(tiny(tmp_path / "c", init=init, model="lapdepth_r34"), "cpu")
+
+
+def test_adversarial_and_physical_rain_runs_train_and_keep_batch_norm_in_train_mode(tmp_path):
+    from depth.train import DepthTask
+
+    seen = []
+    original = DepthTask.adversarial_rainy
+
+    def spy(self, clean, depth):
+        rainy = original(self, clean, depth)
+        seen.append(self.model.training)  # back in train mode after the ascent
+        return rainy
+
+    DepthTask.adversarial_rainy = spy
+    try:
+        train(tiny(tmp_path / "adv", steps=2, eval_every=2, ckpt_every=2, adversarial_rain=1))
+    finally:
+        DepthTask.adversarial_rainy = original
+    assert seen == [True, True]
+    metrics = train(tiny(tmp_path / "phys", steps=2, eval_every=2, ckpt_every=2,
+                         rain="physical:25"))  # fmt: skip
+    assert metrics["n_images"] == 2
