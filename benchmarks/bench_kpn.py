@@ -18,7 +18,7 @@
    forward and forward + backward, against the time its minimum memory traffic takes at the
    measured copy bandwidth.
 5. (``--only-layout``) ms per 1238x374 image with the convs the models run channels-last on
-   the CPU (``kpn.blocks.channels_last_on_cpu``) against the same models kept in NCHW,
+   the CPU (``kpn.models.blocks.channels_last_on_cpu``) against the same models kept in NCHW,
    interleaved: the speed-up of the layout, and the DLKPN / KPN ratio either way.
 6. deployment: eager torch vs ONNX Runtime (CPU, the same number of threads) per 1238x374
    image, and a 3000x4000 photo restored whole vs in 512-px tiles (overlap 32): time and the
@@ -42,8 +42,8 @@ from benchmarks_common import best_ms
 import kpn
 from kpn import pixel_filter_dilations
 from kpn.engine import Precision, fused_optimizer_options, prepare_model
-from kpn.timing import ms_per_image
-from kpn.train import forward_stages
+from kpn.evaluation.timing import ms_per_image
+from kpn.training.trainer import forward_stages
 
 HEIGHT, WIDTH = 374, 1238
 DILATIONS = (1, 2, 3, 4)
@@ -171,7 +171,7 @@ def models(repeats: int, device: str, names: list[str]) -> None:
 
 
 # Where the restorers convert their convs' input; patched to the identity for the NCHW rows.
-LAYOUT_SITES = ("kpn.blocks.channels_last_on_cpu", "kpn.baselines.prenet.channels_last_on_cpu")
+LAYOUT_SITES = ("kpn.models.blocks.channels_last_on_cpu", "kpn.models.prenet.channels_last_on_cpu")
 
 
 def layout(repeats: int, names: list[str]) -> None:

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import torch
 
-import kpn.timing
+import kpn.evaluation.timing
 
 
 def best_ms(run, repeats: int, device: str) -> float:
     """Best of ``repeats`` wall-clock times of ``run()`` in ms, after one warm-up, synchronised."""
     sync = torch.cuda.synchronize if str(device).startswith("cuda") else (lambda: None)
-    return kpn.timing.best_ms(lambda: (run(), sync()), repeats)
+    return kpn.evaluation.timing.best_ms(lambda: (run(), sync()), repeats)
 
 
 def depth_training_step(model, optimizer, images, depths):

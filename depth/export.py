@@ -20,7 +20,7 @@ from depth.models import MODELS, create_model, list_models
 from kpn import load_restorer
 from kpn.engine import CheckpointError, load_checkpoint, load_model
 from kpn.export import ExportError, export_onnx
-from kpn.models import DLKPN
+from kpn.models.kpn import DLKPN
 
 
 def build_pipeline(args: argparse.Namespace) -> KPNDepth:

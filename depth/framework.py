@@ -10,8 +10,8 @@ from torch import Tensor, nn
 import kpn
 from depth.models import MODELS
 from kpn import load_restorer
-from kpn.blocks import InputChecked, check_model_input
 from kpn.engine import load_checkpoint, load_model
+from kpn.models.blocks import InputChecked, check_model_input
 
 
 class KPNDepth(InputChecked, nn.Module):

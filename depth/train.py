@@ -36,7 +36,7 @@ from kpn.engine import (
 )
 from kpn.engine.skeleton import Task, TrainConfig, fit
 from kpn.engine.sources import SCENE_POOL
-from kpn.evaluation import held_out_rain, held_out_scenes
+from kpn.evaluation.protocol import held_out_rain, held_out_scenes
 from rainaug import (
     PRESETS,
     PhysicalRainAug,

@@ -8,7 +8,7 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
-from kpn.viz import write_grid
+from kpn.engine.viz import write_grid
 
 # Anchor colours of matplotlib's "magma" map at 0, 1/4, 1/2, 3/4, 1 (dark = far, bright = near).
 _MAGMA = (

@@ -9,7 +9,9 @@ training config, steps, held-out history and metrics, SHA-256 checked on every l
 - ``"depth_fog"``: the same, with the fog following the scene's depth;
 - ``"kpn"`` / ``"dlkpn"``: the same rain, behind the frozen shipped ``kpn_t`` / ``dlkpn_t``
   (the paper's KPNDepth(S) / (D) protocol): use them behind that restorer
-  (`depth.KPNDepth.pretrained`).
+  (``KPNDepth(create_model("dlkpn_t", pretrained=True), ...)``, `depth.KPNDepth`).
+
+The zoo is `kpn.hub.Zoo`, the one behind `kpn.create_model` too.
 """
 
 from __future__ import annotations
@@ -19,14 +21,12 @@ from typing import Any
 
 from torch import nn
 
-from kpn.engine import load_checkpoint
-from kpn.engine.checkpoint import load_weights
-from kpn.engine.registry import Registry
-from kpn.pretrained import available, card, load_pretrained
+from kpn.hub.zoo import Zoo
 
-MODELS = Registry("depth")
-WEIGHTS_DIR = Path(__file__).with_name("weights")
 DEFAULT_TAG = "clean"
+MODELS = Zoo("depth", Path(__file__).with_name("weights"), default_tag=DEFAULT_TAG)
+WEIGHTS_DIR = MODELS.weights_dir
+register_model = MODELS.register_model
 
 
 def create_model(
@@ -36,8 +36,9 @@ def create_model(
 
     Args:
         name: a registered variant (``lapdepth_r18``, ...); it fixes the architecture.
-        pretrained: ``True`` or a tag (``"clean"``, ``"rain"``, ``"depth_fog"``, ``"kpn"``,
-            ``"dlkpn"``; `pretrained_tags` lists them): the shipped weights.
+        pretrained: ``True`` (the ``"clean"`` weights) or a tag (``"rain"``, ``"depth_fog"``,
+            ``"kpn"``, ``"dlkpn"``; `pretrained_tags` lists them): the shipped weights. The tag
+            may also come in the name, as timm writes it: ``"lapdepth_r18.rain"``.
         checkpoint: a depth trainer checkpoint of ``name`` to load instead.
         **kwargs: the variant's settings (``max_depth``; ``encoder_pretrained=True`` starts the
             encoder from ImageNet weights through timm).
@@ -52,50 +53,32 @@ def create_model(
     Examples:
         >>> create_model("lapdepth_r18").max_depth
         80.0
+        >>> create_model("lapdepth_r18.rain", pretrained=True).training
+        False
     """
-    if pretrained and checkpoint is not None:
-        raise ValueError("pretrained, checkpoint: give one source of weights, not both")
-    model = MODELS.create(name, **kwargs)
-    if pretrained:
-        tag = DEFAULT_TAG if pretrained is True else str(pretrained)
-        load_pretrained(model, _stem(name, tag), WEIGHTS_DIR)
-    elif checkpoint is not None:
-        load_weights(model, load_checkpoint(checkpoint), name, checkpoint)
-    else:
-        return model
-    return model.eval()
+    return MODELS.create_model(name, pretrained, checkpoint, **kwargs)
 
 
 def pretrained_tags(name: str) -> list[str]:
     """Tags of the weights shipped for ``name`` (empty when there are none).
 
     Examples:
-        >>> pretrained_tags("lapdepth_rx101")
-        []
+        >>> pretrained_tags("lapdepth_rx101"), "rain" in pretrained_tags("lapdepth_r18")
+        ([], True)
     """
-    prefix = f"{name}."
-    return [s.removeprefix(prefix) for s in available(WEIGHTS_DIR) if s.startswith(prefix)]
+    return MODELS.tags(name)
 
 
 def weight_card(name: str, tag: str = DEFAULT_TAG) -> dict[str, Any]:
     """The card of ``name``'s shipped ``tag`` weights (config, steps, metrics, SHA-256)."""
-    return card(_stem(name, tag), WEIGHTS_DIR)
+    return MODELS.weight_card(name, tag)
 
 
-def _stem(name: str, tag: str) -> str:
-    if tag not in pretrained_tags(name):
-        raise ValueError(
-            f"pretrained: no shipped {tag!r} weights for {name!r}; shipped tags: "
-            f"{pretrained_tags(name)}"
-        )
-    return f"{name}.{tag}"
-
-
-def list_models() -> list[str]:
-    """Names of the registered depth models.
+def list_models(pretrained: bool = False) -> list[str]:
+    """Names of the registered depth models; ``pretrained=True``: the shipped weights, by tag.
 
     Examples:
-        >>> list_models()[0]
-        'lapdepth_r18'
+        >>> list_models()[0], list_models(pretrained=True)[0]
+        ('lapdepth_r18', 'lapdepth_r18.clean')
     """
-    return MODELS.names()
+    return MODELS.list_models(pretrained)

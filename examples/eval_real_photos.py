@@ -27,9 +27,9 @@ from pathlib import Path
 import torch
 
 from kpn import load_restorer
+from kpn.data.rain import rain_names
+from kpn.engine.viz import write_grid
 from kpn.metrics import psnr
-from kpn.rain import rain_names
-from kpn.viz import write_grid
 from rainaug import sample_preset
 from rainaug.functional import rcflane
 from rainaug.images import find_images, read_rgb

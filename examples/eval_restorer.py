@@ -21,10 +21,16 @@ from depth.data import LaneScenes
 from depth.data.scenes import EXPOSURE_RANGE
 from kpn import load_restorer
 from kpn.engine import parse_size
-from kpn.evaluation import KITTI_EVAL_SIZE, held_out_rain, held_out_scenes, quality, streak_mask
-from kpn.models import DLKPN
-from kpn.tables import format_table
-from kpn.timing import ms_per_image
+from kpn.evaluation.protocol import (
+    KITTI_EVAL_SIZE,
+    held_out_rain,
+    held_out_scenes,
+    quality,
+    streak_mask,
+)
+from kpn.evaluation.tables import format_table
+from kpn.evaluation.timing import ms_per_image
+from kpn.models.kpn import DLKPN
 from rainaug import preset_names
 
 

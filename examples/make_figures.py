@@ -105,7 +105,7 @@ def before_after(path: Path, seed: int) -> None:
     import matplotlib.pyplot as plt
 
     import kpn
-    from kpn.evaluation import held_out_rain
+    from kpn.evaluation.protocol import held_out_rain
 
     clean, _ = LaneScenes(1, size=(375, 1242), seed=seed + 1000).batch([0])
     rainy = held_out_rain(clean)

@@ -20,8 +20,8 @@ import argparse
 import shlex
 import sys
 
-from depth.report import report
-from depth.reproduce import ReproduceConfig, evaluate_all, plan, train_all
+from paper.report import report
+from paper.reproduce import ReproduceConfig, evaluate_all, plan, train_all
 
 
 def main() -> None:

@@ -16,12 +16,12 @@ import json
 from pathlib import Path
 
 import torch
+from paper.reproduce import ReproduceConfig, ShippedDepth, plan, resolved, test_set, weights_of
 
 import depth
 import kpn
 from depth.framework import KPNDepth
 from depth.metrics import eigen_metrics
-from depth.reproduce import ReproduceConfig, ShippedDepth, plan, resolved, test_set, weights_of
 from depth.train import train
 from kpn.metrics import psnr
 

@@ -25,9 +25,9 @@ from functools import partial
 import kpn
 from depth.data import LaneScenes
 from depth.data.scenes import EXPOSURE_RANGE
+from kpn.data.rain import rain_names
 from kpn.engine import add_training_arguments, config_from_args, parse_size, run_trainer
-from kpn.rain import rain_names
-from kpn.train import RestorerTrainConfig, train
+from kpn.training.trainer import RestorerTrainConfig, train
 
 
 def main() -> int:

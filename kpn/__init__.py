@@ -1,18 +1,30 @@
 """kpn: per-pixel kernel prediction networks (KPN, DLKPN) that restore rainy images.
 
+``functional`` (per-pixel dilated filtering), ``models`` (KPN, DLKPN, the baselines, the zoo),
+``data``, ``evaluation``, ``training``, ``inference`` (whole or tiled restore), ``metrics``,
+``export`` (ONNX), ``hub`` (weight cards, both zoos) and ``engine`` (the training machinery
+both trainers share).
+
 Examples:
     >>> from kpn import create_model
     >>> model = create_model("dlkpn_s")
 """
 
-from kpn.zoo import MODELS, create_model, list_models, load_restorer, recipe  # isort: split
-
-from kpn.baselines import DRSformer, PReNet  # registers the baselines
-from kpn.benchmark import evaluate
-from kpn.filtering import pixel_filter, pixel_filter_dilations
-from kpn.models import DLKPN, KPN, RainGate  # registers KPN and DLKPN
-from kpn.pairs import PairedImages
-from kpn.recipes import Recipe
+from kpn.data.pairs import PairedImages
+from kpn.evaluation.benchmark import evaluate
+from kpn.functional import pixel_filter, pixel_filter_dilations
+from kpn.models import (
+    DLKPN,
+    KPN,
+    MODELS,
+    DRSformer,
+    PReNet,
+    RainGate,
+    create_model,
+    list_models,
+    load_restorer,
+)
+from kpn.training.recipes import Recipe, recipe
 
 __all__ = [
     "DLKPN",

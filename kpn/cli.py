@@ -16,11 +16,15 @@ records the model, checkpoint, mode and tiling: a rerun into DST with other ones
 
 Depth models and whole KPNDepth pipelines export with ``python -m depth.export``.
 
+    kpn ship runs/heavy_dlkpn_t/checkpoints/ckpt_00005000.pt dlkpn_t --tag heavy
+
+``ship`` writes a trainer checkpoint's weights as ``kpn/weights/NAME[.TAG].pt`` with its card.
+
     kpn evaluate Rain100H/ --model dlkpn_t                 # PSNR/SSIM on luma, ms per image
     kpn evaluate Rain200H/test --model prenet --official net_latest.pth --metric y
     kpn evaluate rainy/ --clean clean/ --checkpoint ckpt.pt --tile 512 --save-images
 
-``evaluate`` reads any layout of `kpn.pairs`, prints the paper's columns, and writes
+``evaluate`` reads any layout of `kpn.data.pairs`, prints the paper's columns, and writes
 ``OUT/per_image.csv`` and ``OUT/summary.json`` (OUT: ``--out``, default ``runs/evaluate/MODEL``).
 """
 
@@ -35,17 +39,18 @@ from pathlib import Path
 import torch
 
 import kpn
-from kpn.baselines.prenet import from_official
-from kpn.benchmark import COLUMNS
-from kpn.benchmark import evaluate as kpn_evaluate
+from kpn.data.pairs import PairedImages
 from kpn.engine import CheckpointError
 from kpn.engine.logs import progress_over
+from kpn.evaluation.benchmark import COLUMNS
+from kpn.evaluation.benchmark import evaluate as kpn_evaluate
 from kpn.export import ExportError, export_onnx
+from kpn.hub.ship import ship_weights
 from kpn.inference import check_tiling, restore
 from kpn.metrics import CHANNELS
-from kpn.models import DLKPN
-from kpn.pairs import PairedImages
-from kpn.zoo import load_restorer
+from kpn.models.kpn import DLKPN
+from kpn.models.prenet import from_official
+from kpn.models.zoo import load_restorer
 from rainaug.commands import USAGE_ERRORS, run_command
 from rainaug.folders import check_folders, check_settings
 from rainaug.images import find_images, read_rgb, write_atomic, write_text_atomic
@@ -169,6 +174,20 @@ def export(args) -> int:
     return 0
 
 
+def ship(args) -> int:
+    """The ``ship`` command: a trainer checkpoint's weights into ``kpn/weights``, with a card."""
+    metrics = json.loads(Path(args.metrics).read_text()) if args.metrics else {}
+    calibration = {} if args.threshold is None else {"threshold": args.threshold}
+    stem = args.name if args.tag is None else f"{args.name}.{args.tag}"
+    create = kpn.create_model
+    print(
+        ship_weights(
+            args.checkpoint, args.name, metrics, calibration=calibration, stem=stem, create=create
+        )
+    )
+    return 0
+
+
 def evaluation_model(args) -> torch.nn.Module:
     """``--official`` (an authors' PReNet-family checkpoint), else as `build_model`."""
     if args.official:
@@ -242,7 +261,7 @@ def parser() -> argparse.ArgumentParser:
         "evaluate",
         help="PSNR/SSIM and ms per image of a restorer on a paired benchmark folder or list",
         description="Score a restorer on paired data (Rain100/200, Rain1400, SPA-Data, "
-        "rainaug synth output, or a .csv/.json/.txt list; see kpn.pairs).",
+        "rainaug synth output, or a .csv/.json/.txt list; see kpn.data.pairs).",
     )
     bench.add_argument("root", help="the benchmark folder or pair list")
     bench.add_argument("--clean", help="a clean tree mirroring ROOT (rainaug synth's source)")
@@ -273,6 +292,17 @@ def parser() -> argparse.ArgumentParser:
     out.add_argument("--height", type=int, default=384, help="input height (example if dynamic)")
     out.add_argument("--width", type=int, default=1248, help="input width (example if dynamic)")
     out.add_argument("--dynamic", action="store_true", help="free batch, height and width")
+    pack = commands.add_parser(
+        "ship",
+        help="ship a trainer checkpoint as fp16 weights with their card (kpn/weights)",
+        description="Write CKPT's weights as kpn/weights/NAME[.TAG].pt and its card "
+        "NAME[.TAG].json (config, steps, held-out history, METRICS, SHA-256), atomically.",
+    )
+    pack.add_argument("checkpoint", help="a trainer checkpoint (RUN/checkpoints/ckpt_*.pt)")
+    pack.add_argument("name", choices=kpn.list_models(), help="the registered variant it holds")
+    pack.add_argument("--tag", help="ship as NAME.TAG beside the default weights (heavy)")
+    pack.add_argument("--metrics", help="a JSON file of held-out metrics for the card")
+    pack.add_argument("--threshold", type=float, help="DLKPN's calibrated adaptive threshold")
     return top
 
 
@@ -290,7 +320,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``kpn`` console script."""
     args = parser().parse_args(argv)
     args.device = getattr(args, "device", "cpu")
-    run = {"derain": derain, "evaluate": evaluate, "export": export}[args.command]
+    commands = {"derain": derain, "evaluate": evaluate, "export": export, "ship": ship}
+    run = commands[args.command]
 
     def command(args) -> int:
         check_arguments(args)

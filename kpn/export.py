@@ -18,8 +18,8 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from kpn.models import DLKPN
-from kpn.timing import best_ms
+from kpn.evaluation.timing import best_ms
+from kpn.models.kpn import DLKPN
 
 INPUT_NAME = "image"
 DEFAULT_SIZE = (384, 1248)  # a KITTI frame, padded to a multiple of 16

@@ -31,8 +31,8 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from kpn.blocks import pad_to_multiple
-from rainaug._checks import check_unit_range, should_validate
+from kpn.models.blocks import pad_to_multiple
+from rainaug.checks import check_unit_range, should_validate
 
 
 def _axis_starts(size: int, tile: int, overlap: int) -> list[int]:

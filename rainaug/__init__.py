@@ -15,18 +15,11 @@ from rainaug import adversarial, fit, functional, physics
 from rainaug.augmentation import RCFLaneAug
 from rainaug.camera import Camera
 from rainaug.lens import LensDropParams, LensDropsAug, lens_drops, sample_lens_drops
-from rainaug.params import (
-    MIXTURES,
-    PRESETS,
-    REFERENCE_WIDTH,
-    RainComponent,
-    RCFLaneParams,
-    StreakBounds,
-    preset_names,
-    sample_preset,
-)
+from rainaug.params import RCFLaneParams, StreakBounds
 from rainaug.physical_augmentation import PhysicalRainAug
 from rainaug.physics import RAIN_CLASSES, PhysicalRainParams, physical_rain, sample_physical
+from rainaug.presets import MIXTURES, PRESETS, REFERENCE_WIDTH, RainComponent, preset_names
+from rainaug.sampling import sample_preset
 
 __all__ = [
     "MIXTURES",

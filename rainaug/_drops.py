@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from rainaug._streaks import _GOLDEN32, _MASK32, _hash32, _mul32
+from rainaug._streaks import GOLDEN32, MASK32, hash32, mul32
 from rainaug.camera import Camera
 from rainaug.rainfall import (
     MAX_DIAMETER,
@@ -41,7 +41,7 @@ class _Slice:
     max_sigma: float  # px: the widest blur a sample of the batch can need
 
 
-def _plan(maxima, camera: Camera, height: int, width: int, near, far, slices, min_diameter):
+def plan_slices(maxima, camera: Camera, height: int, width: int, near, far, slices, min_diameter):
     """Static sizes of each slice for the batch's maxima (no device value is read)."""
     edges = [near * (far / near) ** (i / slices) for i in range(slices + 1)]
     fastest = 9.65  # m/s: the Atlas law's limit, above any drop's speed
@@ -71,10 +71,10 @@ def _uniforms(seed: Tensor, stream: int, count: int, channels: int, device) -> T
 
     Counter-based: the same numbers on every device for a seed, no generator state.
     """
-    offset = ((stream + 1) * 0x632BE5AB) & _MASK32  # a Weyl step per slice
-    key = _hash32((seed.to(device)[:, None] + offset) & _MASK32)
+    offset = ((stream + 1) * 0x632BE5AB) & MASK32  # a Weyl step per slice
+    key = hash32((seed.to(device)[:, None] + offset) & MASK32)
     index = torch.arange(count * channels, device=device)
-    bits = _hash32((key + _mul32(index, _GOLDEN32)) & _MASK32)
+    bits = hash32((key + mul32(index, GOLDEN32)) & MASK32)
     return ((bits.double() + 0.5) / 2**32).view(-1, count, channels)
 
 

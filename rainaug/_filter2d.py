@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from rainaug import _pages
+from rainaug import memory
 
 
 def reflect101(index: Tensor, size: Tensor | int) -> Tensor:
@@ -133,7 +133,7 @@ def scatter_drops(
             (`sparse_rows` of the noise; no position twice).
         kernel: ``(B, S, S)``, anchor ``S // 2``.
         size: the image size ``(H, W)``.
-        scratch: sum on this thread's scratch canvas (`rainaug._pages.scratch`), for a result
+        scratch: sum on this thread's scratch canvas (`rainaug.memory.scratch`), for a result
             used up before the next call: reused memory instead of fresh pages.
 
     Shape:
@@ -156,7 +156,7 @@ def scatter_drops(
     narrow = torch.int32 if shape[1] < 2**31 else torch.long
     cells, shifts = cells.to(narrow), shifts.to(narrow)
     out = (
-        _pages.scratch("canvas", shape, kernel.dtype).zero_()
+        memory.scratch("canvas", shape, kernel.dtype).zero_()
         if scratch
         else kernel.new_zeros(shape)
     )
@@ -169,9 +169,9 @@ def scatter_drops(
         for start in range(0, n_drops, step):
             cell, value = cells_[:, start : start + step], values_[:, start : start + step]
             pairs = (len(rows), cell.shape[1], n_taps)
-            index = _pages.scratch("index", pairs, torch.long)
-            weight = _pages.scratch("weight", pairs, out.dtype)
-            narrow_index = _pages.scratch("narrow index", pairs, narrow)
+            index = memory.scratch("index", pairs, torch.long)
+            weight = memory.scratch("weight", pairs, out.dtype)
+            narrow_index = memory.scratch("narrow index", pairs, narrow)
             index.copy_(torch.sub(cell, shift, out=narrow_index))
             torch.mul(value, tap, out=weight)
             canvases.scatter_add_(1, index.flatten(1), weight.flatten(1))

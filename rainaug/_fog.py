@@ -10,7 +10,7 @@ import math
 import torch
 from torch import Tensor
 
-from rainaug._checks import (
+from rainaug.checks import (
     Scalar,
     batch_param,
     batch_size_of,
@@ -185,10 +185,10 @@ def central_fog(
     td = fog_transmission(
         height, width, lam, center, coeff, scale, device=img.device, dtype=img.dtype
     )
-    return _haze(img, td, A)
+    return haze(img, td, A)
 
 
-def _haze(img: Tensor, transmission: Tensor, A: Scalar) -> Tensor:
+def haze(img: Tensor, transmission: Tensor, A: Scalar) -> Tensor:
     """The atmospheric scattering model ``img * td + A * (1 - td)``."""
     return torch.lerp(batch_param(A, "A", img.shape[0], img), img, transmission)
 
@@ -216,10 +216,10 @@ def depth_fog(img: Tensor, depth: Tensor, lam: Scalar, A: Scalar) -> Tensor:
         torch.Size([1, 3, 2, 2])
     """
     check_image(img)
-    return _haze(img, _depth_transmission(depth, lam, img), A)
+    return haze(img, depth_transmission(depth, lam, img), A)
 
 
-def _depth_transmission(depth: Tensor, lam: Scalar, img: Tensor) -> Tensor:
+def depth_transmission(depth: Tensor, lam: Scalar, img: Tensor) -> Tensor:
     """``exp(-lam * depth)``; 0 where depth is missing (<= 0 or non-finite: infinitely far)."""
     if not isinstance(depth, Tensor) or depth.ndim != 4 or depth.shape[1] != 1:
         got = tuple(depth.shape) if isinstance(depth, Tensor) else type(depth).__name__

@@ -11,20 +11,20 @@ import torch.nn.functional as F
 from kornia.filters import get_gaussian_kernel1d
 from torch import Tensor
 
-from rainaug._checks import (
-    Scalar,
-    batch_param,
-    batch_size_of,
-    check_image,
-    host_floats,
-    integer_param,
-)
 from rainaug._filter2d import (
     filter2d_reflect101,
     reads_on_host,
     reflect101,
     scatter_drops,
     scatter_is_cheaper,
+)
+from rainaug.checks import (
+    Scalar,
+    batch_param,
+    batch_size_of,
+    check_image,
+    host_floats,
+    integer_param,
 )
 
 # OpenCV's getGaussianKernel uses these fixed taps when sigma <= 0 and ksize <= 7
@@ -45,31 +45,29 @@ _DROP_SPREAD = ((0.0, 0.1, 0.0), (0.1, 8.0, 0.1), (0.0, 0.1, 0.0))
 _MAX_LENGTH = 99
 
 
-_MASK32 = 0xFFFFFFFF
+MASK32 = 0xFFFFFFFF
 
 
-_GOLDEN32 = (
-    0x9E3779B9  # 2^32 / golden ratio: a Weyl step that decorrelates consecutive drop indices
-)
+GOLDEN32 = 0x9E3779B9  # 2^32 / golden ratio: a Weyl step that decorrelates consecutive drop indices
 
 
-def _compute_dtype(dtype: torch.dtype) -> torch.dtype:
+def compute_dtype(dtype: torch.dtype) -> torch.dtype:
     """float16/bfloat16 are computed in float32 (FFT and min-max need the range)."""
     return dtype if dtype in (torch.float32, torch.float64) else torch.float32
 
 
-def _mul32(x: Tensor, c: int) -> Tensor:
+def mul32(x: Tensor, c: int) -> Tensor:
     """``(x * c) mod 2^32`` for uint32 values held in int64, split so no product overflows int64."""
     low, high = x & 0xFFFF, x >> 16
-    return (low * c + ((high * (c & 0xFFFF)) << 16)) & _MASK32
+    return (low * c + ((high * (c & 0xFFFF)) << 16)) & MASK32
 
 
-def _hash32(x: Tensor) -> Tensor:
+def hash32(x: Tensor) -> Tensor:
     """Chris Wellons' "lowbias32" integer hash: a bijection of uint32 with good avalanche."""
     x = x ^ (x >> 16)
-    x = _mul32(x, 0x7FEB352D)
+    x = mul32(x, 0x7FEB352D)
     x = x ^ (x >> 15)
-    x = _mul32(x, 0x846CA68B)
+    x = mul32(x, 0x846CA68B)
     return x ^ (x >> 16)
 
 
@@ -134,8 +132,8 @@ def drop_noise(
 
 def _hashed_positions(seeds: Tensor, index: Tensor, pixels: int) -> Tensor:
     """Flat pixel of drop ``index`` of each seed's sample: ``(B, N)``."""
-    key = _hash32(seeds & _MASK32)
-    return _hash32((key[:, None] + _mul32(index, _GOLDEN32)[None]) & _MASK32) % pixels
+    key = hash32(seeds & MASK32)
+    return hash32((key[:, None] + mul32(index, GOLDEN32)[None]) & MASK32) % pixels
 
 
 def drop_lists(height: int, width: int, density: Scalar, seed: Tensor | int) -> list[Tensor]:
@@ -266,7 +264,7 @@ def streak_kernel(
     batch = batch_size_of(length, angle, width)
     like = angle if isinstance(angle, Tensor) and angle.is_floating_point() else None
     device = like.device if like is not None else None
-    dtype = _compute_dtype(like.dtype) if like is not None else torch.float32
+    dtype = compute_dtype(like.dtype) if like is not None else torch.float32
     if max_width is None:
         lengths_host, widths_host = _host_lengths_and_widths(length, width, batch)
         canvas = _checked_canvas(size, int(lengths_host.max(initial=1)))
@@ -395,7 +393,7 @@ def rain_layer(noise: Tensor, kernel: Tensor, *, opacity: Tensor | None = None) 
         raise ValueError(f"kernel: expected shape (B, S, S), got {got}")
     if kernel.shape[0] not in (1, noise.shape[0]):
         raise ValueError(f"kernel: expected batch 1 or {noise.shape[0]}, got {kernel.shape[0]}")
-    dtype = _compute_dtype(torch.promote_types(noise.dtype, kernel.dtype))
+    dtype = compute_dtype(torch.promote_types(noise.dtype, kernel.dtype))
     kernel = _with_drop_spread(kernel.to(dtype)).expand(noise.shape[0], -1, -1)
     if opacity is not None:
         opacity = opacity.to(device=noise.device, dtype=dtype, non_blocking=True)

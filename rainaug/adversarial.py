@@ -40,10 +40,11 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from rainaug._checks import host_array
+from rainaug.checks import host_array
 from rainaug.functional import rcflane
-from rainaug.params import PRESETS, RCFLaneParams, check_ranges
+from rainaug.params import RCFLaneParams
 from rainaug.physics import PhysicalRainParams, check_range, physical_rain
+from rainaug.presets import PRESETS, check_ranges
 
 __all__ = [
     "PHYSICAL_FIELDS",

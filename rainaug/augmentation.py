@@ -10,19 +10,12 @@ from kornia.augmentation import IntensityAugmentationBase2D
 from kornia.augmentation.random_generator import RandomGeneratorBase
 from torch import Tensor
 
-from rainaug import _pages
 from rainaug import functional as RF
-from rainaug._checks import check_augmentation_input
-from rainaug.params import (
-    MIXTURES,
-    PRESETS,
-    REFERENCE_WIDTH,
-    RainComponent,
-    RCFLaneParams,
-    check_ranges,
-    sample_mixture,
-    sample_params,
-)
+from rainaug import memory
+from rainaug.checks import check_augmentation_input
+from rainaug.params import RCFLaneParams
+from rainaug.presets import MIXTURES, PRESETS, REFERENCE_WIDTH, RainComponent, check_ranges
+from rainaug.sampling import sample_mixture, sample_params
 from rainaug.visibility import sample_extinction, visibility_range
 
 __all__ = ["RCFLaneAug", "RCFLaneGenerator"]
@@ -35,7 +28,7 @@ class RCFLaneGenerator(RandomGeneratorBase):
     """Draws `rainaug.RCFLaneParams` for kornia (global torch RNG, on the CPU).
 
     One component draws with `rainaug.functional.sample_params`, several (a mixture)
-    with `rainaug.params.sample_mixture`.
+    with `rainaug.sampling.sample_mixture`.
     """
 
     def __init__(
@@ -232,7 +225,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         ranges, ``layers`` or ``visibility`` would be ignored by the components, so they raise.
 
         Examples:
-            >>> from rainaug.params import MIXTURES
+            >>> from rainaug.presets import MIXTURES
             >>> len(RCFLaneAug.from_mixture(MIXTURES["mixed"]).components)
             4
         """
@@ -333,7 +326,7 @@ class RCFLaneAug(IntensityAugmentationBase2D):
         chw = torch.from_numpy(np.array(planar, order="C"))  # a copy: never the caller's array
         if image.dtype == np.uint8:  # a uint8 image is on the [0, 1] scale: nothing to check
             # in this thread's scratch memory: only the uint8 result leaves this call
-            chw = _pages.scratch("numpy image", chw.shape, torch.float32).copy_(chw).div_(255)
+            chw = memory.scratch("numpy image", chw.shape, torch.float32).copy_(chw).div_(255)
             kwargs.setdefault("validate", False)
         out = super().forward(chw[None], params, **kwargs)[0]  # batched in, whatever keepdim is
         if image.dtype == np.uint8:  # ours: scaled and rounded in place

@@ -47,7 +47,7 @@ from rainaug.images import (
     write_atomic,
     write_text_atomic,
 )
-from rainaug.params import REFERENCE_WIDTH, RCFLaneParams, preset_names, sample_preset
+from rainaug.params import RCFLaneParams
 from rainaug.physics import (
     PhysicalRainParams,
     check_depth_values,
@@ -55,6 +55,8 @@ from rainaug.physics import (
     physical_rain,
     sample_physical,
 )
+from rainaug.presets import REFERENCE_WIDTH, preset_names
+from rainaug.sampling import sample_preset
 from rainaug.seeds import derive_seed
 
 MANIFEST = "manifest.jsonl"

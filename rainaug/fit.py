@@ -37,9 +37,11 @@ import torch
 from kornia.filters import gaussian_blur2d, spatial_gradient
 from torch import Tensor
 
-from rainaug._checks import check_image
+from rainaug.checks import check_image
 from rainaug.functional import rcflane
-from rainaug.params import PRESETS, REFERENCE_WIDTH, RCFLaneParams, check_ranges, sample_params
+from rainaug.params import RCFLaneParams
+from rainaug.presets import PRESETS, REFERENCE_WIDTH, check_ranges
+from rainaug.sampling import sample_params
 
 __all__ = ["FITTED_FIELDS", "FittedRain", "fit_rcflane", "streak_statistics"]
 

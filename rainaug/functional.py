@@ -17,32 +17,33 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from rainaug import _pages
-from rainaug._checks import (
-    batch_param,
-    check_image,
-    check_unit_range,
-    should_validate,
-)
+from rainaug import memory
 from rainaug._filter2d import reads_on_host
 from rainaug._fog import (
-    _depth_transmission,
-    _haze,
     add_rain,
     central_fog,
     darken,
     depth_fog,
+    depth_transmission,
     fog_transmission,
+    haze,
 )
 from rainaug._streaks import (
-    _compute_dtype,
+    compute_dtype,
     drop_lists,
     drop_noise,
     rain_layer,
     sparse_rain_layer,
     streak_kernel,
 )
-from rainaug.params import RCFLaneParams, StreakBounds, sample_params
+from rainaug.checks import (
+    batch_param,
+    check_image,
+    check_unit_range,
+    should_validate,
+)
+from rainaug.params import RCFLaneParams, StreakBounds
+from rainaug.sampling import sample_params
 
 __all__ = [
     "StreakBounds",
@@ -134,7 +135,7 @@ def _rcflane(
     bounds: StreakBounds | None,
 ):
     height, width = img.shape[-2:]
-    x = img.to(_compute_dtype(img.dtype))
+    x = img.to(compute_dtype(img.dtype))
     # The CPU-only path, decided once: values read on the host, intermediates in scratch
     # memory (only where the output alone leaves the call and autograd keeps nothing, which a
     # later call would overwrite).
@@ -151,7 +152,7 @@ def _rcflane(
             )
 
     else:
-        depth_td = _depth_transmission(depth, p.fog_lambda, x)
+        depth_td = depth_transmission(depth, p.fog_lambda, x)
 
         def fog(rows: slice, out: Tensor | None = None) -> Tensor:
             return depth_td[rows]
@@ -160,7 +161,7 @@ def _rcflane(
         td = fog(slice(None))
         o1 = add_rain(x, rain, p.beta)
         o2 = darken(o1, p.gamma, p.dark)
-        output = _haze(o2, td, p.fog_A).clamp(0, 1)
+        output = haze(o2, td, p.fog_A).clamp(0, 1)
         layers = {"rain": rain, "o1": o1, "o2": o2, "transmission": td, "output": output}
         return {k: v.to(img.dtype) for k, v in layers.items()}
     return _compose_fused(x, rain, fog, p, on_host).to(img.dtype)
@@ -263,11 +264,11 @@ def _compose_in_cache(img, rain, fog, beta, gamma, dark, airlight) -> Tensor:
     cache when the output is written; ``rain`` is overwritten. Each map takes two passes, with
     the scalars read on the host (``torch.add``'s ``alpha`` is 13 % faster than 0-d tensors).
     """
-    out = _pages.empty_like(img)  # fresh 4 KiB pages cost more than this whole blend
+    out = memory.empty_like(img)  # fresh 4 KiB pages cost more than this whole blend
     for i, (b, g) in enumerate(zip(beta.flatten().tolist(), gamma.flatten().tolist(), strict=True)):
-        td = fog(slice(i, i + 1), _pages.scratch("blend fog", (1, *rain.shape[1:]), rain.dtype))[0]
+        td = fog(slice(i, i + 1), memory.scratch("blend fog", (1, *rain.shape[1:]), rain.dtype))[0]
         # offset = A + td * ((1 - g) * dark - A + b * g * rain)
-        offset = _pages.scratch("blend offset", rain[i].shape, rain.dtype)
+        offset = memory.scratch("blend offset", rain[i].shape, rain.dtype)
         torch.add((1 - gamma[i]) * dark[i] - airlight[i], rain[i], alpha=b * g, out=offset)
         offset = torch.addcmul(airlight[i], td, offset, out=offset)
         keep = torch.add(gamma[i], rain[i], alpha=-g, out=rain[i]).mul_(td)  # g * td * (1 - R)

@@ -31,9 +31,9 @@ from kornia.augmentation import IntensityAugmentationBase2D
 from kornia.augmentation.random_generator import RandomGeneratorBase
 from torch import Tensor
 
-from rainaug._checks import check_image, check_unit_range, host_array, should_validate
-from rainaug._streaks import _compute_dtype
-from rainaug.params import REFERENCE_WIDTH
+from rainaug._streaks import compute_dtype
+from rainaug.checks import check_image, check_unit_range, host_array, should_validate
+from rainaug.presets import REFERENCE_WIDTH
 
 __all__ = ["LensDropParams", "LensDropsAug", "lens_drops", "sample_lens_drops"]
 
@@ -160,7 +160,7 @@ def lens_drops(
         check_unit_range(img)
     if max_radius is None:
         max_radius = float(host_array(params.radius).max(initial=0.0))
-    dtype = _compute_dtype(img.dtype)
+    dtype = compute_dtype(img.dtype)
     x = img.to(dtype)
     p = {f: v.to(device=img.device, dtype=dtype) for f, v in params.to_dict().items()}
     widest_blur = float(host_array(params.blur).max(initial=0.3))  # a host copy: no device sync

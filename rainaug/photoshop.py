@@ -36,9 +36,9 @@ from kornia.filters import gaussian_blur2d
 from kornia.geometry.transform import rotate
 from torch import Tensor
 
-from rainaug._checks import check_image
 from rainaug._filter2d import filter2d_reflect101
-from rainaug._streaks import _GOLDEN32, _MASK32, _compute_dtype, _hash32, _mul32
+from rainaug._streaks import GOLDEN32, MASK32, compute_dtype, hash32, mul32
+from rainaug.checks import check_image
 
 __all__ = [
     "PHOTOSHOP_PRESETS",
@@ -152,9 +152,9 @@ def sample_photoshop(
 def _gaussian_noise(seed: Tensor, height: int, width: int, dtype, device) -> Tensor:
     """Standard normal noise ``(K, 1, H, W)`` hashed from ``(seed, pixel)`` (Box-Muller)."""
     pixel = torch.arange(height * width, device=device)
-    key = _hash32(seed.to(device)[:, None] & _MASK32)
-    first = _hash32((key + _mul32(2 * pixel, _GOLDEN32)) & _MASK32)
-    second = _hash32((key + _mul32(2 * pixel + 1, _GOLDEN32)) & _MASK32)
+    key = hash32(seed.to(device)[:, None] & MASK32)
+    first = hash32((key + mul32(2 * pixel, GOLDEN32)) & MASK32)
+    second = hash32((key + mul32(2 * pixel + 1, GOLDEN32)) & MASK32)
     u1 = (first.to(dtype) + 1) / 2**32  # (0, 1]: log is finite
     u2 = second.to(dtype) / 2**32
     z = torch.sqrt(-2 * torch.log(u1)) * torch.cos(2 * math.pi * u2)
@@ -231,7 +231,7 @@ def photoshop_rain(
     check_image(img)
     if params.batch_size != img.shape[0]:
         raise ValueError(f"params: expected batch size {img.shape[0]}, got {params.batch_size}")
-    dtype = _compute_dtype(img.dtype)
+    dtype = compute_dtype(img.dtype)
     x = img.to(dtype)
     rain = photoshop_streaks(params, *img.shape[-2:], device=img.device, dtype=dtype)
     output = torch.addcmul(x, rain, 1 - x).to(img.dtype)

@@ -11,8 +11,8 @@ from kornia.augmentation import IntensityAugmentationBase2D
 from kornia.augmentation.random_generator import RandomGeneratorBase
 from torch import Tensor
 
-from rainaug._checks import check_augmentation_input, host_array
 from rainaug.camera import Camera
+from rainaug.checks import check_augmentation_input, host_array
 from rainaug.physics import (
     DEFAULT_RANGES,
     PhysicalRainParams,

@@ -53,10 +53,10 @@ from types import MappingProxyType
 import torch
 from torch import Tensor
 
-from rainaug._checks import check_image, check_unit_range, host_array, should_validate
-from rainaug._drops import _plan, draw_slices, streak_alpha
-from rainaug._streaks import _compute_dtype
+from rainaug._drops import draw_slices, plan_slices, streak_alpha
+from rainaug._streaks import compute_dtype
 from rainaug.camera import Camera
+from rainaug.checks import check_image, check_unit_range, host_array, should_validate
 from rainaug.rainfall import (
     MAX_DIAMETER,
     RAIN_CLASSES,
@@ -299,7 +299,9 @@ def sample_drops(
         (6, 1)
     """
     camera = camera.scaled_to(height, width)
-    plan = _plan(_maxima(params, bounds), camera, height, width, near, far, slices, min_diameter)
+    plan = plan_slices(
+        _maxima(params, bounds), camera, height, width, near, far, slices, min_diameter
+    )
     rate = params.rain_rate.to(device=device, dtype=dtype)[:, None]
     return draw_slices(params.seed, rate, plan, (height, width), min_diameter, dtype)
 
@@ -409,7 +411,7 @@ def physical_rain(
         raise ValueError(f"min_diameter: expected mm in (0, {MAX_DIAMETER}), got {min_diameter!r}")
     if should_validate(validate, img):
         check_unit_range(img)
-    dtype = _compute_dtype(img.dtype)
+    dtype = compute_dtype(img.dtype)
     x, z = img.to(dtype), depth.to(dtype).clamp(max=SKY_DEPTH)
     height, width = img.shape[-2:]
     camera = (camera or Camera()).scaled_to(height, width)

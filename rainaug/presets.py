@@ -28,7 +28,7 @@ REFERENCE_WIDTH = 1242
 
 
 # name: (lowest allowed, highest allowed, kind). Kinds: "float", "int", "odd" (odd int).
-_RANGE_SPECS: dict[str, tuple[float, float, str]] = {
+RANGE_SPECS: dict[str, tuple[float, float, str]] = {
     "density": (
         0.0,
         1.0,
@@ -262,19 +262,19 @@ def _as_range(name: str, value: object) -> Range:
         raise ValueError(f"{name}: expected finite bounds, got {value!r}")
     if low > high:
         raise ValueError(f"{name}: expected min <= max, got ({low}, {high})")
-    bound_low, bound_high, kind = _RANGE_SPECS[name]
+    bound_low, bound_high, kind = RANGE_SPECS[name]
     if low < bound_low or high > bound_high:
         raise ValueError(
             f"{name}: expected values in [{bound_low}, {bound_high}], got ({low}, {high})"
         )
     if kind in ("int", "odd") and (low != int(low) or high != int(high)):
         raise ValueError(f"{name}: expected integer bounds, got ({low}, {high})")
-    if kind == "odd" and _odd_count(int(low), int(high)) == 0:
+    if kind == "odd" and odd_count(int(low), int(high)) == 0:
         raise ValueError(f"{name}: expected a range holding an odd size, got ({low}, {high})")
     return (low, high)
 
 
-def _odd_count(low: int, high: int) -> int:
+def odd_count(low: int, high: int) -> int:
     first = low if low % 2 else low + 1
     return max(0, (high - first) // 2 + 1)
 
@@ -299,13 +299,13 @@ def check_ranges(
     if base not in PRESETS:
         raise ValueError(f"base: expected one of {sorted(PRESETS)}, got {base!r}")
     ranges = dict(ranges or {})
-    unknown = sorted(set(ranges) - set(_RANGE_SPECS))
+    unknown = sorted(set(ranges) - set(RANGE_SPECS))
     if unknown:
         raise TypeError(
-            f"ranges: unknown parameter names {unknown}; expected names in {list(_RANGE_SPECS)}"
+            f"ranges: unknown parameter names {unknown}; expected names in {list(RANGE_SPECS)}"
         )
     merged = dict(PRESETS[base]) | ranges
-    return {name: _as_range(name, merged[name]) for name in _RANGE_SPECS}
+    return {name: _as_range(name, merged[name]) for name in RANGE_SPECS}
 
 
 def preset_names() -> list[str]:

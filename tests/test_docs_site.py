@@ -41,4 +41,4 @@ def test_api_examples_are_highlighted_code_not_prose(site, package):
     highlighted = len(re.findall(r'<span class="gp">&gt;&gt;&gt; </span>', html))
     assert prompts > 10 and highlighted == prompts  # every >>> sits in a highlighted block
     assert "<blockquote>" not in html  # Google "Example:" sections once rendered as quotes
-    assert 'id="kpn.shipping.main"' not in html and ".main</code>" not in html
+    assert 'id="kpn.hub.ship.main"' not in html and ".main</code>" not in html

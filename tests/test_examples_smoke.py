@@ -7,7 +7,13 @@ from pathlib import Path
 
 import kpn
 from kpn.engine import model_state, save_checkpoint
-from kpn.shipping import export
+from kpn.hub.ship import ship_weights
+
+
+def ship(*args, **kwargs):
+    """`ship_weights` for restorers."""
+    return ship_weights(*args, create=kpn.create_model, **kwargs)
+
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -15,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_eval_restorer_reads_cards_and_times_adaptive_dlkpn(tmp_path):
     model = kpn.create_model("dlkpn_t", gate=True, gate_pool="max")
     checkpoint = save_checkpoint(tmp_path / "run", model_state(model) | {"step": 1, "config": {}})
-    export(checkpoint, "dlkpn_t", {}, tmp_path / "card")
+    ship(checkpoint, "dlkpn_t", {}, tmp_path / "card")
     out = tmp_path / "rows.json"
     card = str(tmp_path / "card" / "dlkpn_t.json")
     options = ["--adaptive", "--images", "1", "--size", "32x96", "--repeats", "1"]

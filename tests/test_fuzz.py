@@ -16,7 +16,7 @@ from hypothesis import strategies as st  # noqa: E402
 
 import kpn  # noqa: E402
 from depth import eigen_metrics  # noqa: E402
-from kpn.filtering import pixel_filter  # noqa: E402
+from kpn.functional import pixel_filter  # noqa: E402
 from kpn.metrics import psnr, ssim  # noqa: E402
 from rainaug import RCFLaneAug, preset_names, sample_preset  # noqa: E402
 from rainaug.functional import rcflane  # noqa: E402

@@ -12,11 +12,11 @@ import torch
 
 import depth
 import kpn
-import kpn.train as restorer_trainer
+import kpn.training.trainer as restorer_trainer
 from depth import train as depth_trainer
 from rainaug import RCFLaneAug, _filter2d, _streaks, sample_preset
 from rainaug import functional as RF
-from rainaug._checks import should_validate
+from rainaug.checks import should_validate
 from tests.host_syncs import HostSyncCounter
 
 

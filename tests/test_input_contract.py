@@ -47,17 +47,17 @@ def test_inner_models_are_not_checked_twice():
 
 
 def test_gpu_input_is_not_checked_unless_asked(monkeypatch):
-    from rainaug import _checks
+    from rainaug import checks
 
     calls = []
-    monkeypatch.setattr(_checks, "check_unit_range", lambda *a: calls.append(a))
+    monkeypatch.setattr(checks, "check_unit_range", lambda *a: calls.append(a))
     x = torch.rand(1, 3, 8, 8)
-    _checks.check_pixels(x, None, "x")
+    checks.check_pixels(x, None, "x")
     assert len(calls) == 1  # CPU input: checked for free
     meta = torch.empty(1, 3, 8, 8, device="meta")
-    _checks.check_pixels(meta, None, "x")  # an accelerator-like device: no sync by default
+    checks.check_pixels(meta, None, "x")  # an accelerator-like device: no sync by default
     assert len(calls) == 1
-    _checks.check_pixels(meta, True, "x")
+    checks.check_pixels(meta, True, "x")
     assert len(calls) == 2
 
 
@@ -88,7 +88,7 @@ def test_depth_metrics_want_one_channel_tensors():
 
 
 def test_channels_last_input_is_checked_in_place_like_nchw():
-    from rainaug._checks import check_unit_range
+    from rainaug.checks import check_unit_range
 
     x = torch.rand(2, 3, 8, 9).to(memory_format=torch.channels_last)
     check_unit_range(x)  # read in memory order, no NCHW copy

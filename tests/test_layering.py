@@ -46,3 +46,89 @@ def test_the_check_sees_a_violation(tmp_path):
     module = tmp_path / "m.py"
     module.write_text("def f():\n    from depth.data import LaneScenes\n")
     assert "depth" in imported_roots(module)
+
+
+# Inside kpn, each part may import only its own rank and those below (lowest first).
+KPN_RANKS = {
+    "engine": 0,  # the training machinery both trainers share
+    "functional": 1,
+    "metrics": 1,
+    "hub": 1,  # weight cards and the generic zoo
+    "models": 2,
+    "inference": 3,
+    "data": 3,
+    "evaluation": 4,
+    "training": 5,
+    "export": 5,
+    "cli": 6,
+}
+
+
+def imported_modules(path: Path) -> set[str]:
+    """Every absolute module ``path`` imports, ``from X import name`` as ``X.name`` too."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found |= {node.module} | {f"{node.module}.{alias.name}" for alias in node.names}
+    return found
+
+
+def kpn_part(module: str) -> str | None:
+    """``kpn.models.zoo`` -> ``"models"``; None for ``kpn`` itself."""
+    parts = module.split(".")
+    return parts[1] if parts[0] == "kpn" and len(parts) > 1 else None
+
+
+def test_every_kpn_part_has_a_rank():
+    parts = {p.stem if p.is_file() else p.name for p in (ROOT / "kpn").iterdir()}
+    parts -= {"__init__", "__pycache__", "weights"}
+    assert parts == set(KPN_RANKS)
+
+
+def test_kpn_parts_import_only_their_rank_and_below():
+    wrong = {}
+    for path in sorted((ROOT / "kpn").rglob("*.py")):
+        own = path.relative_to(ROOT / "kpn").parts[0].removesuffix(".py")
+        if own == "__init__":  # the package itself re-exports from every part
+            continue
+        for module in imported_modules(path):
+            if module.split(".")[0] != "kpn":
+                continue
+            part = kpn_part(module)  # None: the whole package, which only the top may import
+            if KPN_RANKS[part or "cli"] > KPN_RANKS[own]:
+                wrong.setdefault(str(path.relative_to(ROOT)), []).append(module)
+    assert not wrong, f"kpn imports against its ranks: {wrong}"
+
+
+def private_imports(path: Path, package: str) -> list[str]:
+    """Private names ``path`` imports from another file, and private modules of another package."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if not (isinstance(node, ast.ImportFrom) and node.level == 0 and node.module):
+            continue
+        root = node.module.split(".")[0]
+        if root not in ALLOWED:
+            continue
+        found += [f"{node.module}.{a.name}" for a in node.names if a.name.startswith("_")]
+        if root != package and any(part.startswith("_") for part in node.module.split(".")):
+            found.append(node.module)
+    return found
+
+
+@pytest.mark.parametrize("package", sorted(ALLOWED))
+def test_no_private_name_is_imported_across_files(package):
+    wrong = {}
+    for path in sorted((ROOT / package).rglob("*.py")):
+        if found := private_imports(path, package):
+            wrong[str(path.relative_to(ROOT))] = found
+    assert not wrong, f"private names imported across files: {wrong}"
+
+
+def test_the_rank_and_privacy_checks_see_violations(tmp_path):
+    module = tmp_path / "m.py"
+    module.write_text("from kpn.training.trainer import train\nfrom kpn.models.blocks import _x\n")
+    assert "kpn.training.trainer" in imported_modules(module)
+    assert KPN_RANKS[kpn_part("kpn.training.trainer")] > KPN_RANKS["models"]
+    assert private_imports(module, "depth") == ["kpn.models.blocks._x"]

@@ -2,6 +2,6 @@
 
 from depth.data.kitti import KITTIDepth
 from depth.data.scenes import LaneScenes
-from kpn.textures import DeadLeaves
+from kpn.data.textures import DeadLeaves
 
 __all__ = ["DeadLeaves", "KITTIDepth", "LaneScenes"]

@@ -19,7 +19,7 @@ import torch.nn.functional as F
 from torch import Tensor
 from torch.utils.data import Dataset
 
-from kpn.textures import brick_mortar, fractal_noise
+from kpn.data.textures import brick_mortar, fractal_noise
 from rainaug.seeds import derive_seed
 
 KITTI_SIZE = (375, 1242)

@@ -17,8 +17,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from depth.models.encoders import ResNetEncoder, norm_factory
-from depth.zoo import MODELS
-from kpn.blocks import InputChecked, check_model_input, pad_to_multiple
+from depth.zoo import register_model
+from kpn.models.blocks import InputChecked, check_model_input, pad_to_multiple
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -198,22 +198,40 @@ class LapDepth(InputChecked, nn.Module):
         return (torch.sigmoid(depth) * self.max_depth)[..., :height, :width]
 
 
-# name: (encoder, norm). lapdepth_rx101 is the paper's backbone.
-_VARIANTS = {
-    "lapdepth_r18": ("resnet18", "bn"),
-    "lapdepth_r34": ("resnet34", "bn"),
-    "lapdepth_r50": ("resnet50", "bn"),
-    "lapdepth_r50_gn": ("resnet50", "gn"),
-    "lapdepth_rx50": ("resnext50", "bn"),
-    "lapdepth_rx101": ("resnext101", "bn"),
-}
+# The registered variants: the encoder and its norm (lapdepth_rx101 is the paper's backbone).
 
 
-def _register(name: str, encoder: str, norm: str) -> None:
-    @MODELS.register(name)
-    def factory(max_depth: float = 80.0, encoder_pretrained: bool = False) -> LapDepth:
-        return LapDepth(encoder, norm=norm, max_depth=max_depth, pretrained=encoder_pretrained)
+@register_model
+def lapdepth_r18(max_depth: float = 80.0, encoder_pretrained: bool = False) -> LapDepth:
+    """LapDepth on a ResNet-18 (the shipped weights' architecture) encoder."""
+    return LapDepth("resnet18", norm="bn", max_depth=max_depth, pretrained=encoder_pretrained)
 
 
-for _name, (_encoder, _norm) in _VARIANTS.items():
-    _register(_name, _encoder, _norm)
+@register_model
+def lapdepth_r34(max_depth: float = 80.0, encoder_pretrained: bool = False) -> LapDepth:
+    """LapDepth on a ResNet-34 encoder."""
+    return LapDepth("resnet34", norm="bn", max_depth=max_depth, pretrained=encoder_pretrained)
+
+
+@register_model
+def lapdepth_r50(max_depth: float = 80.0, encoder_pretrained: bool = False) -> LapDepth:
+    """LapDepth on a ResNet-50 encoder."""
+    return LapDepth("resnet50", norm="bn", max_depth=max_depth, pretrained=encoder_pretrained)
+
+
+@register_model
+def lapdepth_r50_gn(max_depth: float = 80.0, encoder_pretrained: bool = False) -> LapDepth:
+    """LapDepth on a ResNet-50 with group norm (small per-GPU batches) encoder."""
+    return LapDepth("resnet50", norm="gn", max_depth=max_depth, pretrained=encoder_pretrained)
+
+
+@register_model
+def lapdepth_rx50(max_depth: float = 80.0, encoder_pretrained: bool = False) -> LapDepth:
+    """LapDepth on a ResNeXt-50 encoder."""
+    return LapDepth("resnext50", norm="bn", max_depth=max_depth, pretrained=encoder_pretrained)
+
+
+@register_model
+def lapdepth_rx101(max_depth: float = 80.0, encoder_pretrained: bool = False) -> LapDepth:
+    """LapDepth on a ResNeXt-101, the paper's backbone encoder."""
+    return LapDepth("resnext101", norm="bn", max_depth=max_depth, pretrained=encoder_pretrained)

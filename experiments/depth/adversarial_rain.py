@@ -7,7 +7,7 @@ half of each batch ascended K steps towards the worst rain for the model
 (a) the fixed held-out ``rainkitti`` draw, (b) the worst ``rainkitti`` a stronger attack (8
 steps) finds against each model on the test scenes, (c) rain outside the training preset:
 ``heavy``, ``mixed`` and ``photoshop_heavy``. Abs Rel with 95 % bootstrap intervals over scenes
-and seeds (`depth.stats`); the wall-clock of each run is logged.
+and seeds (`paper.stats`); the wall-clock of each run is logged.
 
     python experiments/depth/adversarial_rain.py [--steps 300] [--attack 2] [--seeds 0 1 2]
     python experiments/depth/adversarial_rain.py --restorer pretrained:dlkpn_t   # KPNDepth(D)
@@ -22,16 +22,16 @@ from pathlib import Path
 
 import torch
 from intervals import interval_table, print_table  # experiments/depth/intervals.py
+from paper.stats import compare
 
 from depth import KPNDepth, create_model
 from depth.data import LaneScenes
 from depth.losses import silog_loss
 from depth.metrics import METRIC_NAMES, per_image_metrics
-from depth.stats import compare
 from depth.train import DepthTrainConfig, train
 from kpn import load_restorer
 from kpn.engine import load_checkpoint
-from kpn.evaluation import held_out_rain
+from kpn.evaluation.protocol import held_out_rain
 from rainaug import sample_preset
 from rainaug.adversarial import adversarial_rcflane
 from rainaug.functional import rcflane

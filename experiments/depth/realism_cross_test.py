@@ -4,7 +4,7 @@ From the shipped clean LapDepth-R18 (lapdepth_r18.clean), each training rain, ea
 steps at 96x320, batch 4 (the shipped rain weights' size), then Abs Rel on 64 held-out scenes
 (another seed family than any training scene) under each test rain: RCFLane's ``rainkitti``
 (the held-out draw every table uses) and physical heavy rain (10-50 mm/h, its fixed held-out
-draw). Intervals: 95 % bootstrap over scenes and seeds (`depth.stats`), paired between rows.
+draw). Intervals: 95 % bootstrap over scenes and seeds (`paper.stats`), paired between rows.
 
     python experiments/depth/realism_cross_test.py [--steps 300] [--seeds 0 1 2] [--device cpu]
 
@@ -20,11 +20,11 @@ from pathlib import Path
 
 import torch
 from intervals import interval_table, print_table  # experiments/depth/intervals.py
+from paper.stats import compare
 
 from depth import create_model
 from depth.data import LaneScenes
 from depth.metrics import METRIC_NAMES, per_image_metrics
-from depth.stats import compare
 from depth.train import DepthTrainConfig, held_out_rainy, train
 from kpn.engine import load_checkpoint
 

@@ -18,8 +18,8 @@ import depth
 import kpn
 from depth.data import LaneScenes
 from kpn.engine import latest_checkpoint
-from kpn.evaluation import held_out_rain, held_out_scenes
-from kpn.shipping import export
+from kpn.evaluation.protocol import held_out_rain, held_out_scenes
+from kpn.hub.ship import ship_weights
 
 TAGS = {"clean": None, "rain": None, "depth_fog": None, "kpn": "kpn_t", "dlkpn": "dlkpn_t"}
 SAW = {
@@ -105,7 +105,7 @@ def main() -> None:
             raise SystemExit(f"ship: no checkpoint of stage {tag!r} under {args.root}")
         metrics = held_out_metrics(checkpoint, restorer)
         stem = f"{NAME}.{tag}"
-        path = export(
+        path = ship_weights(
             checkpoint, NAME, metrics, Path(args.folder), stem=stem, create=depth.create_model
         )
         print(f"{path}: clean Abs Rel {metrics['clean_input']['abs_rel']:.3f}, "

@@ -15,7 +15,12 @@ import torch
 import kpn
 from depth.data import LaneScenes
 from depth.data.scenes import sample_scene, stack_scenes
-from kpn.evaluation import HELD_OUT_SEED_OFFSET, held_out_rain, held_out_scenes, streak_mask
+from kpn.evaluation.protocol import (
+    HELD_OUT_SEED_OFFSET,
+    held_out_rain,
+    held_out_scenes,
+    streak_mask,
+)
 from kpn.metrics import psnr
 
 SIZE, SEED = (188, 621), 0

@@ -17,9 +17,9 @@ import torch
 
 import kpn
 from depth.data import LaneScenes
-from kpn.evaluation import held_out_rain, held_out_scenes, quality, streak_mask
+from kpn.evaluation.protocol import held_out_rain, held_out_scenes, quality, streak_mask
+from kpn.evaluation.timing import best_ms
 from kpn.metrics import psnr
-from kpn.timing import best_ms
 
 
 def layer2_worth(model) -> None:

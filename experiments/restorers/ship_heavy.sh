@@ -12,5 +12,5 @@ steps=${STEPS:-5000}
 for model in kpn_t dlkpn_t; do
     ckpt=$(printf 'runs/heavy_%s/checkpoints/ckpt_%08d.pt' "$model" "$steps")
     [[ -f $ckpt ]] || { echo "$0: $ckpt missing: train_heavy.sh has not finished" >&2; exit 2; }
-    python -m kpn.shipping "$ckpt" "$model" --tag heavy
+    kpn ship "$ckpt" "$model" --tag heavy
 done

@@ -23,7 +23,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 from bench_rainaug import as_batch, make_images
 
-from rainaug import RCFLaneAug, _pages
+from rainaug import RCFLaneAug, memory
 
 
 def ms(fn, repeats: int = 20) -> float:
@@ -76,7 +76,7 @@ def scatter_in_pipeline_and_replayed(aug: RCFLaneAug, batch: torch.Tensor) -> No
 
 
 def blend_output_pass() -> None:
-    img, out = torch.rand(8, 3, 374, 1238), _pages.empty((8, 3, 374, 1238), torch.float32)
+    img, out = torch.rand(8, 3, 374, 1238), memory.empty((8, 3, 374, 1238), torch.float32)
     keep, offset = torch.rand(8, 1, 374, 1238), torch.rand(8, 1, 374, 1238)
 
     def output_pass():

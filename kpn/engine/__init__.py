@@ -9,7 +9,7 @@ the dependency direction is ``rainaug <- kpn <- depth``: the depth trainer reuse
 restorer trainer owns it. Everything public is importable from ``kpn.engine`` directly.
 """
 
-from kpn._moved import moved_names
+from kpn.engine.arguments import add_training_arguments, config_from_args, parse_size, run_trainer
 from kpn.engine.checkpoint import (
     CheckpointError,
     capture_rng,
@@ -23,7 +23,6 @@ from kpn.engine.checkpoint import (
     save_checkpoint,
     training_state,
 )
-from kpn.engine.cli import add_training_arguments, config_from_args, parse_size, run_trainer
 from kpn.engine.distributed import Distributed, setup_distributed
 from kpn.engine.logs import JsonlLogger, progress_bar
 from kpn.engine.loop import LoopSettings, StopRequest, run_loop, weight_fingerprint
@@ -76,10 +75,3 @@ __all__ = [
     "weight_fingerprint",
     "wrap_for_training",
 ]
-
-
-# Deprecated aliases of names that moved, for one release.
-__getattr__ = moved_names(
-    __name__,
-    {"channels_last_on_cpu": "kpn.blocks.channels_last_on_cpu"},
-)

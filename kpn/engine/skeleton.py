@@ -3,7 +3,8 @@
 A task says what is trained (model, optimiser, loss, evaluation, what a checkpoint holds
 beyond the weights); ``fit`` owns everything else, the same for every trainer: torchrun/DDP
 set-up, seeding, precision, memory layout, compile, resume, logging, the progress bar, the loop
-and atomic checkpoints. ``kpn.train`` (restorers) and ``depth.train`` (depth) are two tasks.
+and atomic checkpoints. ``kpn.training.trainer`` (restorers) and ``depth.train`` (depth) are
+two tasks.
 """
 
 from __future__ import annotations

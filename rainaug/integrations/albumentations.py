@@ -27,8 +27,8 @@ import numpy as np
 import torch
 
 from rainaug.augmentation import RCFLaneAug
-from rainaug.params import REFERENCE_WIDTH
 from rainaug.physical_augmentation import PhysicalRainAug
+from rainaug.presets import REFERENCE_WIDTH
 
 __all__ = ["PhysicalRain", "RCFLane"]
 

@@ -5,8 +5,8 @@ import pytest
 import torch
 
 import kpn
-from kpn.baselines import PReNet
 from kpn.inference import restore
+from kpn.models import PReNet
 
 
 def local_model() -> PReNet:
@@ -105,7 +105,7 @@ def test_restore_names_an_empty_batch_and_a_bad_batch_size():
 def test_border_tiles_see_what_the_whole_image_shows():
     """Tiles are cut from the image padded as the whole-image call pads it: no seam at the edges."""
     from depth.data import LaneScenes
-    from kpn.evaluation import held_out_rain
+    from kpn.evaluation.protocol import held_out_rain
 
     rainy = held_out_rain(LaneScenes(1, (200, 600), seed=5).batch([0])[0])  # not multiples of 16
     model = kpn.create_model("kpn_t", pretrained=True)
@@ -118,7 +118,7 @@ def test_border_tiles_see_what_the_whole_image_shows():
 def test_dlkpn_tiles_share_the_whole_images_context_and_gate():
     """Layer 1's image-wide pool is computed once on the whole image and given to every tile."""
     from depth.data import LaneScenes
-    from kpn.evaluation import held_out_rain
+    from kpn.evaluation.protocol import held_out_rain
 
     rainy = held_out_rain(LaneScenes(1, (200, 600), seed=5).batch([0])[0])
     model = kpn.create_model("dlkpn_t", pretrained=True)
@@ -142,7 +142,7 @@ def test_restore_refuses_nan_and_0_255_input_on_the_cpu():
 
 def test_the_default_overlap_matches_the_whole_image_and_a_thin_one_warns():
     from depth.data import LaneScenes
-    from kpn.evaluation import held_out_rain
+    from kpn.evaluation.protocol import held_out_rain
 
     rainy = held_out_rain(LaneScenes(1).batch([0])[0])  # a rained 375x1242 scene
     for name, floor in (("kpn_t", 50.0), ("dlkpn_t", 45.0)):  # the goal, in dB

@@ -7,8 +7,8 @@ import pytest
 import torch
 from skimage.metrics import peak_signal_noise_ratio, structural_similarity
 
-from kpn.losses import dlkpn_loss, restoration_loss, weighted_l1
 from kpn.metrics import psnr, ssim
+from kpn.training.losses import dlkpn_loss, restoration_loss, weighted_l1
 
 
 def pair(seed=0, batch=3):

@@ -7,7 +7,7 @@ import torch
 
 from rainaug import PRESETS, RCFLaneParams
 from rainaug import functional as RF
-from rainaug.params import sample_params
+from rainaug.sampling import sample_params
 
 SPREAD = np.array([[0, 0.1, 0], [0.1, 8, 0.1], [0, 0.1, 0]])
 # OpenCV's warpAffine quantises bilinear weights to 1/32 pixel (INTER_BITS = 5); ours are exact,

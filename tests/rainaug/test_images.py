@@ -5,7 +5,7 @@ import pytest
 import torch
 
 import kpn.cli
-import kpn.pairs
+import kpn.data.pairs
 import rainaug.cli
 from rainaug.images import find_images, read_rgb, write_atomic
 
@@ -44,7 +44,7 @@ def test_sixteen_bit_images_are_refused_not_misread(tmp_path):
 
 
 def test_every_tool_reads_through_the_one_reader():
-    assert rainaug.cli.read_rgb is kpn.cli.read_rgb is kpn.pairs.read_rgb is read_rgb
+    assert rainaug.cli.read_rgb is kpn.cli.read_rgb is kpn.data.pairs.read_rgb is read_rgb
 
 
 def test_write_atomic_leaves_no_partial_file(tmp_path):

@@ -1,0 +1,49 @@
+"""CPU memory helpers: huge-page outputs and per-thread scratch."""
+
+import pickle
+import threading
+
+import torch
+
+from rainaug import memory
+
+
+def test_large_outputs_are_ordinary_tensors_on_aligned_pages():
+    x = torch.rand(3, 5, 7)
+    out = memory.empty(tuple(x.shape), x.dtype, at_least=0)
+    assert out.shape == x.shape and out.dtype == x.dtype and out.is_contiguous()
+    if memory._HUGE_PAGES:
+        assert out.data_ptr() % memory._HUGE_PAGE == 0  # whole 2 MiB blocks: huge pages
+    out.copy_(x)
+    assert torch.equal(out, x)
+    assert torch.equal(pickle.loads(pickle.dumps(out)), x)
+    shared = out.clone()
+    out.share_memory_()  # as a DataLoader worker sends it
+    assert out.is_shared() and torch.equal(out, shared)
+
+
+def test_small_or_unusual_tensors_take_torch_empty():
+    assert memory.empty((2, 3), torch.float32).shape == (2, 3)  # under the threshold
+    for x in (torch.rand(2, 3, 4, 5).to(memory_format=torch.channels_last), torch.rand(3, 4).t()):
+        out = memory.empty_like(x)
+        assert out.shape == x.shape and out.stride() == x.stride()
+
+
+def test_scratch_is_reused_per_slot_and_per_thread():
+    a = memory.scratch("test a", (4, 5), torch.float32)
+    assert memory.scratch("test a", (2, 3), torch.float32).data_ptr() == a.data_ptr()
+    assert memory.scratch("test a", (5, 5), torch.int64).data_ptr() != a.data_ptr()  # grown
+    b = memory.scratch("test b", (4, 5), torch.float32)
+    assert b.data_ptr() != memory.scratch("test a", (4, 5), torch.float32).data_ptr()
+    other = []
+    thread = threading.Thread(
+        target=lambda: other.append(memory.scratch("test b", (4, 5), torch.float32).data_ptr())
+    )
+    thread.start(), thread.join()
+    assert other[0] != b.data_ptr()
+
+
+def test_huge_scratch_is_not_kept(monkeypatch):
+    monkeypatch.setattr(memory, "_SCRATCH_KEPT_UP_TO", 1024)
+    first = memory.scratch("test big", (512,), torch.float32)
+    assert memory.scratch("test big", (512,), torch.float32).data_ptr() != first.data_ptr()
