@@ -200,25 +200,39 @@ def layering_figure(path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    layers = [
-        ("examples/, experiments/, benchmarks/", "command lines, schedules, probes, speed"),
-        ("depth", "LapDepth, KPNDepth, Eigen metrics, LaneScenes, KITTI, depth trainer"),
-        ("kpn", "pixel_filter, KPN, DLKPN, baselines, zoo, engine (shared trainer), textures"),
-        ("rainaug", "RCFLane ops, RCFLaneAug, presets, seeds"),
-        ("torch, kornia, numpy", "the only runtime dependencies"),
+    layers = [  # top to bottom: (name, what it holds, a kpn part?)
+        ("examples/, experiments/, benchmarks/", "command lines, the paper pipeline, probes", 0),
+        ("depth", "LapDepth, KPNDepth, Eigen metrics, LaneScenes, KITTI, depth trainer", 0),
+        ("kpn.cli", "kpn derain | evaluate | export | ship", 1),
+        ("kpn.training, kpn.export", "restorer trainer, recipes, losses; ONNX", 1),
+        ("kpn.evaluation", "held-out protocol, paired benchmarks, timing, tables", 1),
+        (
+            "kpn.data, kpn.inference",
+            "clean sources, pairs, training rain, textures; tiled restore",
+            1,
+        ),
+        ("kpn.models", "KPN, DLKPN, RainGate, PReNet, DRSformer, the restorers' zoo", 1),
+        ("kpn.functional, kpn.metrics, kpn.hub", "pixel_filter; PSNR, SSIM; cards and the Zoo", 1),
+        ("kpn.engine", "the training machinery both trainers share", 1),
+        ("rainaug", "RCFLane and physical rain; checks, image I/O, seeds", 0),
+        ("torch, kornia, numpy", "the only runtime dependencies", 0),
     ]
-    figure, axis = plt.subplots(figsize=(8, 4.6))
-    for i, (name, what) in enumerate(layers):
+    figure, axis = plt.subplots(figsize=(8, 0.62 * len(layers) + 0.5))
+    for i, (name, what, in_kpn) in enumerate(layers):
         y = len(layers) - 1 - i
-        axis.add_patch(plt.Rectangle((0, y), 10, 0.7, facecolor="#e8eef7", edgecolor="#33507a"))
-        axis.text(0.3, y + 0.42, name, fontsize=11, weight="bold", va="center")
+        face = "#f3ecdf" if in_kpn else "#e8eef7"
+        axis.add_patch(plt.Rectangle((0, y), 10, 0.7, facecolor=face, edgecolor="#33507a"))
+        axis.text(0.3, y + 0.42, name, fontsize=10.5, weight="bold", va="center")
         axis.text(0.3, y + 0.17, what, fontsize=8.5, va="center", color="#333333")
         if y > 0:
             axis.annotate("", (5, y - 0.3), (5, y), arrowprops={"arrowstyle": "->"})
     axis.set_xlim(-0.2, 10.2)
     axis.set_ylim(-0.2, len(layers))
     axis.axis("off")
-    axis.set_title("each layer imports only the layers below it", fontsize=10)
+    axis.set_title(
+        "each layer imports only the layers below it (kpn's parts in sand: tests/test_layering.py)",
+        fontsize=10,
+    )
     figure.tight_layout()
     figure.savefig(path, dpi=90)
     plt.close(figure)

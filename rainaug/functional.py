@@ -1,8 +1,9 @@
 """RCFLane as batched, differentiable torch ops.
 
 Images are float tensors in [0, 1] of shape ``(B, C, H, W)`` with C = 1 or 3. Every per-sample
-parameter is a Python number or a ``(B,)`` tensor. Nothing loops over the batch in Python: one call
-rains a whole batch whose samples have different streak lengths, angles and widths.
+parameter is a Python number or a ``(B,)`` tensor. One call rains a whole batch whose samples have
+different streak lengths, angles and widths, in batched ops (on the CPU the final blend goes one
+sample at a time, so that each sample's maps are still in cache when its output is written).
 
 The pipeline (the paper's Eqs. 1-3, with alpha = 1 - R):
 

@@ -2,10 +2,11 @@
 
 A fresh 44 MB tensor (a batch of eight 1238x374 RGB float images) costs more to touch than to
 compute: glibc maps every allocation over 32 MB anew on each call, and the kernel then faults it
-in 4 KiB at a time (15-22 of the 21-28 ms a first copy into it takes here). Asking for 2 MiB
-pages (``madvise(MADV_HUGEPAGE)``, honoured where transparent huge pages are ``always`` or
-``madvise``) cuts that to 5 ms (`empty`). Intermediates that never leave a call go one better
-and reuse a buffer of their thread (`scratch`). Elsewhere it is ``torch.empty``.
+in 4 KiB at a time, most of a first copy's time. Asking for 2 MiB pages
+(``madvise(MADV_HUGEPAGE)``, honoured where transparent huge pages are ``always`` or
+``madvise``) cuts that several-fold (`empty`; the figures are on the Performance page).
+Intermediates that never leave a call go one better and reuse a buffer of their thread
+(`scratch`). Elsewhere it is ``torch.empty``.
 """
 
 from __future__ import annotations

@@ -8,12 +8,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from paper.reproduce import ReproduceConfig, ShippedDepth, ShippedRestorer
-
 import kpn.hub.cards as kpn_pretrained
 from depth.zoo import weight_card
 from kpn.engine import JsonlLogger
 from kpn.evaluation.tables import TABLE_HEADER, format_table
+from paper.reproduce import ReproduceConfig, ShippedDepth, ShippedRestorer
 
 DEPTH_METRICS = ("abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3")
 PAPER_TABLE1 = [  # the paper's Table 1/3, on its own RainKITTI (not reproducible here)
@@ -46,9 +45,10 @@ def plot_curves(runs: dict[str, Any], path: Path) -> bool:
             [r["step"] for r in records],
             [r["eval_psnr_of"] for r in records],
             "o-",
-            label=runs[name].model,
+            label=_restorer_stage(runs[name]),
         )
-    left.set(xlabel="step", ylabel="held-out PSNR (dB)", title="restorers")
+    left.set(xlabel="step of the run", ylabel="PSNR on the run's own check (dB)")
+    left.set_title("restorers: the last training run's own held-out check", fontsize=10)
     for name in (n for n in runs if n.startswith(("lapdepth_", "kpndepth_"))):
         records, start = _depth_history(runs[name])
         steps = [start + r["step"] for r in records]
@@ -61,6 +61,16 @@ def plot_curves(runs: dict[str, Any], path: Path) -> bool:
     figure.savefig(path, dpi=100)
     plt.close(figure)
     return True
+
+
+def _restorer_stage(run) -> str:
+    """What the curve of ``run`` shows: shipped weights keep only their last run's checks."""
+    if not isinstance(run, ShippedRestorer):
+        return run.model
+    record = kpn_pretrained.card(run.model)
+    config, before = record.get("config", {}), max(int(record.get("steps_before", 0)), 0)
+    what = "rain gate only" if config.get("gate_only") else f"{config.get('rain')} rain"
+    return f"{run.model}: {what}, after {before} steps"
 
 
 def _restorer_history(run) -> list[dict[str, Any]]:
@@ -231,8 +241,13 @@ def report(
         "",
     ]
     lines += ["Rainy | KPN | DLKPN | clean:", "", "![restoration](restoration.png)", ""]
-    columns = " | ".join(r["method"] for r in results["table2"])
-    lines += [f"Rainy image | {columns} | ground truth:", "", "![depth maps](depth_maps.png)", ""]
+    lines += [
+        "Depth, one row per method of Table 2 (rainy input on top, ground truth at the bottom),",
+        "four held-out scenes, one log colour scale in metres:",
+        "",
+        "![depth maps](depth_maps.png)",
+        "",
+    ]
     if plot_curves(runs, Path(config.out) / "training_curves.png"):
         lines += ["Training curves:", "", "![curves](training_curves.png)", ""]
     path = Path(config.out) / "README.md"

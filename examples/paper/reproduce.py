@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from paper.table2 import depth_table
 from torch import Tensor, nn
 
 import depth.train as depth_train
@@ -28,7 +27,6 @@ import kpn.hub.cards as kpn_pretrained
 import kpn.training.trainer as kpn_train
 from depth.data import KITTIDepth, LaneScenes
 from depth.framework import KPNDepth
-from depth.viz import depth_figure
 from depth.zoo import create_model as depth_create
 from depth.zoo import weight_card
 from kpn.engine import latest_checkpoint
@@ -40,6 +38,8 @@ from kpn.evaluation.protocol import (
     quality,
 )
 from kpn.evaluation.timing import ms_per_image
+from paper.figures import depth_grid
+from paper.table2 import depth_table
 
 QUICK_SIZE = (96, 320)  # the quick job's scenes (and the shipped LapDepths' training size)
 CALIBRATION_SEED_OFFSET = 2000  # scenes that set DLKPN's adaptive threshold (not the test scenes)
@@ -342,11 +342,9 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
     write_grid(
         out / "restoration.png", [data["rainy"][:4], *(r[:4] for r in restored), data["clean"][:4]]
     )
-    depth_figure(
-        out / "depth_maps.png",
-        [data["rainy"][:4], *predictions, data["depth"][:4]],
-        ["rainy", *(row["method"] for row in table2), "ground truth"],
-    )
+    labels = ["rainy input", *(row["method"] for row in table2), "ground truth"]
+    panels = [data["rainy"][:4], *predictions, data["depth"][:4]]
+    depth_grid(out / "depth_maps.png", list(zip(labels, panels, strict=True)))
     results = {"table1": table1, "table2": table2, "questions": questions}
     results["scenes"] = int(data["depth"].shape[0])
     results["adaptive_threshold"] = dlkpn.threshold

@@ -9,7 +9,7 @@ import torch
 
 # The bootstrap lives with the paper pipeline, under examples/ (examples/paper/stats.py).
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "examples"))
-from paper.stats import bootstrap_means, interval, resample_indices  # noqa: E402
+from paper.stats import bootstrap_means, interval, resample_indices
 
 
 def interval_table(values: dict[str, dict[str, torch.Tensor]], scenes: int, seeds: int):

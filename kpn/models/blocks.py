@@ -24,11 +24,11 @@ MAX_LOG_GAIN = 3.0
 def channels_last_on_cpu(x: Tensor) -> Tensor:
     """``x`` in the channels-last memory layout when it is on the CPU; as it is elsewhere.
 
-    oneDNN's CPU convolutions at the restorers' narrow widths run 2-5x faster channels-last (a
-    16-channel 3x3 conv at 384x1248: 59 ms NCHW, 12 ms NHWC, on the 2-core EPYC), and each conv
-    after this one follows its input's layout: the models call it on their first conv's input.
-    KPN and DLKPN inference got 1.15-1.33x faster, PReNet's 1.5x; training steps neither gain
-    nor lose (docs: speed). On a GPU the layout is the user's choice (``--channels-last``).
+    oneDNN's CPU convolutions at the restorers' narrow widths run several times faster
+    channels-last, and each conv after this one follows its input's layout: the models call it
+    on their first conv's input. Restorer inference gains, training steps neither gain nor lose
+    (the timings are on the Performance page). On a GPU the layout is the user's choice
+    (``--channels-last``).
 
     Shape:
         - Input: any ``(B, C, H, W)``; Output: the same shape and values.

@@ -42,9 +42,11 @@ def test_the_clean_weights_estimate_depth():
 
 
 def test_bad_sources_are_named(tmp_path):
-    with pytest.raises(ValueError, match="no shipped 'lapdepth_r18.snow' weights"):
+    with pytest.raises(ValueError, match=r"no shipped 'lapdepth_r18\.snow' weights"):
         depth.create_model("lapdepth_r18", pretrained="snow")
-    with pytest.raises(ValueError, match="no shipped 'lapdepth_r34.clean' weights.*shipped: none"):
+    with pytest.raises(
+        ValueError, match=r"no shipped 'lapdepth_r34\.clean' weights.*shipped: none"
+    ):
         depth.create_model("lapdepth_r34", pretrained=True)
     with pytest.raises(ValueError, match="pretrained, checkpoint"):
         depth.create_model("lapdepth_r18", pretrained=True, checkpoint="x.pt")
