@@ -45,7 +45,12 @@ from rainaug import (
     sample_physical,
     sample_preset,
 )
-from rainaug.adversarial import adversarial_rcflane, mix_params
+from rainaug.adversarial import (
+    PHYSICAL_FIELDS,
+    adversarial_physical,
+    adversarial_rcflane,
+    mix_params,
+)
 from rainaug.functional import rcflane
 from rainaug.physics import check_range
 
@@ -76,8 +81,9 @@ class DepthTrainConfig(TrainConfig):
     split: str | None = None
     eval_split: str | None = None
     rain: str = "rainkitti"  # an RCFLane preset, or "physical:R" (mm/h, LOW-HIGH, or a class)
-    # Adversarial rain (rainaug.adversarial): this many ascent steps on the RCFLane parameters
-    # against the model's own SILog, for a share adversarial_mix of each batch (0: random rain)
+    # Adversarial rain (rainaug.adversarial): this many ascent steps on the rain's parameters
+    # (RCFLane's, or physical rain's) against the model's own SILog, for a share adversarial_mix
+    # of each batch (0: random rain)
     adversarial_rain: int = 0
     adversarial_mix: float = 0.5
     size: tuple[int, int] = (352, 704)  # scene render size / KITTI training crop
@@ -112,8 +118,10 @@ class DepthTrainConfig(TrainConfig):
         steps, flag = self.adversarial_rain, "adversarial_rain (--adversarial-rain)"
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
             raise ValueError(f"{flag}: expected ascent steps >= 0, got {steps!r}")
-        if steps and self.rain not in PRESETS:
-            raise ValueError(f"{flag}: needs an RCFLane preset of {sorted(PRESETS)} as --rain")
+        if steps and self.rain not in PRESETS and physical_rate(self.rain) is None:
+            raise ValueError(
+                f"{flag}: needs an RCFLane preset of {sorted(PRESETS)} or physical:R as --rain"
+            )
         if not 0 <= self.adversarial_mix <= 1:
             raise ValueError(
                 f"adversarial_mix (--adversarial-mix): expected a share in [0, 1], "
@@ -320,19 +328,38 @@ class DepthTask(Task):
         statistics, not the attack's) and float32; the step then trains as usual.
         """
         config, model = self.config, self.model
-        fog = depth if config.depth_fog else None
-        params = sample_preset(config.rain, clean.shape[0], *clean.shape[-2:])
         model.eval()
         try:
-            worst = adversarial_rcflane(
-                clean, params, lambda rainy: silog_loss(model(rainy), depth),
-                preset=config.rain, steps=config.adversarial_rain, depth=fog,
-            )  # fmt: skip
+            random, worst, render = self._attack(
+                clean, depth, lambda x: silog_loss(model(x), depth)
+            )
         finally:
             model.train()
         chosen = torch.rand(clean.shape[0]) < config.adversarial_mix  # drawn on the host
         with torch.no_grad():
-            return rcflane(clean, mix_params(params, worst, chosen), depth=fog, validate=False)
+            return render(mix_params(random, worst, chosen))
+
+    def _attack(self, clean: Tensor, depth: Tensor, loss):
+        """A random draw, its worst case for ``loss`` and ``render(params)``: RCFLane or physical.
+
+        Physical rain ascends rain rate, exposure, wind, drop gain and airlight within the
+        training augmentation's ranges (`rainaug.adversarial.adversarial_physical`).
+        """
+        config, steps, batch = self.config, self.config.adversarial_rain, clean.shape[0]
+        rate = physical_rate(config.rain)
+        if rate is None:
+            fog = depth if config.depth_fog else None
+            params = sample_preset(config.rain, batch, *clean.shape[-2:])
+            worst = adversarial_rcflane(
+                clean, params, loss, preset=config.rain, steps=steps, depth=fog
+            )
+            return params, worst, lambda p: rcflane(clean, p, depth=fog, validate=False)
+        scene = dense(depth)
+        ranges = PhysicalRainAug(rain_rate=rate).ranges
+        params = sample_physical(batch, rate)
+        bounds = {name: ranges[name] for name in PHYSICAL_FIELDS}
+        worst = adversarial_physical(clean, scene, params, loss, bounds=bounds, steps=steps)
+        return params, worst, lambda p: physical_rain(clean, scene, p, validate=False)
 
     def evaluate(self, step: int, model: KPNDepth) -> dict[str, float]:
         """Eigen metrics and SILog on the held-out set; the figure of its first scenes."""

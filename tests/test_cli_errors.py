@@ -79,6 +79,7 @@ TRAINER_MISTAKES = [
     ("train_depth", ["--out", "{tmp}/garbage.pt"], "--out"),
     ("train_depth", ["--restorer", "{tmp}/garbage.pt"], "checkpoint"),
     ("train_depth", ["--eval-size", "0"], "--eval-size"),
+    ("train_depth", ["--adversarial-rain", "1", "--rain", "mixed"], "--adversarial-rain"),
 ]
 
 

@@ -115,8 +115,8 @@ class Zoo(Registry):
             f"{name}.{t}" for t in self.tags(name)
         ]
         raise ValueError(
-            f"pretrained: no shipped {stem!r} weights for the {self.family} model {name!r}; "
-            f"shipped: {shipped or 'none'} (list_models(pretrained=True) lists them all)"
+            f"pretrained: no shipped {stem!r} weights; shipped for {name!r}: {shipped or 'none'} "
+            f"({self.family}.list_models(pretrained=True) lists every shipped set)"
         )
 
     def _load_checkpoint(self, model: nn.Module, name: str, path: str | Path, kwargs) -> None:

@@ -167,7 +167,7 @@ def test_init_starts_from_a_depth_checkpoint(tmp_path):
         trainer.build_model(tiny(tmp_path / "c", init=init, model="lapdepth_r34"), "cpu")
 
 
-def test_adversarial_and_physical_rain_runs_train_and_keep_batch_norm_in_train_mode(tmp_path):
+def test_adversarial_rcflane_and_physical_runs_train_and_keep_batch_norm_in_train_mode(tmp_path):
     from depth.train import DepthTask
 
     seen = []
@@ -181,9 +181,9 @@ def test_adversarial_and_physical_rain_runs_train_and_keep_batch_norm_in_train_m
     DepthTask.adversarial_rainy = spy
     try:
         train(tiny(tmp_path / "adv", steps=2, eval_every=2, ckpt_every=2, adversarial_rain=1))
+        metrics = train(tiny(tmp_path / "phys", steps=2, eval_every=2, ckpt_every=2,
+                             rain="physical:25", adversarial_rain=1))  # fmt: skip
     finally:
         DepthTask.adversarial_rainy = original
-    assert seen == [True, True]
-    metrics = train(tiny(tmp_path / "phys", steps=2, eval_every=2, ckpt_every=2,
-                         rain="physical:25"))  # fmt: skip
+    assert seen == [True, True, True, True]
     assert metrics["n_images"] == 2

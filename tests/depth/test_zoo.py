@@ -45,7 +45,8 @@ def test_bad_sources_are_named(tmp_path):
     with pytest.raises(ValueError, match=r"no shipped 'lapdepth_r18\.snow' weights"):
         depth.create_model("lapdepth_r18", pretrained="snow")
     with pytest.raises(
-        ValueError, match=r"no shipped 'lapdepth_r34\.clean' weights.*shipped: none"
+        ValueError,
+        match=r"no shipped 'lapdepth_r34\.clean' weights; shipped for '[a-z0-9_]+': none",
     ):
         depth.create_model("lapdepth_r34", pretrained=True)
     with pytest.raises(ValueError, match="pretrained, checkpoint"):

@@ -82,7 +82,9 @@ def test_a_changed_file_fails_its_hash(tmp_path):
 
 
 def test_variant_without_weights_raises_clearly(tmp_path):
-    with pytest.raises(ValueError, match=r"no shipped 'kpn_efderain' weights.*shipped: none"):
+    with pytest.raises(
+        ValueError, match=r"no shipped 'kpn_efderain' weights; shipped for '[a-z0-9_]+': none"
+    ):
         kpn.create_model("kpn_efderain", pretrained=True)
     _, path = write_checkpoint(tmp_path / "run")
     with pytest.raises(ValueError, match="kpn_t"):
