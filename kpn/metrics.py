@@ -23,7 +23,13 @@ CHANNELS = ("rgb", "y")
 _BT601_Y = (65.481, 128.553, 24.966)
 
 
-def _check(pred: Tensor, target: Tensor, channel: str = "rgb", max_val: float = 1.0) -> None:
+def _check(
+    pred: Tensor,
+    target: Tensor,
+    channel: str = "rgb",
+    max_val: float = 1.0,
+    validate: bool | None = None,
+) -> None:
     for name, image in (("pred", pred), ("target", target)):
         if not isinstance(image, Tensor):
             raise TypeError(f"{name}: expected a torch.Tensor, got {type(image).__name__}")
@@ -41,7 +47,7 @@ def _check(pred: Tensor, target: Tensor, channel: str = "rgb", max_val: float = 
     if channel == "y" and pred.shape[1] != 3:
         raise ValueError(f"channel: 'y' needs RGB images, got {pred.shape[1]} channels")
     for name, image in (("pred", pred), ("target", target)):
-        if should_validate(None, image):  # free on the CPU: finite, on the max_val scale
+        if should_validate(validate, image):  # free on the CPU: finite, on the max_val scale
             check_unit_range(image / max_val if max_val != 1 else image, name)
 
 
@@ -70,6 +76,7 @@ def psnr(
     reduction: str = "mean",
     mask: Tensor | None = None,
     channel: str = "rgb",
+    validate: bool | None = None,
 ) -> Tensor:
     """Peak signal-to-noise ratio in dB, per image: ``10 log10(max^2 / mse)``.
 
@@ -81,6 +88,8 @@ def psnr(
         mask: boolean pixels to score (e.g. where the rain streaks are), broadcastable to
             ``pred``; the mse is their mean. Every image needs at least one.
         channel: ``"rgb"``, or ``"y"``: the benchmarks' convention on `luma`.
+        validate: check that both are finite and on the ``max_val`` scale: None on CPU input
+            (free there), True everywhere (a host sync on a GPU), False never.
 
     Shape:
         - pred, target: ``(B, C, H, W)``; mask: e.g. ``(B, 1, H, W)``.
@@ -90,7 +99,7 @@ def psnr(
         >>> round(float(psnr((x + 0.1).clamp(0, 1), x)), 0) >= 20
         True
     """
-    _check(pred, target, channel, max_val)
+    _check(pred, target, channel, max_val, validate)
     if channel == "y":
         pred, target = luma(pred), luma(target)
     dtype = torch.promote_types(pred.dtype, torch.float32)
@@ -115,12 +124,14 @@ def ssim(
     max_val: float = 1.0,
     reduction: str = "mean",
     channel: str = "rgb",
+    validate: bool | None = None,
 ) -> Tensor:
     """SSIM (11x11 Gaussian window, sigma 1.5) per image, via ``kornia.metrics.ssim``.
 
     The map is averaged where the window lies inside the image (``valid``, as Wang et al.'s
     ``ssim.m`` and scikit-image), over the channels. ``channel="y"`` scores `luma`; it does not
     emulate ``ssim.m``'s automatic downsampling of images whose short side is 384 px or more.
+    ``validate`` as in `psnr`: losses pass False, a prediction in training may overshoot.
 
     Shape:
         - pred, target: ``(B, C, H, W)``.
@@ -130,7 +141,7 @@ def ssim(
         >>> float(ssim(x, x))
         1.0
     """
-    _check(pred, target, channel, max_val)
+    _check(pred, target, channel, max_val, validate)
     if min(pred.shape[-2:]) < SSIM_WINDOW:
         raise ValueError(
             f"pred: SSIM needs images of at least {SSIM_WINDOW}x{SSIM_WINDOW} (its window), "

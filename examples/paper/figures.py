@@ -33,12 +33,10 @@ def depth_grid(
 
     height, width = rows[0][1].shape[-2:]
     columns = min(columns, *(batch.shape[0] for _, batch in rows))
-    panel_w = 2.6
+    panel_w = 3.0  # inches; each row's label sits above it, across the row, so panels fill the page
+    row_h = panel_w * height / width + 0.32
     figure, axes = plt.subplots(
-        len(rows),
-        columns,
-        figsize=(panel_w * columns + 3.2, panel_w * height / width * len(rows) + 0.9),
-        squeeze=False,
+        len(rows), columns, figsize=(panel_w * columns + 1.3, row_h * len(rows)), squeeze=False
     )
     cmap = plt.get_cmap("magma_r").with_extremes(bad="black")
     norm = LogNorm(MIN_VISIBLE_DEPTH, max_depth)
@@ -54,12 +52,12 @@ def depth_grid(
                 shown = axis.imshow(masked.numpy(), cmap=cmap, norm=norm)
             axis.set_xticks([])
             axis.set_yticks([])
-        row_axes[0].set_ylabel(label, rotation=0, ha="right", va="center", fontsize=8.5)
-    figure.subplots_adjust(left=0.27, right=0.9, top=0.97, bottom=0.03, wspace=0.03, hspace=0.08)
+        row_axes[0].set_title(label, loc="left", fontsize=13, pad=3)
+    figure.subplots_adjust(left=0.01, right=0.9, top=0.985, bottom=0.005, wspace=0.02, hspace=0.3)
     if shown is not None:
-        bar = figure.colorbar(shown, ax=axes, fraction=0.02, pad=0.01, ticks=DEPTH_TICKS_M)
-        bar.ax.set_yticklabels([f"{t} m" for t in DEPTH_TICKS_M])
-        bar.set_label("depth (log scale)")
-    figure.savefig(path, dpi=90)
+        bar = figure.colorbar(shown, ax=axes, fraction=0.025, pad=0.01, ticks=DEPTH_TICKS_M)
+        bar.ax.set_yticklabels([f"{t} m" for t in DEPTH_TICKS_M], fontsize=12)
+        bar.set_label("depth (log scale)", fontsize=12)
+    figure.savefig(path, dpi=80)
     plt.close(figure)
     return Path(path)

@@ -342,7 +342,8 @@ def evaluate_all(config: ReproduceConfig, runs: dict[str, Any]) -> dict[str, Any
     write_grid(
         out / "restoration.png", [data["rainy"][:4], *(r[:4] for r in restored), data["clean"][:4]]
     )
-    labels = ["rainy input", *(row["method"] for row in table2), "ground truth"]
+    methods = [f"{row['method']}: Abs Rel {row['abs_rel']:.3f}" for row in table2]
+    labels = ["rainy input", *methods, "ground truth"]
     panels = [data["rainy"][:4], *predictions, data["depth"][:4]]
     depth_grid(out / "depth_maps.png", list(zip(labels, panels, strict=True)))
     results = {"table1": table1, "table2": table2, "questions": questions}

@@ -16,7 +16,10 @@ def restoration_loss(pred: Tensor, target: Tensor, weight: Tensor | None = None)
     Shape:
         - pred, target: ``(B, C, H, W)``; weight: broadcastable to them, e.g. ``(B, 1, H, W)``.
     """
-    return weighted_l1(pred, target, weight) + SSIM_WEIGHT * (1 - ssim(pred, target))
+    # A prediction in training may overshoot [0, 1] (outputs are clamped in eval mode only): the
+    # loss pulls it back, so it is not refused as an input would be.
+    similarity = ssim(pred, target, validate=False)
+    return weighted_l1(pred, target, weight) + SSIM_WEIGHT * (1 - similarity)
 
 
 def weighted_l1(pred: Tensor, target: Tensor, weight: Tensor | None = None) -> Tensor:

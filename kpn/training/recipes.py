@@ -47,7 +47,7 @@ def _efderain(stages, clean, _target, weight) -> Tensor:
 def _negative_ssim(stages, clean, _target, weight) -> Tensor:
     if weight is not None:
         raise ValueError("streak_weight: PReNet's loss (-SSIM) has no per-pixel weight")
-    return -ssim(stages["of"], clean)  # PReNet: negative SSIM of the final stage
+    return -ssim(stages["of"], clean, validate=False)  # PReNet: -SSIM of the final stage
 
 
 def _l1(stages, clean, _target, weight) -> Tensor:
