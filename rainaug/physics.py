@@ -298,10 +298,8 @@ def sample_drops(
         >>> len(slices), slices[0]["x"].shape[0]
         (6, 1)
     """
-    camera = camera.scaled_to(height, width)
-    plan = plan_slices(
-        _maxima(params, bounds), camera, height, width, near, far, slices, min_diameter
-    )
+    maxima, camera = _maxima(params, bounds), camera.scaled_to(height, width)
+    plan = plan_slices(maxima, camera, height, width, near, far, slices, min_diameter)
     rate = params.rain_rate.to(device=device, dtype=dtype)[:, None]
     return draw_slices(params.seed, rate, plan, (height, width), min_diameter, dtype)
 
