@@ -186,10 +186,30 @@ def test_a_weight_tag_goes_in_pretrained_or_in_the_name():
     import kpn
 
     assert type(kpn.create_model("dlkpn_t.heavy")).__name__ == "DLKPN"  # the architecture only
-    for name, pretrained in (("dlkpn_t", "heavy"), ("dlkpn_t.heavy", True)):
-        with pytest.raises(ValueError, match=r"pretrained: no shipped 'dlkpn_t\.heavy'"):
+    for name, pretrained in (("dlkpn_t", "storm"), ("dlkpn_t.storm", True)):
+        with pytest.raises(ValueError, match=r"pretrained: no shipped 'dlkpn_t\.storm'"):
             kpn.create_model(name, pretrained=pretrained)
     with pytest.raises(ValueError, match="the name says"):
         kpn.create_model("dlkpn_t.heavy", pretrained="light")
     default = kpn.create_model("dlkpn_t", pretrained=True)  # unchanged by the tags
     assert default.state_dict().keys() == kpn.create_model("dlkpn_t").state_dict().keys()
+
+
+def test_a_shipped_tag_loads_by_name_or_by_pretrained_and_is_listed(tmp_path):
+    from kpn.hub import Zoo
+    from kpn.models.kpn import kpn_t
+
+    zoo = Zoo("kpn", tmp_path / "weights")
+    zoo.register_model(kpn_t)
+    model, path = write_checkpoint(tmp_path / "run")
+    ship(path, "kpn_t", {}, tmp_path / "weights", stem="kpn_t.storm")
+    by_name = zoo.create_model("kpn_t.storm", pretrained=True)
+    by_tag = zoo.create_model("kpn_t", pretrained="storm")
+    for loaded in (by_name, by_tag):
+        for key, value in model.state_dict().items():
+            torch.testing.assert_close(loaded.state_dict()[key], value.half().to(value.dtype))
+    assert zoo.list_models(pretrained=True) == ["kpn_t.storm"] and zoo.tags("kpn_t") == ["storm"]
+    with pytest.raises(
+        ValueError, match=r"no shipped 'kpn_t' weights; shipped for 'kpn_t': \['kpn_t\.storm'\]"
+    ):
+        zoo.create_model("kpn_t", pretrained=True)  # no default weights in this folder
