@@ -11,6 +11,7 @@ from pathlib import Path
 import torch
 from kornia.io import write_image
 
+import kpn
 from depth.data import LaneScenes
 from depth.viz import colorize, depth_figure
 from kpn.engine import parse_size
@@ -50,6 +51,9 @@ def main() -> None:
     preset_grid(out / "presets.png", images[1:2], args.seed)
     parameter_strip(out / "rcflane_parameters.png", images[1:2], args.seed)
     before_after(out / "restorer_before_after.png", args.seed)
+    if "dlkpn_t.heavy" in kpn.list_models(pretrained=True):
+        heavy_before_after(out / "heavy_before_after.png", args.seed)
+        print(f"wrote {out / 'heavy_before_after.png'} (heavy rain | dlkpn_t | .heavy | clean)")
     print(f"wrote {out / 'restorer_before_after.png'} (rained | dlkpn_t | clean, full resolution)")
     print(f"wrote {out / 'rcflane_parameters.png'} (one parameter a row, three values)")
     layering_figure(out / "layers.png")
@@ -104,7 +108,6 @@ def before_after(path: Path, seed: int) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    import kpn
     from kpn.evaluation.protocol import held_out_rain
 
     clean, _ = LaneScenes(1, size=(375, 1242), seed=seed + 1000).batch([0])
@@ -122,6 +125,37 @@ def before_after(path: Path, seed: int) -> None:
     for axis, (image, title) in zip(axes, panels, strict=True):
         axis.imshow(image[0][crop].clamp(0, 1).permute(1, 2, 0).numpy())
         axis.set_title(title, fontsize=10)
+        axis.axis("off")
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
+def heavy_before_after(path: Path, seed: int) -> None:
+    """A real photo under heavy Photoshop rain at full resolution: dlkpn_t and dlkpn_t.heavy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from skimage import data as photos
+
+    from kpn.metrics import psnr
+
+    clean = torch.from_numpy(photos.coffee()).permute(2, 0, 1)[None].float() / 255  # 400x600
+    params = sample_photoshop(
+        "photoshop_heavy", 1, *clean.shape[-2:], generator=torch.Generator().manual_seed(seed)
+    )
+    rainy = photoshop_rain(clean, params)
+    panels = [(rainy, "photoshop_heavy rain")]
+    with torch.no_grad():
+        for name in ("dlkpn_t", "dlkpn_t.heavy"):
+            panels.append((kpn.create_model(name, pretrained=True)(rainy), name))
+    panels.append((clean, "clean"))
+    figure, axes = plt.subplots(2, 2, figsize=(12.4, 8.9))
+    for axis, (image, title) in zip(axes.flat, panels, strict=True):
+        score = "" if image is clean else f" ({float(psnr(image, clean, channel='y')):.1f} dB luma)"
+        axis.imshow(image[0].clamp(0, 1).permute(1, 2, 0).numpy())
+        axis.set_title(title + score, fontsize=11)
         axis.axis("off")
     figure.tight_layout()
     figure.savefig(path, dpi=100)
