@@ -9,7 +9,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 steps=${STEPS:-5000}
-for model in kpn_t dlkpn_t; do
+for model in ${MODELS:-kpn_t dlkpn_t}; do  # MODELS=kpn_t: one of them
     ckpt=$(printf 'runs/heavy_%s/checkpoints/ckpt_%08d.pt' "$model" "$steps")
     [[ -f $ckpt ]] || { echo "$0: $ckpt missing: train_heavy.sh has not finished" >&2; exit 2; }
     kpn ship "$ckpt" "$model" --tag heavy
