@@ -20,7 +20,7 @@ def ship(*args, **kwargs):
     return ship_weights(*args, create=kpn.create_model, **kwargs)
 
 
-SHIPPED = ("dlkpn_t", "kpn_t")
+SHIPPED = tuple(kpn.list_models(pretrained=True))  # every shipped weight set, tags too
 
 
 def write_checkpoint(folder, name="kpn_t", **kwargs):
