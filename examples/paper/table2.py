@@ -10,11 +10,11 @@ from __future__ import annotations
 from typing import Any
 
 import torch
-from paper.stats import bootstrap_means, compare, interval, resample_indices
 from torch import Tensor, nn
 
 from depth.framework import KPNDepth
 from depth.metrics import METRIC_NAMES, per_image_metrics
+from paper.stats import bootstrap_means, compare, interval, resample_indices
 
 INTERVAL_METRICS = ("abs_rel", "rmse", "a1")
 # (row key, label, what stands in front, test input). A key names one run or its seeds
