@@ -18,8 +18,10 @@ class KPNDepth(InputChecked, nn.Module):
     """Restore the rainy image, then estimate depth: ``depth_model(restorer(x))``.
 
     ``restorer=None`` is the plain depth baseline; a KPN gives KPNDepth(S) and a DLKPN
-    KPNDepth(D). A frozen restorer (the default, as in the paper) stays in eval mode and
-    out of autograd while the depth model trains. KPNDepth checks its input (`validate`) and
+    KPNDepth(D). A frozen restorer (the default, as in the paper) stays in eval mode and its
+    parameters get no gradient while the depth model trains; gradients still pass through it to
+    the input (what an attack on the rain, `rainaug.adversarial`, ascends). It costs nothing
+    when the input needs none: autograd records nothing then. KPNDepth checks its input (`validate`) and
     turns its parts' own checks off: the restorer would check the same pixels again, and the
     depth model sees the restorer's output, which may leave [0, 1] while it trains.
 
@@ -27,7 +29,7 @@ class KPNDepth(InputChecked, nn.Module):
         depth_model: image ``(B, 3, H, W)`` -> depth ``(B, 1, H, W)``.
         restorer: image -> image of the same shape, a restorer spec (``"pretrained:dlkpn_t"``,
             a weight card or a kpn checkpoint: :func:`kpn.load_restorer`), or None.
-        freeze_restorer: keep the restorer fixed (eval mode, no gradients).
+        freeze_restorer: keep the restorer fixed (eval mode, no gradients to its parameters).
 
     Shape:
         - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 1, H, W)``.
@@ -69,8 +71,7 @@ class KPNDepth(InputChecked, nn.Module):
         """The restorer's output (the input itself without a restorer)."""
         if self.restorer is None:
             return x
-        with torch.set_grad_enabled(torch.is_grad_enabled() and not self.freeze_restorer):
-            restored = self.restorer(x)
+        restored = self.restorer(x)  # frozen: parameters without requires_grad, input with
         if restored.shape != x.shape:
             raise ValueError(
                 f"restorer: expected an output of shape {tuple(x.shape)}, "

@@ -51,6 +51,19 @@ def test_frozen_restorer_stays_in_eval_without_gradients(registered):
     torch.testing.assert_close(model.eval()(x), model.depth_model(restorer(x)))
 
 
+def test_gradient_reaches_the_input_through_a_frozen_restorer(registered):
+    # an attack on the rain ascends the depth loss through the fixed restorer
+    restorer = kpn.create_model("test_brighten")
+    depth_model = create_model("lapdepth_r18", pretrained=True)  # fresh: zero input gradient
+    model = KPNDepth(depth_model, restorer).eval()
+    x = torch.rand(1, 3, 32, 48, requires_grad=True)
+    (grad,) = torch.autograd.grad(model(x).mean(), x)
+    (expected,) = torch.autograd.grad(depth_model(restorer(x)).mean(), x)
+    assert grad.abs().sum() > 0
+    torch.testing.assert_close(grad, expected)
+    assert all(p.grad is None for p in restorer.parameters())
+
+
 def test_unfrozen_restorer_trains():
     restorer = Brighten()
     model = KPNDepth(create_model("lapdepth_r18"), restorer, freeze_restorer=False).train()
