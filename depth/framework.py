@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
 from torch import Tensor, nn
 
 import kpn
@@ -21,9 +20,9 @@ class KPNDepth(InputChecked, nn.Module):
     KPNDepth(D). A frozen restorer (the default, as in the paper) stays in eval mode and its
     parameters get no gradient while the depth model trains; gradients still pass through it to
     the input (what an attack on the rain, `rainaug.adversarial`, ascends). It costs nothing
-    when the input needs none: autograd records nothing then. KPNDepth checks its input (`validate`) and
-    turns its parts' own checks off: the restorer would check the same pixels again, and the
-    depth model sees the restorer's output, which may leave [0, 1] while it trains.
+    when the input needs none: autograd records nothing then. KPNDepth checks its input
+    (`validate`) and turns its parts' own checks off: the restorer would check the same pixels
+    again, and the depth model sees the restorer's output, which may leave [0, 1] while it trains.
 
     Args:
         depth_model: image ``(B, 3, H, W)`` -> depth ``(B, 1, H, W)``.

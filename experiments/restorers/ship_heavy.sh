@@ -2,6 +2,8 @@
 # Ship the heavy-rain tags once train_heavy.sh has reached its last step (5000): the last
 # checkpoints of runs/heavy_kpn_t and runs/heavy_dlkpn_t become kpn/weights/kpn_t.heavy.* and
 # dlkpn_t.heavy.* (fp16 weights, card with config, history and SHA-256); the default tags stay.
+# dlkpn_t.heavy's adaptive threshold is calibrated as the default's was: halfway between its
+# gate's mean probability on clean and on rained calibration scenes (paper.reproduce).
 # Then measure them (docs/restorers.md, heavy tags):
 #   python examples/eval_real_photos.py pretrained:dlkpn_t.heavy --folder data/opencv_photos/held_out
 # A start point committed by a session that could not finish: experiments/restorers/heavy_start/
@@ -12,5 +14,18 @@ steps=${STEPS:-5000}
 for model in ${MODELS:-kpn_t dlkpn_t}; do  # MODELS=kpn_t: one of them
     ckpt=$(printf 'runs/heavy_%s/checkpoints/ckpt_%08d.pt' "$model" "$steps")
     [[ -f $ckpt ]] || { echo "$0: $ckpt missing: train_heavy.sh has not finished" >&2; exit 2; }
-    kpn ship "$ckpt" "$model" --tag heavy
+    calibration=()
+    if [[ $model == dlkpn_t ]]; then
+        threshold=$(PYTHONPATH=examples ${PYTHON:-python} - "$ckpt" <<'EOF'
+import sys
+
+from kpn import load_restorer
+from paper.reproduce import calibrate_adaptive
+
+print(calibrate_adaptive(load_restorer(sys.argv[1]), (188, 621), 0, "cpu"))
+EOF
+        )
+        calibration=(--threshold "$threshold")
+    fi
+    kpn ship "$ckpt" "$model" --tag heavy "${calibration[@]}"
 done

@@ -36,6 +36,7 @@ def parse_rain(spec: str) -> list[tuple[str, int]]:
 
 
 def batch_shares(batch: int, parts: list[tuple[str, int]]) -> list[int]:
+    """How many of ``batch`` images each weighted part rains (``batch`` a multiple of them)."""
     total = sum(share for _, share in parts)
     if batch % total:
         raise ValueError(f"batch: expected a multiple of the {total} rain shares, got {batch}")

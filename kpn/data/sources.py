@@ -16,10 +16,10 @@ from kornia.io import ImageLoadType, load_image
 from torch import Tensor
 from torch.utils.data import Dataset
 
-from kpn.engine import Distributed, StepLoader, StepScenes
-from kpn.engine.sources import SCENE_POOL
 from kpn.data.pairs import PairedImages
 from kpn.data.textures import DeadLeaves
+from kpn.engine import Distributed, StepLoader, StepScenes
+from kpn.engine.sources import SCENE_POOL
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
