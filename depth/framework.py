@@ -34,6 +34,8 @@ class KPNDepth(InputChecked, nn.Module):
         - Input: ``(B, 3, H, W)`` in [0, 1]; Output: ``(B, 1, H, W)``.
 
     Examples:
+        >>> import torch
+        >>> from torch import nn
         >>> from depth import create_model
         >>> model = KPNDepth(create_model("lapdepth_r18"), restorer=nn.Identity())
         >>> model(torch.rand(1, 3, 32, 48)).shape
@@ -70,7 +72,7 @@ class KPNDepth(InputChecked, nn.Module):
         """The restorer's output (the input itself without a restorer)."""
         if self.restorer is None:
             return x
-        restored = self.restorer(x)  # frozen: parameters without requires_grad, input with
+        restored = self.restorer(x)  # frozen: no gradient to its weights, still one to x
         if restored.shape != x.shape:
             raise ValueError(
                 f"restorer: expected an output of shape {tuple(x.shape)}, "
