@@ -14,7 +14,7 @@ steps=${STEPS:-5000}
 for model in ${MODELS:-kpn_t dlkpn_t}; do  # MODELS=kpn_t: one of them
     ckpt=$(printf 'runs/heavy_%s/checkpoints/ckpt_%08d.pt' "$model" "$steps")
     [[ -f $ckpt ]] || { echo "$0: $ckpt missing: train_heavy.sh has not finished" >&2; exit 2; }
-    calibration=()
+    extra=()
     if [[ $model == dlkpn_t ]]; then
         threshold=$(PYTHONPATH=examples ${PYTHON:-python} - "$ckpt" <<'EOF'
 import sys
@@ -25,7 +25,9 @@ from paper.reproduce import calibrate_adaptive
 print(calibrate_adaptive(load_restorer(sys.argv[1]), (188, 621), 0, "cpu"))
 EOF
         )
-        calibration=(--threshold "$threshold")
+        extra=(--threshold "$threshold")
     fi
-    kpn ship "$ckpt" "$model" --tag heavy "${calibration[@]}"
+    metrics=experiments/restorers/heavy_metrics_$model.json  # eval_heavy.sh's means, if written
+    [[ -f $metrics ]] && extra+=(--metrics "$metrics")
+    kpn ship "$ckpt" "$model" --tag heavy "${extra[@]}"
 done

@@ -57,10 +57,10 @@ def test_gradient_reaches_the_input_through_a_frozen_restorer(registered):
     depth_model = create_model("lapdepth_r18", pretrained=True)  # fresh: zero input gradient
     model = KPNDepth(depth_model, restorer).eval()
     x = torch.rand(1, 3, 32, 48, requires_grad=True)
-    (grad,) = torch.autograd.grad(model(x).mean(), x)
+    model(x).mean().backward()  # fills .grad of whatever needs one: the weights must get none
     (expected,) = torch.autograd.grad(depth_model(restorer(x)).mean(), x)
-    assert grad.abs().sum() > 0
-    torch.testing.assert_close(grad, expected)
+    assert x.grad.abs().sum() > 0
+    torch.testing.assert_close(x.grad, expected)
     assert all(p.grad is None for p in restorer.parameters())
 
 
