@@ -51,9 +51,9 @@ def main() -> None:
     preset_grid(out / "presets.png", images[1:2], args.seed)
     parameter_strip(out / "rcflane_parameters.png", images[1:2], args.seed)
     before_after(out / "restorer_before_after.png", args.seed)
-    if "dlkpn_t.heavy" in kpn.list_models(pretrained=True):
+    if {"dlkpn_t.heavy", "kpn_t.heavy"} <= set(kpn.list_models(pretrained=True)):
         heavy_before_after(out / "heavy_before_after.png", args.seed)
-        print(f"wrote {out / 'heavy_before_after.png'} (heavy rain | dlkpn_t | .heavy | clean)")
+        print(f"wrote {out / 'heavy_before_after.png'} (heavy rain, clean | defaults | .heavy)")
     print(f"wrote {out / 'restorer_before_after.png'} (rained | dlkpn_t | clean, full resolution)")
     print(f"wrote {out / 'rcflane_parameters.png'} (one parameter a row, three values)")
     layering_figure(out / "layers.png")
@@ -132,7 +132,9 @@ def before_after(path: Path, seed: int) -> None:
 
 
 def heavy_before_after(path: Path, seed: int) -> None:
-    """A real photo under heavy Photoshop rain at full resolution: dlkpn_t and dlkpn_t.heavy."""
+    """A real photo under heavy Photoshop rain at full resolution, restored by the default weights
+    and the ``heavy`` tags: rainy | dlkpn_t | dlkpn_t.heavy over clean | kpn_t | kpn_t.heavy.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -146,12 +148,13 @@ def heavy_before_after(path: Path, seed: int) -> None:
         "photoshop_heavy", 1, *clean.shape[-2:], generator=torch.Generator().manual_seed(seed)
     )
     rainy = photoshop_rain(clean, params)
-    panels = [(rainy, "photoshop_heavy rain")]
+    panels = []
     with torch.no_grad():
-        for name in ("dlkpn_t", "dlkpn_t.heavy"):
-            panels.append((kpn.create_model(name, pretrained=True)(rainy), name))
-    panels.append((clean, "clean"))
-    figure, axes = plt.subplots(2, 2, figsize=(12.4, 8.9))
+        for first, model in ((rainy, "dlkpn_t"), (clean, "kpn_t")):
+            panels.append((first, "photoshop_heavy rain" if first is rainy else "clean"))
+            for name in (model, f"{model}.heavy"):
+                panels.append((kpn.create_model(name, pretrained=True)(rainy), name))
+    figure, axes = plt.subplots(2, 3, figsize=(18.6, 8.9))  # 600 px a panel: the photo's size
     for axis, (image, title) in zip(axes.flat, panels, strict=True):
         score = "" if image is clean else f" ({float(psnr(image, clean, channel='y')):.1f} dB luma)"
         axis.imshow(image[0].clamp(0, 1).permute(1, 2, 0).numpy())

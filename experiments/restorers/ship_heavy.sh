@@ -5,9 +5,7 @@
 # dlkpn_t.heavy's adaptive threshold is calibrated as the default's was: halfway between its
 # gate's mean probability on clean and on rained calibration scenes (paper.reproduce).
 # Then measure them (docs/restorers.md, heavy tags):
-#   python examples/eval_real_photos.py pretrained:dlkpn_t.heavy --folder data/opencv_photos/held_out
-# A start point committed by a session that could not finish: experiments/restorers/heavy_start/
-# (copy its checkpoints into runs/heavy_*/checkpoints/ and rerun train_heavy.sh to go on).
+#   bash experiments/restorers/eval_heavy.sh   (writes results/restorers/heavy_tags.md)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 steps=${STEPS:-5000}
