@@ -4,6 +4,7 @@
         [--rain rainkitti] [--figure docs/real_photos.png] [--clean-figure F.png] [--device cpu]
     python examples/eval_real_photos.py pretrained:kpn_t pretrained:dlkpn_t --generator kornia
     python examples/eval_real_photos.py pretrained:dlkpn_t --rain photoshop_heavy --metric y
+    python examples/eval_real_photos.py pretrained:dlkpn_t --rain photoshop_heavy --metric y --ssim
 
 The photographs are scikit-image's bundled samples (astronaut, coffee, chelsea, rocket, the left
 view of stereo_motorcycle: real camera images, none used in training; ``pip install
@@ -11,7 +12,7 @@ scikit-image``) or the PNG/JPEG files under ``--folder``. Each is rained with a 
 scaled to its width (``--rain photoshop_heavy``/``photoshop_light``: the benchmarks'
 Photoshop recipe, `rainaug.photoshop`). Reported per restorer: PSNR of the rainy input, of the
 restored image and their gain, and the PSNR of the restored *clean* photo against itself (a
-restorer must leave clean input alone).
+restorer must leave clean input alone); ``--ssim`` scores SSIM instead.
 
 ``--generator`` renders the rain with someone else's model instead of RCFLane, to see whether
 a restorer learned rain or only RCFLane's rain: ``kornia`` (``kornia.augmentation.RandomRain``:
@@ -29,7 +30,7 @@ import torch
 from kpn import load_restorer
 from kpn.data.rain import rain_names
 from kpn.engine.viz import write_grid
-from kpn.metrics import psnr
+from kpn.metrics import psnr, ssim
 from rainaug import sample_preset
 from rainaug.functional import rcflane
 from rainaug.images import find_images, read_rgb
@@ -96,6 +97,7 @@ def main() -> None:
     parser.add_argument(
         "--metric", default="rgb", choices=("rgb", "y"), help="y: the benchmarks' luma PSNR"
     )
+    parser.add_argument("--ssim", action="store_true", help="score SSIM instead of PSNR")
     parser.add_argument("--generator", default="rcflane", choices=GENERATORS)
     parser.add_argument("--figure", help="write rainy | restored... | clean rows here")
     parser.add_argument("--clean-figure", help="write clean | restored clean... rows here")
@@ -106,8 +108,9 @@ def main() -> None:
     args = parser.parse_args()
     photos = folder_photos(args.folder) if args.folder else skimage_photos()
     models = {name: load_restorer(name, args.device) for name in args.restorers}
+    score_of, unit, digits = (ssim, "SSIM", 4) if args.ssim else (psnr, "PSNR", 2)
     columns = " | ".join(f"{m} rainy → / gain / clean →" for m in models)
-    print(f"| photo | rainy PSNR | {columns} |")
+    print(f"| photo | rainy {unit} | {columns} |")
     print("|---|---:|" + "---:|" * len(models))
     totals: dict[str, list[torch.Tensor]] = {m: [] for m in models}
     gates: dict[str, list[torch.Tensor]] = {m: [] for m in models if _gate(models[m])}
@@ -115,22 +118,24 @@ def main() -> None:
     for index, (name, clean) in enumerate(photos.items()):
         clean = clean.to(args.device)
         rainy = render_rain(clean, args.generator, args.rain, RAIN_SEED + index + 1000 * args.draw)
-        base = psnr(rainy, clean, channel=args.metric)
+        base = score_of(rainy, clean, channel=args.metric)
         cells, row, clean_row = [], [rainy], [clean]
         for model_name, model in models.items():
             restored, kept = model(rainy), model(clean)
-            score = psnr(restored, clean, channel=args.metric)
-            scores = torch.stack([score, score - base, psnr(kept, clean, channel=args.metric)])
+            score = score_of(restored, clean, channel=args.metric)
+            kept_score = score_of(kept, clean, channel=args.metric)
+            scores = torch.stack([score, score - base, kept_score])
             totals[model_name].append(scores)
             if model_name in gates:
                 gates[model_name].append(torch.sigmoid(_gate(model)(torch.cat([rainy, clean]))))
-            cells.append(" / ".join(f"{float(v):.2f}" for v in scores))
+            cells.append(" / ".join(f"{float(v):.{digits}f}" for v in scores))
             row.append(restored)
             clean_row.append(kept)
         rows.append([*row, clean])
         clean_rows.append(clean_row)
-        print(f"| {name} | {float(base):.2f} | " + " | ".join(cells) + " |")
-    means = [" / ".join(f"{float(v):.2f}" for v in torch.stack(t).mean(0)) for t in totals.values()]
+        print(f"| {name} | {float(base):.{digits}f} | " + " | ".join(cells) + " |")
+    means = [torch.stack(scores).mean(0) for scores in totals.values()]
+    means = [" / ".join(f"{float(v):.{digits}f}" for v in mean) for mean in means]
     print("| **mean** | – | " + " | ".join(means) + " |")
     for model_name, probabilities in gates.items():  # what a gated DLKPN's gate made of them
         rainy_p, clean_p = torch.stack(probabilities).unbind(1)

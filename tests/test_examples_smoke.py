@@ -33,3 +33,25 @@ def test_eval_restorer_reads_cards_and_times_adaptive_dlkpn(tmp_path):
         "rainy input", "kpn_t", "dlkpn_t (full)", "dlkpn_t (adaptive)"
     ]  # fmt: skip
     assert all(row["ms"] > 0 for row in rows[1:])
+
+
+def test_eval_real_photos_scores_ssim_per_photo_and_its_mean(tmp_path):
+    from kornia.io import write_image
+
+    from depth.data import LaneScenes
+
+    for index, image in enumerate(LaneScenes(2, (48, 64), seed=3).batch(range(2))[0]):
+        write_image(str(tmp_path / f"photo{index}.png"), (image * 255).round().byte())
+    script = str(ROOT / "examples" / "eval_real_photos.py")
+    options = ["--folder", str(tmp_path), "--rain", "photoshop_heavy", "--metric", "y", "--ssim"]
+    command = [sys.executable, script, "pretrained:kpn_t", *options]
+    out = subprocess.run(command, check=True, capture_output=True, cwd=ROOT, text=True).stdout
+    header, _, *table = [line.strip("| ").split(" | ") for line in out.splitlines()[:5]]
+    assert header[1] == "rainy SSIM"
+    assert [row[0] for row in table] == ["photo0", "photo1", "**mean**"]
+    scores = [[float(v) for v in row[2].split(" / ")] for row in table]
+    for (restored, gain, _), rainy in zip(scores[:2], (table[0][1], table[1][1]), strict=True):
+        assert abs(restored - float(rainy) - gain) <= 2e-4  # gain = restored - rainy, 4 digits
+    assert all(0 < value <= 1 for row in scores for value in (row[0], row[2]))
+    mean = [sum(column) / 2 for column in zip(*scores[:2], strict=True)]
+    assert all(abs(m - v) <= 1e-4 for m, v in zip(mean, scores[2], strict=True))

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The heavy tags against the default weights (docs/restorers.md, weight tags): Photoshop heavy
-# and light rain over the held-out OpenCV photos (luma PSNR), the clean photos left alone, and
-# our held-out scenes with rainkitti. Writes results/restorers/heavy_tags.md.
+# and light rain over the held-out OpenCV photos (luma PSNR and SSIM), the clean photos left
+# alone, and our held-out scenes with rainkitti. Writes results/restorers/heavy_tags.md.
 # Usage: experiments/restorers/eval_heavy.sh [SPEC ...]   (default: the shipped default and
 # heavy tags of dlkpn_t and kpn_t that exist)
 set -euo pipefail
@@ -21,11 +21,15 @@ out=results/restorers/heavy_tags.md
     echo
     echo "\`experiments/restorers/eval_heavy.sh ${specs[*]}\`"
     for rain in photoshop_heavy photoshop_light; do
-        echo
-        echo "## $rain over the held-out OpenCV photos, luma PSNR (rainy -> / gain / clean ->)"
-        echo
-        $python examples/eval_real_photos.py "${specs[@]}" --folder "$photos" --rain "$rain" \
-            --metric y | grep '^|'
+        for score in PSNR SSIM; do
+            echo
+            echo "## $rain over the held-out OpenCV photos, luma $score (rainy -> / gain / clean ->)"
+            echo
+            flag=()
+            [[ $score == SSIM ]] && flag=(--ssim)
+            $python examples/eval_real_photos.py "${specs[@]}" --folder "$photos" --rain "$rain" \
+                --metric y "${flag[@]}" | grep '^|'
+        done
     done
     echo
     echo "## rainkitti over our held-out scenes (8 at 188x621)"
