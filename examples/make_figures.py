@@ -150,8 +150,9 @@ def heavy_before_after(path: Path, seed: int) -> None:
     rainy = photoshop_rain(clean, params)
     panels = []
     with torch.no_grad():
-        for first, model in ((rainy, "dlkpn_t"), (clean, "kpn_t")):
-            panels.append((first, "photoshop_heavy rain" if first is rainy else "clean"))
+        for first, title, model in ((rainy, "photoshop_heavy rain", "dlkpn_t"),
+                                    (clean, "clean", "kpn_t")):  # fmt: skip
+            panels.append((first, title))
             for name in (model, f"{model}.heavy"):
                 panels.append((kpn.create_model(name, pretrained=True)(rainy), name))
     figure, axes = plt.subplots(2, 3, figsize=(18.6, 8.9))  # 600 px a panel: the photo's size

@@ -55,3 +55,21 @@ def test_eval_real_photos_scores_ssim_per_photo_and_its_mean(tmp_path):
     assert all(0 < value <= 1 for row in scores for value in (row[0], row[2]))
     mean = [sum(column) / 2 for column in zip(*scores[:2], strict=True)]
     assert all(abs(m - v) <= 1e-4 for m, v in zip(mean, scores[2], strict=True))
+    assert abs(float(table[0][1]) - skimage_luma_ssim_of_the_rain(tmp_path / "photo0.png")) <= 1e-4
+
+
+def skimage_luma_ssim_of_the_rain(path):
+    """The first photo's rainy SSIM as the benchmarks' scripts score it: saved in 8 bits, then
+    scikit-image on MATLAB's Y."""
+    from eval_real_photos import RAIN_SEED, render_rain  # examples/ is on pytest's path
+    from skimage.color import rgb2ycbcr
+    from skimage.metrics import structural_similarity
+
+    from rainaug.images import read_rgb
+
+    clean = read_rgb(path)[0][None]
+    rainy = render_rain(clean, "rcflane", "photoshop_heavy", RAIN_SEED)
+    as_saved = [(x[0].permute(1, 2, 0) * 255).round().byte().numpy() for x in (rainy, clean)]
+    y_rainy, y_clean = (rgb2ycbcr(x)[..., 0] for x in as_saved)
+    return structural_similarity(y_clean, y_rainy, data_range=255, gaussian_weights=True,
+                                 sigma=1.5, use_sample_covariance=False)  # fmt: skip
