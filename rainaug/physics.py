@@ -70,6 +70,7 @@ from rainaug.physical.render import (
     sample_drops,
 )
 from rainaug.physical.sampling import sample_physical
+from rainaug.physical.wet import fresnel, road_mask, wet_road
 
 __all__ = [
     "DEFAULT_RANGES",
@@ -86,11 +87,14 @@ __all__ = [
     "drop_concentration",
     "fall_speed",
     "field_range",
+    "fresnel",
     "marshall_palmer",
     "physical_rain",
     "rain_extinction",
     "rain_rate_of",
+    "road_mask",
     "sample_drops",
     "sample_physical",
     "slope",
+    "wet_road",
 ]

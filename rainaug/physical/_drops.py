@@ -25,7 +25,7 @@ from rainaug.physical.rainfall import (
 )
 
 _MIN_PATH_DEPTH = 0.05  # metres: a drop's path is kept in front of the camera
-_MAX_POINTS = 48  # samples along the longest streaks (about one a pixel, at most this many)
+_MAX_POINTS = 512  # samples along a streak at most: one per pixel (or per sigma, if wider)
 
 
 @dataclass(frozen=True)
@@ -78,14 +78,27 @@ def plan_slices(maxima, camera: Camera, height: int, width: int, near, far, slic
         # bilinear where even the largest drop's footprint is below half a pixel: a choice of
         # the camera and the image size alone, never of the batch
         gaussian = _sigma_bound(camera, middle, MAX_DIAMETER) >= 0.5
-        blur = max(_sigma_bound(camera, middle, typical), 0.3)
+        # the window holds the drops up to ~98 % of the count (d + 4 / Lambda) at the slice's
+        # near edge; the rare larger drops keep their energy in a footprint clamped to it
+        large = min(min_diameter + 4 / slope(maxima["rain_rate"]), MAX_DIAMETER)
+        blur = max(_sigma_bound(camera, lo, large), _sigma_bound(camera, middle, typical), 0.3)
         margin = longest / 2 + (math.ceil(3 * blur) + 1 if gaussian else 1)
         area = (width + 2 * margin) * (height + 2 * margin) / camera.focal**2  # per m^2 at 1 m
         expected = concentration * (hi**3 - lo**3) / 3 * area
         drops = math.ceil(expected + 6 * math.sqrt(expected) + 8)  # Poisson's tail, 6 sigma
-        points = min(_MAX_POINTS, max(2, math.ceil(longest) + 1))
+        points = min(_MAX_POINTS, max(2, math.ceil(longest / _spacing(gaussian, blur)) + 1))
         plan.append(_Slice(lo, hi, drops, points, blur, gaussian))
     return plan
+
+
+def _spacing(gaussian: bool, sigma) -> float:
+    """px between the points along a streak: one a pixel, or one a sigma for wide footprints.
+
+    A point per pixel is as dense as a bilinear splat can show; a Gaussian footprint of sigma
+    px overlaps its neighbours until they are about sigma apart, so a long near streak stays
+    a line, not a row of dots.
+    """
+    return max(1.0, 0.75 * sigma) if gaussian else 1.0
 
 
 def _uniforms(seed: Tensor, stream: int, count: int, channels: int, device) -> Tensor:
@@ -125,9 +138,9 @@ def _splat_bilinear(canvas: Tensor, x: Tensor, y: Tensor, value: Tensor) -> Tens
 
 
 def _points(part: _Slice, p: dict[str, Tensor], camera: Camera, size) -> Tensor:
-    """``(B, 1, 1)`` points along each sample's streaks: about one a pixel of its own longest."""
+    """``(B, 1, 1)`` points along each sample's streaks: about one a spacing of its own longest."""
     longest = _longest(p["exposure"], p["wind"], p["speed"], camera, *size, part.near)
-    return torch.ceil(longest + 1).clamp(2, part.points)
+    return torch.ceil(longest / _spacing(part.gaussian, part.max_sigma) + 1).clamp(2, part.points)
 
 
 def _splat_slice(canvas: Tensor, drops: dict, p: dict[str, Tensor], camera, depth: Tensor):
@@ -159,18 +172,24 @@ def _splat_slice(canvas: Tensor, drops: dict, p: dict[str, Tensor], camera, dept
     energy = energy * (scene.view_as(zt) > zt.detach())  # hidden behind nearer scene: not drawn
     if not part.gaussian:  # the bilinear splat is already about as wide as the drop and blur
         return _splat_bilinear(canvas, xt, yt, energy)
-    sigma, radius = _slice_sigma(part, p, camera), math.ceil(3 * part.max_sigma)
+    sigma, radius = _drop_sigma(part, drops, camera), math.ceil(3 * part.max_sigma)
     return _splat_gaussian(canvas, xt, yt, energy, sigma, radius)
 
 
+def _drop_sigma(part: _Slice, drops: dict, camera: Camera) -> Tensor:
+    """Each drop's footprint sigma ``(B, M, 1)``, ``sqrt(w^2 + c^2) / 4`` px: its size, defocus.
+
+    Clamped to the slice's window (``max_sigma``: it holds ~98 % of the drops); a disc of
+    diameter d has standard deviation d / 4.
+    """
+    z, diameter = drops["z"].detach(), drops["diameter"].detach() * 1e-3
+    sigma = torch.hypot(camera.focal * diameter / z, circle_of_confusion(z, camera)) / 4
+    return sigma.clamp(0.3, part.max_sigma)[..., None]
+
+
 def _slice_sigma(part: _Slice, p: dict[str, Tensor], camera: Camera) -> Tensor:
-    """Per-sample blur sigma ``(B, 1, 1)`` of a slice, ``sqrt(w^2 + c^2) / 4``: size, defocus."""
-    middle = math.sqrt(part.near * part.far)
-    # the slice's energy-weighted drop size (E[D^3] / E[D^2] of an exponential tail: d + 3 / Lambda)
-    typical = (p["min_diameter"] + 3 / slope(p["rain_rate"])).clamp(max=MAX_DIAMETER) * 1e-3
-    defocus = torch.full_like(typical, circle_of_confusion(middle, camera))
-    sigma = (torch.hypot(camera.focal * typical / middle, defocus) / 4).clamp(min=0.3)
-    return sigma.view(-1, 1, 1)
+    """The slice's widest footprint sigma per sample ``(B, 1, 1)`` (its spill beyond the image)."""
+    return torch.full_like(p["rain_rate"], part.max_sigma).view(-1, 1, 1)
 
 
 def _gaussian(x: Tensor, sigma: Tensor, radius: int, size: int) -> tuple[Tensor, Tensor]:
@@ -252,8 +271,8 @@ def draw_slices(seed: Tensor, p: dict[str, Tensor], plan, camera, size, min_diam
     return out
 
 
-def streak_alpha(drops: list[dict], column: dict, camera: Camera, depth: Tensor, min_diameter):
-    """The streak alpha, 1 - exp(-sum of tau/T) over the slices' drops: ``(B, 1, H, W)``."""
+def streak_coverage(drops: list[dict], column: dict, camera: Camera, depth: Tensor, min_diameter):
+    """The drops' coverage, the sum of tau/T over the slices' drops: ``(B, 1, H, W)``."""
     height, width = depth.shape[-2:]
     per_drop = {
         "exposure": column["exposure"].view(-1, 1, 1),
@@ -266,5 +285,4 @@ def streak_alpha(drops: list[dict], column: dict, camera: Camera, depth: Tensor,
     coverage = torch.zeros(ringed, device=depth.device, dtype=depth.dtype)
     for part in drops:
         coverage = _splat_slice(coverage, part, per_drop, camera, depth)
-    coverage = coverage[:, RING:-RING, RING:-RING].reshape_as(depth)
-    return -torch.expm1(-coverage)
+    return coverage[:, RING:-RING, RING:-RING].reshape_as(depth)

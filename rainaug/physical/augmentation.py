@@ -66,9 +66,12 @@ class PhysicalRainAug(RainAugmentation):
         exposure: seconds; None: the camera's.
         wind: lateral wind in m/s, + to the right.
         speed_kmh: the camera's forward speed in km/h.
-        drop_gain: drop radiance over the environment light.
-        airlight: grey level of the airlight in [0, 1].
+        drop_gain: drop radiance over the light a drop sees (estimated from the image).
+        airlight: airlight over the image's horizon sky (1: as estimated).
         visibility: fog visibility in metres added to the rain's extinction (inf: none).
+        wetness: how wet the road is, 0 (dry: the default) to 1; the road is found from the
+            depth and ``camera.height`` (`rainaug.physics.wet_road`).
+        puddles: the share of a wet road under standing water (a mirror).
         camera: the camera (`rainaug.Camera`; KITTI's by default), scaled to the width.
         near: nearest streak distance in metres.
         far: farthest streak distance in metres.
@@ -101,8 +104,10 @@ class PhysicalRainAug(RainAugmentation):
         drop_gain: RangeArg = None,
         airlight: RangeArg = None,
         visibility: RangeArg = None,
+        wetness: RangeArg = None,
+        puddles: RangeArg = None,
         camera: Camera | None = None,
-        near: float = 0.5,
+        near: float = 0.1,
         far: float = 4.0,
         p: float = 1.0,
         same_on_batch: bool = False,
@@ -117,6 +122,7 @@ class PhysicalRainAug(RainAugmentation):
         self.camera, self.near, self.far = camera or Camera(), float(near), float(far)
         given = {"wind": wind, "speed_kmh": speed_kmh, "drop_gain": drop_gain}
         given |= {"airlight": airlight, "visibility": visibility}
+        given |= {"wetness": wetness, "puddles": puddles}
         self.ranges = {
             "rain_rate": field_range("rain_rate", rain_rate),
             "exposure": field_range(
@@ -131,13 +137,14 @@ class PhysicalRainAug(RainAugmentation):
 
     @property
     def bounds(self) -> dict[str, float]:
-        """The largest rain rate, exposure, |wind| and speed a draw can have (static sizes)."""
+        """The largest rain rate, exposure, |wind|, speed, wetness a draw can have (static)."""
         wind = self.ranges["wind"]
         return {
             "rain_rate": self.ranges["rain_rate"][1],
             "exposure": self.ranges["exposure"][1],
             "wind": max(abs(wind[0]), abs(wind[1])),
             "speed_kmh": self.ranges["speed_kmh"][1],
+            "wetness": self.ranges["wetness"][1],
         }
 
     params_type = PhysicalRainParams

@@ -6,10 +6,15 @@ the 2011_09_26 drives: ``P_rect_02``, ``S_rect_02``) and its sensor's data sheet
 * focal length 721.5377 px, principal point (609.5593, 172.8540) px, for 1242x375 images;
 * pixel pitch 4.65 um: the Sony ICX267 CCD of the Point Grey Flea2 FL2-14S3C cameras KITTI's
   set-up page names;
-* f-number 2.0 and focus at infinity: KITTI publishes neither (4 mm lenses, auto exposure), so
-  these are assumptions, typical of a fixed-focus automotive lens;
-* exposure 5 ms: an assumption too (KITTI's cameras ran auto exposure at 10 fps; overcast
-  daylight gives a few milliseconds).
+* the lens's physical focal length: ``focal x pixel_pitch`` = 3.36 mm, the rectified focal
+  length on the sensor's pitch (KITTI's set-up page names 4 mm Edmund Optics lenses; the
+  rectification shrinks it); `from_kitti_calib` reads ``focal`` from ``P_rect`` and keeps this
+  pitch, so the defocus of near drops follows the image it renders on;
+* f-number 2.0 and focus at infinity: KITTI publishes neither, so these are assumptions,
+  typical of a fixed-focus automotive lens;
+* exposure 2 ms: the maximum shutter time on KITTI's set-up page (its cameras ran auto
+  exposure at 10 fps, capped there; Tremblay et al.'s KITTI configuration uses 2 ms too);
+* mounted 1.65 m above the road (KITTI's set-up page), which finds the road in a depth map.
 
 Rain streaks depend on all of them: the streak length on the exposure, the blur of near drops on
 the f-number and focus, every size in pixels on the focal length.
@@ -50,6 +55,7 @@ class Camera:
         f_number: the lens's f-number N (> 0).
         focus_distance: distance in focus in metres (> focal length in metres; ``inf`` allowed).
         exposure: exposure time in seconds (> 0).
+        height: height of the optical centre above the road in metres (> 0).
 
     Examples:
         >>> cam = Camera()
@@ -65,10 +71,11 @@ class Camera:
     pixel_pitch: float = 4.65e-6
     f_number: float = 2.0
     focus_distance: float = math.inf
-    exposure: float = 0.005
+    exposure: float = 0.002
+    height: float = 1.65
 
     def __post_init__(self) -> None:
-        for name in ("focal", "pixel_pitch", "f_number", "exposure"):
+        for name in ("focal", "pixel_pitch", "f_number", "exposure", "height"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise TypeError(f"{name}: expected a number > 0, got {type(value).__name__}")

@@ -19,9 +19,11 @@ FIELD_HELP = {
     "exposure": "seconds (> 0)",
     "wind": "lateral wind in m/s, + to the right",
     "speed_kmh": "the camera's forward speed in km/h (>= 0)",
-    "drop_gain": "drop radiance over the environment light (>= 0)",
-    "airlight": "grey level of the airlight in [0, 1]",
+    "drop_gain": "drop radiance over the light a drop sees, estimated from the image (>= 0)",
+    "airlight": "airlight over the image's horizon sky (1: as estimated; in [0, 3])",
     "visibility": "fog visibility in metres (> 0; inf: no fog)",
+    "wetness": "how wet the road is, 0 (dry) to 1 (soaked)",
+    "puddles": "the share of the road under standing water, in [0, 1]",
 }
 
 
@@ -30,7 +32,8 @@ class PhysicalRainParams(ParamRecord):
     """One physical-rain draw: every field ``(B,)`` on the CPU; ``seed`` (int64) fixes the drops.
 
     Fields: ``rain_rate`` (mm/h), ``exposure`` (s), ``wind`` (m/s, + right), ``speed_kmh``
-    (forward), ``drop_gain``, ``airlight``, ``visibility`` (m, inf: no fog), ``seed``.
+    (forward), ``drop_gain``, ``airlight``, ``visibility`` (m, inf: no fog), ``wetness``,
+    ``puddles`` (the wet road, `rainaug.physics.wet_road`), ``seed``.
     """
 
     rain_rate: Tensor
@@ -40,6 +43,8 @@ class PhysicalRainParams(ParamRecord):
     drop_gain: Tensor
     airlight: Tensor
     visibility: Tensor
+    wetness: Tensor
+    puddles: Tensor
     seed: Tensor
 
     INTEGER_FIELDS = frozenset({"seed"})
@@ -54,8 +59,10 @@ VALID_RANGES = {
     "wind": (-50.0, 50.0, True),
     "speed_kmh": (0.0, 300.0, True),
     "drop_gain": (0.0, 10.0, True),
-    "airlight": (0.0, 1.0, True),
+    "airlight": (0.0, 3.0, True),
     "visibility": (0.0, math.inf, False),
+    "wetness": (0.0, 1.0, True),
+    "puddles": (0.0, 1.0, True),
 }
 
 # The defaults a draw takes for what is not given (exposure: the camera's).
@@ -64,8 +71,10 @@ DEFAULT_RANGES = MappingProxyType(
         "wind": (-3.0, 3.0),
         "speed_kmh": 0.0,
         "drop_gain": (1.0, 1.3),
-        "airlight": (0.6, 0.85),
+        "airlight": (0.95, 1.1),
         "visibility": math.inf,
+        "wetness": 0.0,
+        "puddles": (0.0, 0.3),
     }
 )
 

@@ -20,10 +20,13 @@ from torch import Tensor
 from rainaug.core.checks import check_image, check_unit_range, host_array, should_validate
 from rainaug.core.dtypes import compute_dtype
 from rainaug.core.visibility import CONTRAST_THRESHOLD
-from rainaug.physical._drops import draw_slices, plan_slices, streak_alpha
+from rainaug.physical._drops import draw_slices, plan_slices, streak_coverage
 from rainaug.physical.camera import Camera
+from rainaug.physical.grain import rain_grain
+from rainaug.physical.light import SKY_DEPTH, environment, ray_length
 from rainaug.physical.params import FIELD_HELP, VALID_RANGES, PhysicalRainParams
 from rainaug.physical.rainfall import MAX_DIAMETER, rain_extinction
+from rainaug.physical.wet import wet_surface
 
 __all__ = [
     "SKY_DEPTH",
@@ -34,19 +37,21 @@ __all__ = [
     "sample_drops",
 ]
 
-SKY_DEPTH = 1e5  # metres: depth beyond it (the sky, inf) is treated as this far: airlight only
-
 
 def _maxima(params: PhysicalRainParams, bounds: dict[str, float] | None) -> dict[str, float]:
-    """The batch's largest rain rate, exposure, |wind| and speed: from ``bounds`` or the host."""
+    """The batch's largest rain rate, exposure, |wind|, speed, wetness: ``bounds`` or the host.
+
+    Bounds without a ``wetness`` (older callers') wet the road when a sample asks for it.
+    """
     if bounds is not None:
-        return dict(bounds)
-    host = _checked_on_host(params, ("rain_rate", "exposure", "wind", "speed_kmh"))
+        return {"wetness": 1.0} | dict(bounds)
+    host = _checked_on_host(params, ("rain_rate", "exposure", "wind", "speed_kmh", "wetness"))
     return {
         "rain_rate": float(host["rain_rate"].max(initial=1.0)),
         "exposure": float(host["exposure"].max(initial=1e-3)),
         "wind": float(abs(host["wind"]).max(initial=0.0)),
         "speed_kmh": float(host["speed_kmh"].max(initial=0.0)),
+        "wetness": float(host["wetness"].max(initial=0.0)),
     }
 
 
@@ -70,7 +75,7 @@ def sample_drops(
     height: int,
     width: int,
     *,
-    near: float = 0.5,
+    near: float = 0.1,
     far: float = 4.0,
     slices: int = 6,
     min_diameter: float = 1.0,
@@ -150,7 +155,7 @@ def physical_rain(
     params: PhysicalRainParams,
     camera: Camera | None = None,
     *,
-    near: float = 0.5,
+    near: float = 0.1,
     far: float = 4.0,
     slices: int = 6,
     min_diameter: float = 1.0,
@@ -169,11 +174,14 @@ def physical_rain(
         far: farthest streak distance in metres; farther rain acts through the extinction only.
         slices: depth slices between ``near`` and ``far`` (log-spaced).
         min_diameter: smallest drop drawn as a streak, mm (smaller ones only attenuate).
-        bounds: the largest ``rain_rate``, ``exposure``, ``wind`` (absolute) and ``speed_kmh``
-            any sample may have; they size the drop and point counts, so giving them keeps the
-            shapes static (``torch.compile``) and reads no parameter on the host.
-        return_layers: also return ``streaks`` (alpha, the share of each pixel drops cover),
-            ``transmission`` (t) and ``attenuated`` (before the streaks).
+        bounds: the largest ``rain_rate``, ``exposure``, ``wind`` (absolute), ``speed_kmh`` and
+            ``wetness`` any sample may have; they size the drop and point counts (and skip the
+            wet road when ``wetness`` is 0), so giving them keeps the shapes static
+            (``torch.compile``) and reads no parameter on the host.
+        return_layers: also return ``streaks`` (alpha, the share of each pixel the drawn drops
+            cover), ``grain`` (the far rain's fluctuation of coverage, `rain_grain`),
+            ``coverage`` (the alpha of both, drawn with), ``transmission`` (t) and
+            ``attenuated`` (before the streaks).
         validate: check the pixel and depth values (None: on CPU input only, no device sync).
 
     Returns:
@@ -190,7 +198,7 @@ def physical_rain(
         >>> p = sample_physical(1, rain_rate=50.0, exposure=0.002)
         >>> layers = physical_rain(img, depth, p, return_layers=True)
         >>> sorted(layers)
-        ['attenuated', 'output', 'streaks', 'transmission']
+        ['attenuated', 'coverage', 'grain', 'output', 'streaks', 'transmission']
         >>> bool(layers["streaks"].max() > 0)
         True
     """
@@ -242,7 +250,8 @@ def render(
         check_unit_range(img)
     if img.shape[0] == 0:  # an empty batch comes back empty, as from the augmentation
         empty = img.new_empty((0, 1, *img.shape[-2:]))
-        layers = {"streaks": empty, "transmission": empty, "attenuated": img.clone()}
+        layers = {"streaks": empty, "grain": empty, "transmission": empty, "coverage": empty}
+        layers["attenuated"] = img.clone()
         return layers | {"output": img.clone()} if return_layers else img.clone()
     settings = {"near": near, "far": far, "slices": slices, "min_diameter": min_diameter}
     # a sample's rain is its own: a batch too large for memory renders in chunks, the same rain
@@ -285,28 +294,36 @@ def _render(img, depth, params, camera, *, near, far, slices, min_diameter, boun
         f: getattr(params, f).to(device=img.device, dtype=dtype).view(-1, 1, 1, 1)
         for f in FIELD_HELP
     }
+    if bounds["wetness"] > 0:  # a static choice: no sample can be wet otherwise
+        wet = wet_surface(x, z, camera, column["wetness"], column["puddles"], params.seed)
+        x = wet["output"]
+    light = environment(x, z, camera)
     beta = (
         rain_extinction(column["rain_rate"]) - math.log(CONTRAST_THRESHOLD) / column["visibility"]
     )
-    transmission = torch.exp2(z * (-math.log2(math.e) * beta))  # exp(-beta z); exp2 is faster
-    airlight = column["airlight"]
+    # along the ray; the sky is its own airlight (the veil of an endless path): untouched
+    transmission = torch.exp2(ray_length(z, camera) * (-math.log2(math.e) * beta))
+    transmission = torch.lerp(transmission, torch.ones_like(transmission), light["sky"])
+    airlight = column["airlight"] * light["airlight"]
     drops = sample_drops(
         params, camera, height, width, near=near, far=far, slices=slices,
         min_diameter=min_diameter, bounds=bounds, device=z.device, dtype=z.dtype,
     )  # fmt: skip
-    streaks = streak_alpha(drops, column, camera, z, min_diameter)
-    horizon = max(1, min(height, math.ceil(camera.center()[1])))  # the rows above the horizon
-    seen_above = _attenuated(x[..., :horizon, :], transmission[..., :horizon, :], airlight)
-    environment = column["drop_gain"] * seen_above.mean(dim=(2, 3), keepdim=True)
+    coverage = streak_coverage(drops, column, camera, z, min_diameter)
+    grain = rain_grain(z, column | {"seed": params.seed}, camera, far=far, min_diameter=min_diameter)
+    # the grain's fluctuation about the veil's mean may thin it: alpha < 0 where it does
+    streaks = -torch.expm1(-(coverage + grain))
+    environment_light = column["drop_gain"] * (light["view"] + light["lamps"])
     # (1 - alpha) (I t + A (1 - t)) + alpha E = I t (1 - alpha) + (A (1 - t) (1 - alpha) + alpha E):
     # the per-pixel maps are one channel, so only two passes touch the three-channel image
     uncovered = 1 - streaks
-    light = torch.addcmul(airlight * (1 - transmission) * uncovered, streaks, environment)
-    output = torch.addcmul(light, x, transmission * uncovered).clamp_(0, 1).to(img.dtype)
+    light_in = torch.addcmul(airlight * (1 - transmission) * uncovered, streaks, environment_light)
+    output = torch.addcmul(light_in, x, transmission * uncovered).clamp_(0, 1).to(img.dtype)
     if not return_layers:
         return output
     attenuated = _attenuated(x, transmission, airlight)
-    layers = {"streaks": streaks, "transmission": transmission, "attenuated": attenuated}
+    layers = {"streaks": -torch.expm1(-coverage), "grain": grain, "transmission": transmission}
+    layers |= {"attenuated": attenuated, "coverage": streaks}
     return {k: v.to(img.dtype) for k, v in layers.items()} | {"output": output}
 
 

@@ -176,21 +176,28 @@ def test_photometry_and_attenuation_are_the_written_formulas():
     depth[:, :, :10] = math.inf  # sky
     p = sample_physical(2, rain_rate=(20.0, 40.0), visibility=300.0, airlight=0.7)
     layers = physical_rain(img, depth, p, return_layers=True)
+    cam = Camera().scaled_to(40, 120)
+    (cx, cy), f = cam.center(), cam.focal
+    rows, cols = torch.arange(40.0).view(-1, 1), torch.arange(120.0).view(1, -1)
+    along_ray = torch.sqrt(1 + ((rows - cy) / f) ** 2 + ((cols - cx) / f) ** 2)
     beta = (0.312e-3 * p.rain_rate**0.67 + -math.log(0.05) / 300.0).view(-1, 1, 1, 1)
-    t = torch.exp(-beta * depth.clamp(max=P.SKY_DEPTH))
+    t = torch.exp(-beta * depth * along_ray)
+    t[:, :, :10] = 1.0  # the sky is its own airlight
     assert torch.allclose(layers["transmission"], t, atol=1e-6)
-    hazed = img * t + 0.7 * (1 - t)
+    # the airlight: the sky's pixels weighted towards the horizon row, times `airlight`
+    horizon = math.ceil(cy)
+    weight = torch.exp((rows - horizon) / (0.15 * 40)).clamp(max=1)[:10]
+    sky = (img[..., :10, :] * weight).sum(dim=(2, 3), keepdim=True) / (weight.sum() * 120)
+    hazed = img * t + 0.7 * sky * (1 - t)
     assert torch.allclose(layers["attenuated"], hazed, atol=1e-6)
-    alpha = layers["streaks"]
-    horizon = math.ceil(Camera().scaled_to(40, 120).center()[1])  # rows above it light drops
-    light = p.drop_gain.view(-1, 1, 1, 1) * hazed[..., :horizon, :].mean(dim=(2, 3), keepdim=True)
+    # a drop: 0.94 x its field of view (half the sky, half the scene below) + 0.06 ambient
+    below = img[..., horizon:, :].mean(dim=(2, 3), keepdim=True)
+    view = 0.94 * (sky + below) / 2 + 0.06 * img.mean(dim=(2, 3), keepdim=True)
+    light = p.drop_gain.view(-1, 1, 1, 1) * view  # no lamp: nothing 4x brighter than the mean
+    alpha = 1 - (1 - layers["streaks"]) * torch.exp(-layers["grain"])  # drops, far grain
+    assert torch.allclose(layers["coverage"], alpha, atol=1e-6)
     expected = ((1 - alpha) * hazed + alpha * light).clamp(0, 1)
     assert torch.allclose(layers["output"], expected, atol=1e-6)
-    assert torch.allclose(
-        layers["output"][:, :, :10],
-        torch.full_like(img[:, :, :10], 0.7) * (1 - alpha[:, :, :10]) + alpha[:, :, :10] * light,
-        atol=1e-5,
-    )
 
 
 def test_more_rain_more_streaks_and_short_exposures_are_sharper():
@@ -209,8 +216,11 @@ def test_a_near_wall_hides_the_rain_behind_it():
     img, depth = scene(1, 80, 240, metres=50.0)
     p = sample_physical(1, rain_rate=50.0)
     open_road = physical_rain(img, depth, p, return_layers=True)["streaks"]
-    wall = physical_rain(img, torch.full_like(depth, 0.4), p, return_layers=True)["streaks"]
-    assert float(open_road.sum()) > 0 and float(wall.abs().sum()) == 0  # all drops behind it
+    near_wall = physical_rain(img, torch.full_like(depth, 0.4), p, return_layers=True)
+    wall = physical_rain(img, torch.full_like(depth, 0.09), p, return_layers=True)
+    assert 0 < float(near_wall["streaks"].sum()) < float(open_road.sum())  # 0.1-0.4 m: in front
+    assert float(near_wall["grain"].abs().sum()) == 0  # the grain starts at `far`
+    assert float(wall["coverage"].abs().sum()) == 0  # the nearest drops fall at 0.1 m
 
 
 def test_the_augmentation_replays_and_p_zero_is_identity():
@@ -297,7 +307,9 @@ def test_camera_from_kitti_calib_and_scaling(tmp_path):
         ({"rain_rate": float("nan")}, "rain_rate"),
         ({"rain_rate": "drizzle"}, "rain_rate"),
         ({"rain_rate": 10.0, "speed_kmh": -5.0}, "speed_kmh"),
-        ({"rain_rate": 10.0, "airlight": 2.0}, "airlight"),
+        ({"rain_rate": 10.0, "airlight": 4.0}, "airlight"),
+        ({"rain_rate": 10.0, "wetness": 1.5}, "wetness"),
+        ({"rain_rate": 10.0, "puddles": float("nan")}, "puddles"),
         ({"rain_rate": 10.0, "visibility": 0.0}, "visibility"),
     ],
 )

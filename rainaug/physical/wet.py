@@ -1,0 +1,327 @@
+"""The wet road: darker asphalt, the scene mirrored in it, puddles; found from the depth map.
+
+What makes rain hard for a depth network is often not the drops but the road: a wet road
+mirrors cars, poles and lights, false geometry exactly below the objects a network measures.
+
+* **Which pixels are road**: a flat road at the camera's ``height`` below it is at depth
+  ``z_g = h f / (y - cy)`` on image row y; a pixel whose depth is within `ROAD_TOLERANCE` of it is
+  road (or pass ``ground=``, a mask). A depth map with no road (all sky, a wall) is left as is.
+* **The mirror**: the ray reflected at a road point keeps its image column (X / Z is constant
+  along it, the road being flat and level), and at image row v' = (y' - cy) / f it is ``2 h / (u
+  + v')`` metres deep (u = (y - cy) / f the road pixel's row). Marched over `MARCH_STEPS` depths
+  it hits the first pixel of that column whose scene is nearer than the ray: a pole at Z shows
+  its top ``f Y / Z`` px below its foot, mirrored. The colour there comes from one
+  ``grid_sample``; its last sample is the sky (`SKY_DEPTH`), so a ray that finds nothing
+  nearer shows the sky pixel it reaches, and one that leaves the frame at the top shows the
+  image's horizon sky (`environment`).
+* **How much it mirrors**: Fresnel for water, Schlick's ``R = R0 + (1 - R0) (1 - cos theta)^5``,
+  ``R0 = ((n - 1) / (n + 1))^2 = 0.020`` (n = 1.33): 2 % looking down, 40 % and more at the
+  grazing far road. A wet rough asphalt returns `ROUGH_SHARE` of a mirror's light, smeared
+  vertically (its tilted micro-facets: the long vertical streaks of lights on a wet road at
+  night); in **puddles** (a share ``puddles`` of the road, procedural noise on the road plane)
+  it is a sharp mirror.
+* **Darker asphalt**: water fills the pores of a rough surface and light reflected inside it is
+  absorbed more (Lekner & Dorf, "Why some things are darker when wet", Applied Optics 1988):
+  wet asphalt keeps `WET_ALBEDO` of its dry brightness here (an assumption in the range those
+  measurements give for dark rough materials, not a measured value for asphalt).
+
+Every effect scales with ``wetness`` in [0, 1] (differentiable, like ``puddles``).
+
+Examples:
+    >>> img, depth = torch.rand(1, 3, 64, 200), torch.full((1, 1, 64, 200), float("inf"))
+    >>> torch.equal(wet_road(img, depth, 1.0), img)  # all sky: no road, nothing to wet
+    True
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from rainaug.core.checks import check_image, check_unit_range, host_array, should_validate
+from rainaug.core.dtypes import compute_dtype
+from rainaug.physical.camera import Camera
+from rainaug.physical.light import SKY_DEPTH, environment
+
+__all__ = ["ROUGH_SHARE", "WATER_INDEX", "WET_ALBEDO", "fresnel", "road_mask", "wet_road"]
+
+WATER_INDEX = 1.33
+WET_ALBEDO = 0.6  # of the dry brightness left to wet asphalt (Lekner & Dorf's darkening)
+ROUGH_SHARE = 0.5  # of a mirror's reflection a wet rough road returns (the rest scattered)
+ROAD_TOLERANCE = 0.05  # relative depth difference from the road plane that still counts as road
+MARCH_STEPS = 24
+_MARCH_DEPTH = 300.0  # metres: the reflected ray's farthest sample
+_PUDDLE_CELL = (2.0, 6.0)  # metres across and along the road of the puddle noise's lattice
+
+
+def fresnel(cos_theta: Tensor, index: float = WATER_INDEX) -> Tensor:
+    """Schlick's reflectance ``R0 + (1 - R0) (1 - cos theta)^5``, ``R0 = ((n-1)/(n+1))^2``.
+
+    Examples:
+        >>> round(float(fresnel(torch.tensor(1.0))), 4)  # looking straight down on water
+        0.0201
+    """
+    r0 = ((index - 1) / (index + 1)) ** 2
+    return r0 + (1 - r0) * (1 - cos_theta).clamp(0, 1) ** 5
+
+
+def _rows_cols(camera: Camera, height: int, width: int, like: Tensor) -> tuple[Tensor, Tensor]:
+    """``(H, 1)`` and ``(1, W)``: each row's ``(y - cy) / f`` and column's ``(x - cx) / f``."""
+    cx, cy = camera.center()
+    rows = (torch.arange(height, device=like.device, dtype=like.dtype) - cy) / camera.focal
+    cols = (torch.arange(width, device=like.device, dtype=like.dtype) - cx) / camera.focal
+    return rows.view(-1, 1), cols.view(1, -1)
+
+
+def road_mask(depth: Tensor, camera: Camera, tolerance: float = ROAD_TOLERANCE) -> Tensor:
+    """``(B, 1, H, W)`` 1 where the depth lies on the road plane ``camera.height`` below, else 0.
+
+    Examples:
+        >>> cam = Camera().scaled_to(40, 120)
+        >>> rows = torch.arange(40.0).view(1, 1, -1, 1) - cam.center()[1]
+        >>> road = torch.where(rows > 0, cam.height * cam.focal / rows, torch.inf)
+        >>> int(road_mask(road.expand(1, 1, 40, 120), cam)[0, 0, :, 0].sum())  # rows below cy
+        23
+    """
+    rows, _ = _rows_cols(camera, *depth.shape[-2:], depth)
+    plane = camera.height / rows.clamp_min(1e-9)
+    on_plane = (depth - plane).abs() <= tolerance * plane
+    return (on_plane & (rows > 0)).to(depth.dtype)
+
+
+def _mirror_depth(depth: Tensor, camera: Camera, road: Tensor, stride: int) -> Tensor:
+    """How deep each road pixel's reflected ray is where it hits the scene (``inf``: it left the
+    frame at the top), on every ``stride``-th row and column: ``(B, 1, H / s, W / s)``.
+
+    Marched over `MARCH_STEPS` log-spaced depths, one depth lookup a step for the whole batch;
+    the last step is the sky (`SKY_DEPTH`), so a ray inside the frame always hits.
+    """
+    height, width = depth.shape[-2:]
+    cx, cy = camera.center()
+    rows = torch.arange(0, height, stride, device=depth.device, dtype=depth.dtype)
+    cols = torch.arange(0, width, stride, device=depth.device)
+    u = ((rows - cy) / camera.focal).clamp_min(1e-6).view(-1, 1).expand(-1, cols.shape[0])
+    ground = camera.height / u
+    flat, on_road = depth.flatten(1), road.flatten(1) > 0
+    found = torch.full_like(road[..., ::stride, ::stride], math.inf)
+    searching = road[..., ::stride, ::stride] > 0
+    before = torch.full_like(found, math.inf)  # the last sample's scene, unless it was road
+    for step in range(1, MARCH_STEPS + 1):
+        ray = ground * (_MARCH_DEPTH / ground) ** (step / MARCH_STEPS)  # metres along the ray
+        ray = ray if step < MARCH_STEPS else torch.full_like(ray, SKY_DEPTH)
+        y = cy + camera.focal * (2 * camera.height / ray - u)  # its row there, going up
+        index = (y.round().clamp(0, height - 1).long() * width + cols).flatten()
+        scene = flat[:, index].view_as(found)
+        # behind the scene here, or past the depth of a surface the last sample saw: a thin
+        # object (a pole) between two samples is hit where the ray reaches its depth
+        behind, passed = ray >= scene, ray >= before
+        hit = searching & (behind | passed) & (y >= -0.5)
+        found = torch.where(hit, torch.where(behind & ~passed, ray, before), found)
+        searching = searching & ~hit
+        before = torch.where(on_road[:, index].view_as(found), math.inf, scene)
+    return found
+
+
+def _mirror_rows(depth: Tensor, camera: Camera, road: Tensor, stride: int = 2):
+    """Each road pixel's reflected hit: its image row ``(B, 1, H, W)`` (in the pixel's own
+    column) and whether its ray left the frame at the top (1) or not (0).
+
+    The march runs on every ``stride``-th pixel; each full-size pixel takes its block's hit
+    depth and its own row: ``y' = cy + f (2 h / Z_hit - u)``.
+    """
+    height, width = depth.shape[-2:]
+    found = _mirror_depth(depth, camera, road, stride)
+    found = found.repeat_interleave(stride, 2).repeat_interleave(stride, 3)[..., :height, :width]
+    rows, _ = _rows_cols(camera, height, width, depth)
+    left = torch.isinf(found) & (road > 0)
+    y_hit = camera.center()[1] + camera.focal * (2 * camera.height / found - rows.clamp_min(1e-6))
+    return torch.where(road > 0, y_hit, -1.0), left.to(depth.dtype)
+
+
+def _puddles(depth: Tensor, camera: Camera, share: Tensor, seed: Tensor, stride: int = 1):
+    """``(B, 1, H, W)`` puddle mask in [0, 1]: value noise on the road plane, ``share`` covered.
+
+    Drawn on every ``stride``-th pixel and resized: puddles are far wider than a pixel.
+    """
+    height, width = depth.shape[-2:]
+    rows, cols = _rows_cols(camera, height, width, depth)
+    rows, cols = rows[::stride], cols[:, ::stride]
+    z = camera.height / rows.clamp_min(1e-6)
+    across, along = cols * z / _PUDDLE_CELL[0], z / _PUDDLE_CELL[1]
+    offset = (seed.to(depth.device).view(-1, 1, 1, 1) % 9973).to(depth.dtype)
+    ix, iz = across.floor(), along.floor() + offset  # (H, W), (B, 1, H, 1)
+    fx, fz = across - across.floor(), along - along.floor()
+    fx, fz = fx * fx * (3 - 2 * fx), fz * fz * (3 - 2 * fz)  # smoothstep between lattice points
+
+    def lattice(i, k):  # a hashed value in [0, 1) per lattice point
+        return torch.frac(torch.sin((i * 12.9898 + k * 78.233)) * 43758.5453).abs()
+
+    top = torch.lerp(lattice(ix, iz), lattice(ix + 1, iz), fx)
+    bottom = torch.lerp(lattice(ix, iz + 1), lattice(ix + 1, iz + 1), fx)
+    noise = torch.lerp(top, bottom, fz)
+    # a smoothstep edge 0.1 wide whose threshold runs from 1 (share 0: none) to -0.1 (all)
+    edge = ((noise - 1.1 * (1 - share.view(-1, 1, 1, 1)) + 0.1) / 0.1).clamp(0, 1)
+    mask = edge * edge * (3 - 2 * edge)
+    if stride == 1:
+        return mask
+    return F.interpolate(mask, size=(height, width), mode="bilinear", align_corners=False)
+
+
+def _smear(layer: Tensor, sigma_y: float, sigma_x: float) -> Tensor:
+    """A separable Gaussian blur, long down the columns: a rough wet road's reflection."""
+    channels = layer.shape[1]
+    for axis, sigma in ((2, sigma_y), (3, sigma_x)):
+        size = 2 * math.ceil(3 * sigma) + 1
+        offsets = torch.arange(size, device=layer.device, dtype=layer.dtype) - size // 2
+        taps = torch.exp(-0.5 * (offsets / sigma) ** 2)
+        taps = taps.view(1, 1, -1, 1) if axis == 2 else taps.view(1, 1, 1, -1)
+        shape = (channels, 1, size, 1) if axis == 2 else (channels, 1, 1, size)
+        pad = (0, 0, size // 2, size // 2) if axis == 2 else (size // 2, size // 2, 0, 0)
+        layer = F.conv2d(F.pad(layer, pad, mode="replicate"), (taps / taps.sum()).expand(shape),
+                         groups=channels)  # fmt: skip
+    return layer
+
+
+def _rough(mirror: Tensor) -> Tensor:
+    """The mirror image as a rough wet road returns it: smeared ~2 % of the height down.
+
+    At a quarter of the size (the blur is far wider than a pixel): a sixteenth of the work.
+    """
+    height, width = mirror.shape[-2:]
+    factor = 4 if min(height, width) >= 16 else 1
+    small = F.avg_pool2d(mirror, factor, ceil_mode=True) if factor > 1 else mirror
+    factor = height / small.shape[-2]
+    small = _smear(small, (0.02 * height + 1) / factor, (0.002 * width + 0.5) / factor)
+    if small.shape[-2:] == mirror.shape[-2:]:
+        return small
+    return F.interpolate(small, size=(height, width), mode="bilinear", align_corners=False)
+
+
+def _per_sample(value: object, name: str, batch: int, like: Tensor) -> Tensor:
+    """A number or a ``(B,)`` tensor in [0, 1] as ``(B, 1, 1, 1)``, refused by name.
+
+    The values are checked where that is free: numbers and CPU tensors (not while tracing).
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float | Tensor):
+        raise TypeError(f"{name}: expected a number or a (B,) tensor in [0, 1], got {value!r}")
+    tensor = torch.as_tensor(value).to(device=like.device, dtype=like.dtype)
+    if tensor.ndim > 1 or (tensor.ndim == 1 and tensor.shape[0] not in (1, batch)):
+        raise ValueError(f"{name}: expected a number or a ({batch},) tensor, got {value!r}")
+    readable = not isinstance(value, Tensor) or value.device.type == "cpu"
+    if readable and not torch.compiler.is_compiling():
+        values = host_array(value) if isinstance(value, Tensor) else np.float64(value)
+        if not np.all((values >= 0) & (values <= 1)):  # NaN fails too
+            raise ValueError(f"{name}: expected values in [0, 1], got {value!r}")
+    return tensor.reshape(-1, 1, 1, 1)
+
+
+def wet_road(
+    img: Tensor,
+    depth: Tensor,
+    wetness: float | Tensor,
+    camera: Camera | None = None,
+    *,
+    ground: Tensor | None = None,
+    puddles: float | Tensor = 0.3,
+    seed: Tensor | None = None,
+    return_layers: bool = False,
+    validate: bool | None = None,
+) -> Tensor | dict[str, Tensor]:
+    """Wet the road in ``img``: darker, mirroring the scene (Fresnel), with puddles.
+
+    Args:
+        img: images in [0, 1].
+        depth: their dense depth in metres (sky ``inf``); it finds the road and the mirror.
+        wetness: 0 (dry, returns ``img``) to 1 (soaked), a number or per sample ``(B,)``.
+        camera: the camera (None: KITTI's, scaled to the width); ``camera.height`` above the
+            road finds the road plane.
+        ground: a ``(B, 1, H, W)`` road mask in [0, 1] instead of the one from the depth.
+        puddles: the share of the road under standing water (a mirror), in [0, 1].
+        seed: ``(B,)`` int seeds of the puddles' layout (None: 0).
+        return_layers: also return ``road``, ``reflection`` and ``reflectance`` (the share of
+            the reflection in each pixel).
+        validate: check the pixel and depth values (None: on CPU input only).
+
+    Returns:
+        The wet images (clamped to [0, 1]), or a dict with ``output`` and the layers.
+
+    Shape:
+        - img: ``(B, C, H, W)``; depth, ground: ``(B, 1, H, W)``; output: as img.
+
+    Examples:
+        >>> cam = Camera().scaled_to(60, 200)
+        >>> rows = torch.arange(60.0).view(1, 1, -1, 1) - cam.center()[1]
+        >>> depth = torch.where(rows > 0, cam.height * cam.focal / rows, torch.inf)
+        >>> depth = depth.expand(1, 1, 60, 200)
+        >>> img = torch.full((1, 3, 60, 200), 0.4)
+        >>> wet = wet_road(img, depth, 1.0, cam)
+        >>> bool(wet[0, 0, -1, 100] < 0.4)  # the near road: darker wet asphalt
+        True
+    """
+    from rainaug.physical.render import check_depth  # the renderer imports this module
+
+    check_image(img)
+    check_depth(depth, img, validate)
+    if should_validate(validate, img):
+        check_unit_range(img)
+    if camera is not None and not isinstance(camera, Camera):
+        raise TypeError(f"camera: expected a rainaug.Camera, got {type(camera).__name__}")
+    batch, _, height, width = img.shape
+    dtype = compute_dtype(img.dtype)
+    x, z = img.to(dtype), depth.to(dtype).clamp(max=SKY_DEPTH)
+    wet = _per_sample(wetness, "wetness", batch, x)
+    share = _per_sample(puddles, "puddles", batch, x)
+    camera = (camera or Camera()).scaled_to(height, width)
+    road = _ground(ground, z) if ground is not None else None
+    seeds = torch.zeros(batch, dtype=torch.long) if seed is None else seed
+    layers = wet_surface(x, z, camera, wet, share, seeds, road)
+    if not return_layers:
+        return layers["output"].to(img.dtype)
+    return {k: v.to(img.dtype) for k, v in layers.items()}
+
+
+def wet_surface(x, z, camera: Camera, wet, share, seed, road=None) -> dict[str, Tensor]:
+    """`wet_road` on checked input (``z`` clamped to `SKY_DEPTH`, camera at the image's size).
+
+    ``wet``, ``share``: ``(B, 1, 1, 1)``; ``seed``: ``(B,)``; ``road``: None (from the depth)
+    or a mask. Returns ``output``, ``road``, ``reflection`` and ``reflectance``.
+    """
+    road = road_mask(z, camera) if road is None else road
+    layers = _reflect(x, z, camera, road, share, seed)
+    reflectance = wet * layers["reflectance"] * road
+    darkened = x * (1 - wet * road * (1 - WET_ALBEDO))
+    output = torch.lerp(darkened, layers["reflection"], reflectance).clamp(0, 1)
+    return {"output": output, "road": road, "reflection": layers["reflection"],
+            "reflectance": reflectance}  # fmt: skip
+
+
+def _ground(ground: object, depth: Tensor) -> Tensor:
+    """A given road mask, checked against the depth's shape."""
+    if not isinstance(ground, Tensor):
+        raise TypeError(f"ground: expected a (B, 1, H, W) tensor, got {type(ground).__name__}")
+    if tuple(ground.shape) != tuple(depth.shape):
+        raise ValueError(
+            f"ground: expected shape {tuple(depth.shape)} like depth, got {tuple(ground.shape)}"
+        )
+    return ground.to(depth.dtype)
+
+
+def _reflect(x, z, camera, road, share, seed) -> dict[str, Tensor]:
+    """The mirror image on the road and how much of it each pixel shows (before ``wetness``)."""
+    height, width = x.shape[-2:]
+    rows, cols = _rows_cols(camera, height, width, z)
+    y_hit, left = _mirror_rows(z, camera, road)
+    column = torch.arange(width, device=z.device, dtype=z.dtype).expand_as(y_hit)
+    grid = torch.stack(((column + 0.5) / width * 2 - 1, (y_hit + 0.5) / height * 2 - 1), -1)
+    mirror = F.grid_sample(x, grid[:, 0], align_corners=False, padding_mode="border")
+    sky = environment(x, z, camera, lamps=False)["airlight"]
+    mirror = torch.where(left > 0, sky.expand_as(mirror), mirror * (y_hit >= 0))
+    rough = _rough(mirror)
+    puddle = _puddles(z, camera, share, seed, stride=4) * road
+    cos_theta = rows.clamp_min(0) / torch.sqrt(1 + rows**2 + cols**2)
+    reflectance = fresnel(cos_theta) * (ROUGH_SHARE + (1 - ROUGH_SHARE) * puddle)
+    return {"reflection": torch.lerp(rough, mirror, puddle), "reflectance": reflectance}
