@@ -50,6 +50,9 @@ Examples:
 
 from rainaug.physical.augmentation import PhysicalRainAug
 from rainaug.physical.camera import Camera
+from rainaug.physical.conditions import LIGHTS, RainyConditions
+from rainaug.physical.grain import GRAIN_DEPTH, rain_grain
+from rainaug.physical.light import environment, ray_length
 from rainaug.physical.params import DEFAULT_RANGES, VALID_RANGES, PhysicalRainParams, field_range
 from rainaug.physical.rainfall import (
     MAX_DIAMETER,
@@ -74,6 +77,8 @@ from rainaug.physical.wet import fresnel, road_mask, wet_road
 
 __all__ = [
     "DEFAULT_RANGES",
+    "GRAIN_DEPTH",
+    "LIGHTS",
     "MAX_DIAMETER",
     "RAIN_CLASSES",
     "SKY_DEPTH",
@@ -81,17 +86,21 @@ __all__ = [
     "Camera",
     "PhysicalRainAug",
     "PhysicalRainParams",
+    "RainyConditions",
     "check_depth",
     "check_depth_values",
     "circle_of_confusion",
     "drop_concentration",
+    "environment",
     "fall_speed",
     "field_range",
     "fresnel",
     "marshall_palmer",
     "physical_rain",
     "rain_extinction",
+    "rain_grain",
     "rain_rate_of",
+    "ray_length",
     "road_mask",
     "sample_drops",
     "sample_physical",

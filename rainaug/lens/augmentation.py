@@ -79,6 +79,28 @@ class LensDropsAug(RainAugmentation):
         self.ranges = ranges
         self._param_generator = _LensDropGenerator(ranges)
 
+    @classmethod
+    def from_optics(
+        cls,
+        camera=None,
+        glass_distance: float | tuple[float, float] = 0.1,
+        count: tuple[int, int] = (10, 40),
+        **kwargs,
+    ) -> LensDropsAug:
+        """Drops sized by the optics of water on glass ``glass_distance`` m away (`lens_optics`).
+
+        Examples:
+            >>> aug = LensDropsAug.from_optics(glass_distance=0.1)
+            >>> [round(v) for v in aug.ranges["magnification"]], round(aug.ranges["blur"][0])
+            ([11, 33], 3)
+        """
+        from rainaug.lens.optics import lens_optics
+        from rainaug.physical.camera import Camera
+
+        camera = camera or Camera()
+        ranges = lens_optics(camera, glass_distance)
+        return cls(count=count, reference_width=camera.image_size[1], **ranges | kwargs)
+
     params_type = LensDropParams
 
     def apply_transform(self, input: Tensor, params: dict, flags: dict, transform=None) -> Tensor:

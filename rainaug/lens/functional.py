@@ -84,7 +84,7 @@ def lens_drops(
     x = img.to(dtype)
     p = {f: v.to(device=img.device, dtype=dtype) for f, v in params.to_dict().items()}
     widest_blur = float(host_array(params.blur).max(initial=0.3))  # a host copy: no device sync
-    half = math.ceil(max_radius + 2 * widest_blur) + 1
+    half = math.ceil(max_radius + 5 * max(widest_blur, 0.3)) + 1  # the soft edge's tail: < 1 %
     views, alpha, index = _drop_patches(x, p, half, 2 * math.ceil(3 * max(widest_blur, 0.3)) + 1)
     mixed, cover = _composite(x, views, alpha, index)
     output = torch.lerp(x, mixed, cover).clamp(0, 1).to(img.dtype)
@@ -106,8 +106,10 @@ def _drop_patches(x: Tensor, p: dict[str, Tensor], half: int, blur_size: int):
     on_image = (cols >= 0) & (cols < width) & (rows >= 0) & (rows < height)
     alpha = p["opacity"].view(-1, 1, 1, 1) * inside * on_image
     magnification = p["magnification"][..., None, None]
-    sample_x = (cx - magnification * dx).expand_as(alpha)  # inverted, m times wider
-    sample_y = (cy - magnification * dy).expand_as(alpha)
+    # inverted, m times wider; a drop is a fisheye: a view wider than the frame is squeezed
+    # into it (tanh towards the borders), not cut off or repeated
+    sample_x = _fisheye(cx - magnification * dx, width).expand_as(alpha)
+    sample_y = _fisheye(cy - magnification * dy, height).expand_as(alpha)
     grid = torch.stack(((sample_x + 0.5) / width * 2 - 1, (sample_y + 0.5) / height * 2 - 1), -1)
     blurred = _blurred(x, p["blur"], blur_size)
     size = 2 * half + 1
@@ -115,6 +117,16 @@ def _drop_patches(x: Tensor, p: dict[str, Tensor], half: int, blur_size: int):
     views = F.grid_sample(blurred, flat_grid, align_corners=False, padding_mode="border")
     index = (rows.clamp(0, height - 1) * width + cols.clamp(0, width - 1)).long()
     return views.view(batch, -1, *alpha.shape[1:]), alpha, index.expand_as(alpha)
+
+
+def _fisheye(coordinate: Tensor, size: int) -> Tensor:
+    """Pixel coordinates beyond the frame squeezed into it: ``c + h tanh((x - c) / h)``, h = size / 2.
+
+    Near the frame's centre it is the identity to first order; a drop's far view lands on the
+    borders smoothly.
+    """
+    half = size / 2
+    return (size - 1) / 2 + half * torch.tanh((coordinate - (size - 1) / 2) / half)
 
 
 def _blurred(x: Tensor, blur: Tensor, size: int) -> Tensor:

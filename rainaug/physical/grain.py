@@ -39,7 +39,7 @@ from torch import Tensor
 from rainaug.physical.camera import Camera
 from rainaug.physical.rainfall import MAX_DIAMETER, fall_speed, marshall_palmer
 
-__all__ = ["GRAIN_DEPTH", "grain_moments", "rain_grain"]
+__all__ = ["GRAIN_DEPTH", "grain_moments", "normal_noise", "rain_grain"]
 
 GRAIN_DEPTH = 100.0  # metres: beyond it a drop covers under 1 % of a pixel; the veil alone
 _NODES = 32  # log-spaced depth intervals of the moments' table
@@ -109,6 +109,21 @@ def _noise(seed: Tensor, height: int, width: int, device, dtype) -> Tensor:
     cols = (torch.arange(width, device=device).view(1, 1, -1) + dx) % _TILE[1]
     index = (rows * _TILE[1] + cols).flatten(1)  # (B, H W)
     return tile[:, index].permute(1, 0, 2).reshape(-1, 3, height, width)
+
+
+def normal_noise(seed: Tensor, channels: int, height: int, width: int, *, device=None,
+                 dtype=torch.float32) -> Tensor:  # fmt: skip
+    """``(B, C, H, W)`` standard normal noise from the fixed texture, shifted per seed and channel.
+
+    Examples:
+        >>> a = normal_noise(torch.tensor([3, 4]), 3, 8, 8)
+        >>> a.shape, torch.equal(a[0], normal_noise(torch.tensor([3]), 3, 8, 8)[0])
+        (torch.Size([2, 3, 8, 8]), True)
+    """
+    seed = seed.to(device=device, dtype=torch.long).view(-1, 1)
+    shifted = (seed * 3 + torch.arange(channels, device=device) * 104729 + 1).view(-1)
+    noise = _noise(shifted, height, width, device or seed.device, dtype)[:, 2]
+    return noise.view(-1, channels, height, width)
 
 
 def _streaked(impulses: Tensor, length: Tensor) -> Tensor:

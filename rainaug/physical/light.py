@@ -13,10 +13,12 @@ bright grey sky. Here every light comes from the image and its depth:
   "Vision and Rain", IJCV 2007). As in Tremblay et al.'s renderer (IJCV 2020) it is ``0.94`` x
   the mean radiance of that field of view plus ``0.06`` x the ambient (the image's mean), times
   ``drop_gain``;
-* **lamps**: at night a drop next to a lamp or a headlight glints in its light. Pixels brighter
-  than `LAMP_CONTRAST` x the image's mean act as sources; their light, spread over a few per
-  cent of the width, adds to the drops' radiance there (by day nothing is that much brighter
-  than the mean, so this is a night effect without a switch);
+* **lamps**: at night a drop seen next to a lamp or a headlight glints in its light, and the
+  rain's veil glows around it (a halo). Pixels brighter than `LAMP_CONTRAST` x the image's
+  mean act as sources; their light, spread over a few per cent of the width (a drop's forward
+  scattering lobe, a few degrees), adds to the drops' radiance and to the airlight there. By
+  day nothing is that much brighter than the mean: a night effect without a switch, and a
+  heuristic (its spread and strength are not fitted to measurements);
 * extinction acts along the ray: a pixel at depth z lies ``z sqrt(1 + ((x - cx)^2 + (y - cy)^2)
   / f^2)`` metres away (`ray_length`), 1.32x z at KITTI's image corners.
 
@@ -107,6 +109,8 @@ def environment(img: Tensor, depth: Tensor, camera: Camera, lamps: bool = True) 
 def _lamps(img: Tensor, ambient: Tensor) -> Tensor:
     """Light of the pixels brighter than `LAMP_CONTRAST` x ambient, spread over ~3 % of W.
 
+    A drop seen within a few degrees of a lamp scatters its light forward into the camera (a
+    drop's forward lobe); the spread's peak is the sources' mean over an eighth-size pixel.
     At 1/8 of the size: the spread is far wider than 8 px, so nothing is lost, and it is cheap.
     """
     sources = (img - LAMP_CONTRAST * ambient).clamp(min=0)
@@ -116,11 +120,9 @@ def _lamps(img: Tensor, ambient: Tensor) -> Tensor:
     sigma = max(0.03 * width / factor, 0.5)
     size = 2 * math.ceil(3 * sigma) + 1
     taps = torch.exp(-0.5 * ((torch.arange(size, device=img.device) - size // 2) / sigma) ** 2)
-    taps = (taps / taps.sum()).to(img.dtype)
+    taps = taps.to(img.dtype)  # peak 1: a source pixel lights its own place fully
     channels = img.shape[1]
     small = F.pad(small, (size // 2,) * 4, mode="constant")
     small = F.conv2d(small, taps.view(1, 1, 1, -1).expand(channels, 1, 1, size), groups=channels)
     small = F.conv2d(small, taps.view(1, 1, -1, 1).expand(channels, 1, size, 1), groups=channels)
-    # energy spread per unit area is small: scale so a lamp of ~1 % of the spread area glints
-    glow = small * (2 * math.pi * sigma**2 / 10)
-    return F.interpolate(glow, size=(height, width), mode="bilinear", align_corners=False)
+    return F.interpolate(small, size=(height, width), mode="bilinear", align_corners=False)

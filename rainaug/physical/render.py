@@ -304,7 +304,7 @@ def _render(img, depth, params, camera, *, near, far, slices, min_diameter, boun
     # along the ray; the sky is its own airlight (the veil of an endless path): untouched
     transmission = torch.exp2(ray_length(z, camera) * (-math.log2(math.e) * beta))
     transmission = torch.lerp(transmission, torch.ones_like(transmission), light["sky"])
-    airlight = column["airlight"] * light["airlight"]
+    airlight = column["airlight"] * light["airlight"] + light["lamps"]  # lamps glow in the veil
     drops = sample_drops(
         params, camera, height, width, near=near, far=far, slices=slices,
         min_diameter=min_diameter, bounds=bounds, device=z.device, dtype=z.dtype,

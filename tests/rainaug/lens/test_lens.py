@@ -49,7 +49,10 @@ def test_inside_a_drop_the_scene_is_seen_inverted_and_wider():
             dx, dy = col - cx, row - cy
             if np.hypot(dx, dy) > radius - 8:  # well inside the soft outline (blur 1.2)
                 continue
-            expected = bilinear(seen, cx - m * dx, cy - m * dy)
+            # inverted, m times wider, squeezed into the frame as a fisheye: c + h tanh((x - c) / h)
+            fish_x = 39.5 + 40 * math.tanh((cx - m * dx - 39.5) / 40)
+            fish_y = 29.5 + 30 * math.tanh((cy - m * dy - 29.5) / 30)
+            expected = bilinear(seen, fish_x, fish_y)
             torch.testing.assert_close(out[:, row, col], expected, atol=1e-3, rtol=0)
     assert torch.equal(out[:, :5], img[0, :, :5])  # far from the drop: untouched
 

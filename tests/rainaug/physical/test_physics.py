@@ -361,3 +361,40 @@ def test_physical_rain_compiles_fullgraph_once_for_every_draw():
         expected = physical_rain(img, depth, p, **kwargs)
         torch.testing.assert_close(compiled(img, depth, p), expected, atol=1e-5, rtol=0)
     assert counter.frame_count == 1
+
+
+# --- light from the image ---------------------------------------------------------------------
+
+
+def _street(sky_level: float):
+    """A 40x120 scene: sky above row 10 at ``sky_level``, a grey street below at 20 m."""
+    img, depth = torch.full((1, 3, 40, 120), 0.3), torch.full((1, 1, 40, 120), 20.0)
+    img[..., :10, :], depth[..., :10, :] = sky_level, math.inf
+    return img, depth
+
+
+@pytest.mark.parametrize("rate", [1.0, 25.0])
+def test_a_night_sky_stays_dark_and_a_bright_sky_stays_bright(rate):
+    for level in (0.02, 0.95):
+        img, depth = _street(level)
+        img[..., 10:, :] = level / 3  # at night the street is dark too
+        p = sample_physical(1, rain_rate=rate, airlight=1.0)
+        out = physical_rain(img, depth, p, return_layers=True)
+        sky = out["attenuated"][..., :10, :]
+        assert torch.allclose(sky, img[..., :10, :], atol=1e-6)  # the veil leaves the sky be
+        moved = (out["output"][..., :10, :] - img[..., :10, :]).abs().mean()
+        assert float(moved) < (0.002 if rate == 1.0 else 0.02)  # drops only, a few in sky
+        street = out["attenuated"][..., 10:, :]
+        assert float(street.max()) <= max(level, level / 3) + 1e-6  # veiled towards the sky
+
+
+def test_a_lamp_lights_the_rain_around_it_at_night():
+    img, depth = torch.full((1, 3, 80, 240), 0.01), torch.full((1, 1, 80, 240), 30.0)
+    lit = img.clone()
+    lit[..., 30:38, 116:124] = 1.0  # a street lamp
+    p = sample_physical(1, rain_rate=50.0, drop_gain=1.0, airlight=1.0)
+    dark, lamp = physical_rain(img, depth, p), physical_rain(lit, depth, p)
+    halo = (lamp - dark)[..., 20:50, 100:140].clone()
+    halo[..., 10:18, 16:24] = 0  # the lamp itself
+    assert float(halo.max()) > 0.02  # the veil and the drops glow around it
+    assert float((lamp - dark)[..., :, :40].abs().max()) < 2e-3  # a lamp lights its own place

@@ -1,0 +1,133 @@
+"""Rain as a user names it: ``RainyConditions(rain_rate=25, light="night", wet=True, lens=True)``.
+
+One module for the whole picture a camera takes in the rain, in the order light meets it:
+
+1. **the light** (`LIGHTS`): rain falls under an overcast sky, so by day contrast and
+   saturation drop; at dusk and at night the scene is 10x and 100x darker. KITTI's cameras cap
+   the shutter at 2 ms (`rainaug.Camera`), so the auto exposure makes up with gain (at most
+   `MAX_GAIN`): the frame comes out darker and noisier. For frames taken by day; a frame already
+   taken at night is best given ``light="day"`` (the rain's light comes from the image anyway);
+2. **the rain and the road** (`PhysicalRainAug`): drops, grain, veil, and the wet road;
+3. **water on the glass** (`LensDropsAug.from_optics`): drops sized by their optics;
+4. **the sensor**: shot noise (variance `SHOT_NOISE` x signal x gain) and read noise (standard
+   deviation `READ_NOISE` x gain), in [0, 1] units (documented assumptions of a machine-vision
+   CCD: ~2000 electrons full well, ~4 electrons read noise, not measured on KITTI's).
+
+Examples:
+    >>> aug = RainyConditions(rain_rate=25.0, light="dusk", wet=True, lens=True)
+    >>> img, depth = torch.rand(2, 3, 64, 200), torch.full((2, 1, 64, 200), 20.0)
+    >>> out = aug(img, depth=depth)
+    >>> out.shape, torch.equal(out, aug(img, depth=depth, params=aug.last_params))
+    (torch.Size([2, 3, 64, 200]), True)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import torch
+from torch import Tensor, nn
+
+from rainaug.lens.augmentation import LensDropsAug
+from rainaug.physical.augmentation import PhysicalRainAug
+from rainaug.physical.camera import Camera
+from rainaug.physical.grain import normal_noise
+
+__all__ = ["LIGHTS", "MAX_GAIN", "READ_NOISE", "SHOT_NOISE", "Light", "RainyConditions"]
+
+MAX_GAIN = 16.0  # the camera's largest analog gain (an assumption: 24 dB)
+SHOT_NOISE = 1 / 2000  # variance per unit signal at gain 1: a ~2000 e- full well
+READ_NOISE = 0.002  # standard deviation at gain 1: ~4 e- of 2000
+
+
+@dataclass(frozen=True)
+class Light:
+    """A light level: the scene's brightness (1: overcast day), its contrast and saturation."""
+
+    level: float
+    contrast: float
+    saturation: float
+
+
+LIGHTS = MappingProxyType(
+    {
+        "day": Light(level=1.0, contrast=0.85, saturation=0.8),
+        "dusk": Light(level=0.1, contrast=0.8, saturation=0.65),
+        "night": Light(level=0.01, contrast=0.9, saturation=0.5),
+    }
+)
+
+
+def relight(img: Tensor, light: Light) -> Tensor:
+    """The scene under ``light`` and the camera's gain: contrast, saturation, then brightness.
+
+    Shape:
+        - img: ``(B, C, H, W)`` in [0, 1]; output: the same.
+
+    Examples:
+        >>> round(float(relight(torch.full((1, 3, 2, 2), 0.5), LIGHTS["night"]).max()), 3)
+        0.08
+    """
+    mean = img.mean(dim=(1, 2, 3), keepdim=True)
+    flat = mean + light.contrast * (img - mean)
+    grey = flat.mean(dim=1, keepdim=True)
+    coloured = grey + light.saturation * (flat - grey)
+    gain = min(1 / light.level, MAX_GAIN)
+    return (coloured * (light.level * gain)).clamp(0, 1)
+
+
+def sensor_noise(img: Tensor, gain: float, seed: Tensor) -> Tensor:
+    """Shot and read noise at ``gain`` (Gaussian: a photon count this large is), from ``seed``."""
+    variance = SHOT_NOISE * gain * img.clamp(min=0) + (READ_NOISE * gain) ** 2
+    noise = normal_noise(seed, *img.shape[1:], device=img.device, dtype=img.dtype)
+    return (img + noise * variance.sqrt()).clamp(0, 1)
+
+
+class RainyConditions(nn.Module):
+    """Rain at a named rate and light, on a wet road, through a wet lens: a whole rainy frame.
+
+    Args:
+        rain_rate: mm/h, a ``(min, max)`` range or a WMO class (``"heavy"``).
+        light: ``"day"``, ``"dusk"`` or ``"night"`` (`LIGHTS`).
+        wet: wet the road (wetness 0.7-1, puddles 0-30 % of it).
+        lens: put drops on the glass 8-15 cm in front of the lens.
+        speed_kmh: the camera's forward speed.
+        camera: the camera (KITTI's by default).
+        noise: add the sensor's shot and read noise at the light's gain.
+
+    Shape:
+        - Input: ``(B, C, H, W)`` in [0, 1] with ``depth=`` ``(B, 1, H, W)`` metres.
+        - Output: as the input.
+    """
+
+    def __init__(self, rain_rate: float | tuple[float, float] | str = 25.0, light: str = "day",
+                 wet: bool = True, lens: bool = True, speed_kmh: float = 0.0,
+                 camera: Camera | None = None, noise: bool = True) -> None:  # fmt: skip
+        super().__init__()
+        if light not in LIGHTS:
+            raise ValueError(f"light: expected one of {list(LIGHTS)}, got {light!r}")
+        for name, flag in (("wet", wet), ("lens", lens), ("noise", noise)):
+            if not isinstance(flag, bool):
+                raise TypeError(f"{name}: expected True or False, got {flag!r}")
+        self.light, self.camera = LIGHTS[light], camera or Camera()
+        road = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)} if wet else {}
+        self.rain = PhysicalRainAug(rain_rate, speed_kmh=speed_kmh, camera=self.camera, **road)
+        self.lens = LensDropsAug.from_optics(self.camera, glass_distance=(0.08, 0.15)) if lens else None
+        self.noise, self.last_params = noise, None
+
+    def forward(self, img: Tensor, *, depth: Tensor, params: dict | None = None) -> Tensor:
+        """Rain ``img`` (with its ``depth``); ``params=last_params`` replays a call exactly."""
+        params = params or {}
+        out = relight(img, self.light)
+        out = self.rain(out, depth=depth, params=params.get("rain"))
+        drawn = {"rain": self.rain.last_params.to_dict()}
+        if self.lens is not None:
+            out = self.lens(out, params=params.get("lens"))
+            drawn["lens"] = self.lens.last_params.to_dict()
+        if self.noise:
+            seed = params.get("noise", torch.randint(0, 2**31, (img.shape[0],)))
+            out = sensor_noise(out, min(1 / self.light.level, MAX_GAIN), seed)
+            drawn["noise"] = seed
+        self.last_params = drawn
+        return out
