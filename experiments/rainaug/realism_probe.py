@@ -23,18 +23,19 @@ from rainaug.physics import physical_rain, sample_physical
 
 
 def measure(img, depth, rate, seed, **kwargs):
-    params = sample_physical(img.shape[0], rain_rate=float(rate), wind=0.0,
-                             generator=torch.Generator().manual_seed(seed))
+    params = sample_physical(
+        img.shape[0], rain_rate=float(rate), wind=0.0, generator=torch.Generator().manual_seed(seed)
+    )
     layers = physical_rain(img, depth, params, return_layers=True, **kwargs)
     out, veil = (layers["output"] * 255).round(), (layers["attenuated"] * 255).round()
     diff = (out - veil).abs().mean(1)  # the streaks' own change, grey levels
     blobs = 0
     for d in diff.numpy():
-        labels, n = ndimage.label(d >= 3)
+        labels, _n = ndimage.label(d >= 3)
         sizes = np.bincount(labels.ravel())[1:]
         blobs += int((sizes >= 6).sum())
     sky = torch.isinf(depth).expand_as(img)
-    sky_change = ((out - img * 255).abs()[sky].mean() if sky.any() else torch.tensor(0.0))
+    sky_change = (out - img * 255).abs()[sky].mean() if sky.any() else torch.tensor(0.0)
     return {
         "streak_mad_dn": float(diff.mean()),
         "visible_streaks_per_frame": blobs / img.shape[0],

@@ -120,7 +120,7 @@ def _drop_patches(x: Tensor, p: dict[str, Tensor], half: int, blur_size: int):
 
 
 def _fisheye(coordinate: Tensor, size: int) -> Tensor:
-    """Pixel coordinates beyond the frame squeezed into it: ``c + h tanh((x - c) / h)``, h = size / 2.
+    """Coordinates beyond the frame squeezed into it: ``c + h tanh((x - c) / h)``, h = size / 2.
 
     Near the frame's centre it is the identity to first order; a drop's far view lands on the
     borders smoothly.

@@ -68,9 +68,12 @@ def lens_optics(
     for name, (low, high), limit in (("drop_radius", drop_radius, math.inf),
                                      ("contact_angle", contact_angle, 90.0)):  # fmt: skip
         if not 0 < low <= high <= limit:
-            raise ValueError(f"{name}: expected 0 < min <= max <= {limit:g}, got {(low, high)!r}")
+            expected = f"0 < min <= max <= {limit:g}"
+            raise ValueError(f"{name}: expected {expected}, got {(low, high)!r}")
     blur = (glass_defocus(camera, far) / 4, glass_defocus(camera, near) / 4)
-    radius = tuple(r * 1e-3 * camera.focal / d for r, d in zip(drop_radius, (far, near)))
+    radius = tuple(
+        r * 1e-3 * camera.focal / d for r, d in zip(drop_radius, (far, near), strict=True)
+    )
 
     def magnification(distance, radius_mm, angle):  # d / f_d, f_d = a / (sin(theta) (n - 1))
         focal = radius_mm * 1e-3 / (math.sin(math.radians(angle)) * (WATER_INDEX - 1))

@@ -92,7 +92,7 @@ def plan_slices(maxima, camera: Camera, height: int, width: int, near, far, slic
 
 
 def _spacing(gaussian: bool, sigma) -> float:
-    """px between the points along a streak: one a pixel, or one a sigma for wide footprints.
+    """Px between the points along a streak: one a pixel, or one a sigma for wide footprints.
 
     A point per pixel is as dense as a bilinear splat can show; a Gaussian footprint of sigma
     px overlaps its neighbours until they are about sigma apart, so a long near streak stays

@@ -113,7 +113,9 @@ class RainyConditions(nn.Module):
         self.light, self.camera = LIGHTS[light], camera or Camera()
         road = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)} if wet else {}
         self.rain = PhysicalRainAug(rain_rate, speed_kmh=speed_kmh, camera=self.camera, **road)
-        self.lens = LensDropsAug.from_optics(self.camera, glass_distance=(0.08, 0.15)) if lens else None
+        self.lens = (
+            LensDropsAug.from_optics(self.camera, glass_distance=(0.08, 0.15)) if lens else None
+        )
         self.noise, self.last_params = noise, None
 
     def forward(self, img: Tensor, *, depth: Tensor, params: dict | None = None) -> Tensor:

@@ -64,13 +64,16 @@ def _mean(img: Tensor, weight: Tensor) -> tuple[Tensor, Tensor]:
     return (img * weight).sum(dim=(2, 3), keepdim=True) / total.clamp_min(1e-6), total
 
 
-def environment(img: Tensor, depth: Tensor, camera: Camera, lamps: bool = True) -> dict[str, Tensor]:
+def environment(
+    img: Tensor, depth: Tensor, camera: Camera, lamps: bool = True
+) -> dict[str, Tensor]:
     """The light of the scene from the image: ``sky``, ``airlight``, ``view``, ``lamps``.
 
     Args:
         img: the clean images in [0, 1].
         depth: their depth in metres (the sky ``inf`` or beyond `SKY_DEPTH`).
         camera: the camera, at the image's size.
+        lamps: also spread the light of bright sources (`LAMP_CONTRAST`).
 
     Returns:
         ``sky`` ``(B, 1, H, W)``: where the sky is (1) or not (0); ``airlight`` ``(B, C, 1,

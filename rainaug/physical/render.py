@@ -310,7 +310,9 @@ def _render(img, depth, params, camera, *, near, far, slices, min_diameter, boun
         min_diameter=min_diameter, bounds=bounds, device=z.device, dtype=z.dtype,
     )  # fmt: skip
     coverage = streak_coverage(drops, column, camera, z, min_diameter)
-    grain = rain_grain(z, column | {"seed": params.seed}, camera, far=far, min_diameter=min_diameter)
+    grain = rain_grain(
+        z, column | {"seed": params.seed}, camera, far=far, min_diameter=min_diameter
+    )
     # the grain's fluctuation about the veil's mean may thin it: alpha < 0 where it does
     streaks = -torch.expm1(-(coverage + grain))
     environment_light = column["drop_gain"] * (light["view"] + light["lamps"])

@@ -94,14 +94,14 @@ def road_mask(depth: Tensor, camera: Camera, tolerance: float = ROAD_TOLERANCE) 
 
 
 def _mirror_depth(depth: Tensor, camera: Camera, road: Tensor, stride: int) -> Tensor:
-    """How deep each road pixel's reflected ray is where it hits the scene (``inf``: it left the
-    frame at the top), on every ``stride``-th row and column: ``(B, 1, H / s, W / s)``.
+    """How deep each road pixel's reflected ray is where it hits the scene, ``(B, 1, H/s, W/s)``.
 
+    ``inf`` where it left the frame at the top; on every ``stride``-th row and column.
     Marched over `MARCH_STEPS` log-spaced depths, one depth lookup a step for the whole batch;
     the last step is the sky (`SKY_DEPTH`), so a ray inside the frame always hits.
     """
     height, width = depth.shape[-2:]
-    cx, cy = camera.center()
+    _cx, cy = camera.center()
     rows = torch.arange(0, height, stride, device=depth.device, dtype=depth.dtype)
     cols = torch.arange(0, width, stride, device=depth.device)
     u = ((rows - cy) / camera.focal).clamp_min(1e-6).view(-1, 1).expand(-1, cols.shape[0])
@@ -127,9 +127,10 @@ def _mirror_depth(depth: Tensor, camera: Camera, road: Tensor, stride: int) -> T
 
 
 def _mirror_rows(depth: Tensor, camera: Camera, road: Tensor, stride: int = 2):
-    """Each road pixel's reflected hit: its image row ``(B, 1, H, W)`` (in the pixel's own
-    column) and whether its ray left the frame at the top (1) or not (0).
+    """Each road pixel's reflected hit: its image row ``(B, 1, H, W)``, and whether it left.
 
+    The row is in the pixel's own column; the second map is 1 where the ray left the frame at
+    the top.
     The march runs on every ``stride``-th pixel; each full-size pixel takes its block's hit
     depth and its own row: ``y' = cy + f (2 h / Z_hit - u)``.
     """
@@ -158,7 +159,7 @@ def _puddles(depth: Tensor, camera: Camera, share: Tensor, seed: Tensor, stride:
     fx, fz = fx * fx * (3 - 2 * fx), fz * fz * (3 - 2 * fz)  # smoothstep between lattice points
 
     def lattice(i, k):  # a hashed value in [0, 1) per lattice point
-        return torch.frac(torch.sin((i * 12.9898 + k * 78.233)) * 43758.5453).abs()
+        return torch.frac(torch.sin(i * 12.9898 + k * 78.233) * 43758.5453).abs()
 
     top = torch.lerp(lattice(ix, iz), lattice(ix + 1, iz), fx)
     bottom = torch.lerp(lattice(ix, iz + 1), lattice(ix + 1, iz + 1), fx)

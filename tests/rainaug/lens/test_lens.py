@@ -1,5 +1,7 @@
 """Lens drops: the inverted view against a loop written out, gradients, identity, bad input."""
 
+import math
+
 import numpy as np
 import pytest
 import torch

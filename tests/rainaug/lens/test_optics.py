@@ -18,7 +18,9 @@ def test_the_glass_blur_and_the_drop_magnification_are_the_formulas():
     assert glass_defocus(cam, 0.1) == pytest.approx(12.1, abs=0.1)  # the ~12 px the issue quotes
     ranges = lens_optics(cam, 0.1, drop_radius=(1.0, 2.5), contact_angle=(60.0, 90.0))
     focal_of = lambda a_mm, deg: a_mm * 1e-3 / math.sin(math.radians(deg)) / 0.33  # noqa: E731
-    assert ranges["magnification"] == pytest.approx((0.1 / focal_of(2.5, 60), 0.1 / focal_of(1, 90)))
+    assert ranges["magnification"] == pytest.approx(
+        (0.1 / focal_of(2.5, 60), 0.1 / focal_of(1, 90))
+    )
     assert ranges["radius"] == pytest.approx((1e-3 * 721.5377 / 0.1, 2.5e-3 * 721.5377 / 0.1))
     assert ranges["blur"][0] == pytest.approx(glass_defocus(cam, 0.1) / 4)
     nearer = lens_optics(cam, 0.05)

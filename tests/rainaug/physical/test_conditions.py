@@ -1,0 +1,44 @@
+"""RainyConditions: named light, replay, the night's darkness and noise, bad input."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from rainaug.physics import LIGHTS, PhysicalRainAug, RainyConditions
+from rainaug.physical.conditions import MAX_GAIN, READ_NOISE, relight
+
+
+def scene():
+    img, depth = torch.rand(2, 3, 48, 160), torch.full((2, 1, 48, 160), 12.0)
+    depth[..., :12, :] = torch.inf
+    return img, depth
+
+
+def test_it_replays_and_every_light_renders():
+    img, depth = scene()
+    for light in LIGHTS:
+        aug = PhysicalRainAug.from_conditions(rain_rate=25, light=light, speed_kmh=80)
+        out = aug(img, depth=depth)
+        assert out.shape == img.shape and bool(((out >= 0) & (out <= 1)).all())
+        assert torch.equal(out, aug(img, depth=depth, params=aug.last_params))
+
+
+def test_night_is_darker_and_noisier_by_the_gain():
+    flat = torch.full((1, 3, 48, 160), 0.5)
+    night = relight(flat, LIGHTS["night"])
+    assert float(night.max()) == pytest.approx(0.5 * 0.01 * MAX_GAIN, rel=1e-5)
+    aug = RainyConditions(rain_rate=1.0, light="night", wet=False, lens=False)
+    out = aug(flat, depth=torch.full((1, 1, 48, 160), 3.0))
+    # shot and read noise at the night's gain: variance = shot x gain x signal + (read x gain)^2
+    expected = (0.08 * MAX_GAIN / 2000 + (READ_NOISE * MAX_GAIN) ** 2) ** 0.5
+    assert float((out - night).std()) == pytest.approx(expected, rel=0.15)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [({"light": "twilight"}, "light"), ({"wet": "yes"}, "wet"), ({"rain_rate": -3.0}, "rain_rate")],
+)
+def test_bad_conditions_name_the_argument(kwargs, match):
+    with pytest.raises((ValueError, TypeError), match=match):
+        RainyConditions(**kwargs)
