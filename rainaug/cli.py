@@ -53,6 +53,7 @@ from rainaug.core.kitti import REFERENCE_WIDTH
 from rainaug.core.seeds import derive_seed
 from rainaug.grammar import PHYSICAL, parse_rain
 from rainaug.physical.camera import Camera
+from rainaug.physical.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
 from rainaug.physics import (
     PhysicalRainParams,
     check_depth_values,
@@ -182,7 +183,8 @@ def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[
             )
             yield from zip(names, RF.rcflane(images, params), params.records(), strict=True)
             continue
-        draws = [physical_draw(name, args.seed, args.rain_rate, args.camera) for name in names]
+        wet = getattr(args, "wet", False)
+        draws = [physical_draw(name, args.seed, args.rain_rate, args.camera, wet) for name in names]
         params = PhysicalRainParams(
             **{k: torch.cat([d.to_dict()[k] for d in draws]) for k in draws[0].to_dict()}
         )
@@ -190,15 +192,21 @@ def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[
             depth = torch.full_like(images[:, :1], DEFAULT_SCENE_DISTANCE)
         else:
             depth = torch.stack([item[2] for item in items]).to(args.device)
-        rainy = physical_rain(images, depth, params, args.camera)
+        light = LIGHTS[getattr(args, "light", "day")]
+        rainy = physical_rain(relight(images, light), depth, params, args.camera)
+        gain = min(1 / light.level, MAX_GAIN)
+        rainy = sensor_noise(rainy, gain, params.seed + 1) if gain > 1 else rainy
         records = [{k: v[0].item() for k, v in d.to_dict().items()} for d in draws]
         yield from zip(names, rainy, records, strict=True)
 
 
-def physical_draw(relative_path: str, seed: int, rain_rate, camera: Camera) -> PhysicalRainParams:
+def physical_draw(
+    relative_path: str, seed: int, rain_rate, camera: Camera, wet: bool = False
+) -> PhysicalRainParams:
     """The physical-rain parameters of one image of a ``synth --rain-rate`` run."""
     generator = torch.Generator().manual_seed(image_seed(seed, relative_path))
-    return sample_physical(1, rain_rate, camera=camera, generator=generator)
+    road = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)} if wet else {}
+    return sample_physical(1, rain_rate, camera=camera, generator=generator, **road)
 
 
 def _progress(total: int, initial: int):
@@ -212,8 +220,11 @@ def _progress(total: int, initial: int):
 def synth(args: argparse.Namespace) -> int:
     """Rain every image under ``args.src`` into ``args.dst``; returns the exit code."""
     src, dst = check_folders(args.src, args.dst)
-    if args.rain_rate is None and (args.depth or args.calib):
-        raise ValueError("--depth/--calib: they go with physical rain, --rain-rate MM_PER_HOUR")
+    physical_only = args.depth or args.calib or args.wet or args.light != "day"
+    if args.rain_rate is None and physical_only:
+        raise ValueError(
+            "--depth/--calib/--light/--wet: they go with physical rain, --rain-rate MM_PER_HOUR"
+        )
     if args.depth is not None:  # DST is never written under the depth maps either
         check_folders(args.depth, dst, names=("--depth", "DST"))
     shard, shards = args.shard
@@ -222,12 +233,13 @@ def synth(args: argparse.Namespace) -> int:
     settings = {"seed": args.seed, "batch": args.batch, "shard": f"K/{shards}"}
     if args.rain_rate is None:
         settings |= {"preset": args.preset, "pixel_units": args.pixel_units, "rain_rate": None}
-        settings |= {"depth": None, "calib": None}
+        settings |= {"depth": None, "calib": None, "light": None, "wet": None}
     else:
         args.camera = Camera() if args.calib is None else Camera.from_kitti_calib(args.calib)
         depth = None if args.depth is None else str(Path(args.depth).resolve())
         settings |= {"preset": None, "pixel_units": None, "rain_rate": args.rain_rate}
         settings |= {"depth": depth, "calib": args.calib and str(Path(args.calib).resolve())}
+        settings |= {"light": args.light, "wet": args.wet}
     check_settings(dst, settings)
     dst.mkdir(parents=True, exist_ok=True)
     name = MANIFEST if shards == 1 else f"manifest.shard-{shard}-of-{shards}.jsonl"
@@ -317,6 +329,15 @@ def build_parser() -> argparse.ArgumentParser:
                 f"(default: every pixel {DEFAULT_SCENE_DISTANCE:g} m away)",
             )
             sub.add_argument("--calib", help="with --rain-rate: a KITTI calib_cam_to_cam.txt")
+            sub.add_argument(
+                "--light",
+                choices=list(LIGHTS),
+                default="day",
+                help="with --rain-rate: the light (overcast day, dusk, night: gain and noise)",
+            )
+            sub.add_argument(
+                "--wet", action="store_true", help="with --rain-rate: a wet road, puddles"
+            )
             sub.add_argument(
                 "--shard", type=_shard, default=(1, 1), help="K/N: every N-th image from the K-th"
             )

@@ -9,9 +9,11 @@ One module for the whole picture a camera takes in the rain, in the order light 
    taken at night is best given ``light="day"`` (the rain's light comes from the image anyway);
 2. **the rain and the road** (`PhysicalRainAug`): drops, grain, veil, and the wet road;
 3. **water on the glass** (`LensDropsAug.from_optics`): drops sized by their optics;
-4. **the sensor**: shot noise (variance `SHOT_NOISE` x signal x gain) and read noise (standard
-   deviation `READ_NOISE` x gain), in [0, 1] units (documented assumptions of a machine-vision
-   CCD: ~2000 electrons full well, ~4 electrons read noise, not measured on KITTI's).
+4. **the sensor**: where the light needs gain, its noise: shot noise (variance `SHOT_NOISE` x
+   signal x gain) and read noise (standard deviation `READ_NOISE` x gain), in [0, 1] units.
+   These are assumptions of the order of a machine-vision CCD such as KITTI's ICX267 (~9000
+   electrons full well, ~18 read noise), not measurements of it. By day (gain 1) nothing is
+   added: the frame carries its own sensor's noise already.
 
 Examples:
     >>> aug = RainyConditions(rain_rate=25.0, light="dusk", wet=True, lens=True)
@@ -37,8 +39,8 @@ from rainaug.physical.grain import normal_noise
 __all__ = ["LIGHTS", "MAX_GAIN", "READ_NOISE", "SHOT_NOISE", "Light", "RainyConditions"]
 
 MAX_GAIN = 16.0  # the camera's largest analog gain (an assumption: 24 dB)
-SHOT_NOISE = 1 / 2000  # variance per unit signal at gain 1: a ~2000 e- full well
-READ_NOISE = 0.002  # standard deviation at gain 1: ~4 e- of 2000
+SHOT_NOISE = 1 / 9000  # variance per unit signal at gain 1: a ~9000 e- full well
+READ_NOISE = 0.002  # standard deviation at gain 1: ~18 e- of 9000
 
 
 @dataclass(frozen=True)
@@ -94,7 +96,7 @@ class RainyConditions(nn.Module):
         lens: put drops on the glass 8-15 cm in front of the lens.
         speed_kmh: the camera's forward speed.
         camera: the camera (KITTI's by default).
-        noise: add the sensor's shot and read noise at the light's gain.
+        noise: add the sensor's shot and read noise at the light's gain (dusk, night).
 
     Shape:
         - Input: ``(B, C, H, W)`` in [0, 1] with ``depth=`` ``(B, 1, H, W)`` metres.
@@ -127,9 +129,10 @@ class RainyConditions(nn.Module):
         if self.lens is not None:
             out = self.lens(out, params=params.get("lens"))
             drawn["lens"] = self.lens.last_params.to_dict()
-        if self.noise:
+        gain = min(1 / self.light.level, MAX_GAIN)
+        if self.noise and gain > 1:  # by day the frame's own noise is the sensor's
             seed = params.get("noise", torch.randint(0, 2**31, (img.shape[0],)))
-            out = sensor_noise(out, min(1 / self.light.level, MAX_GAIN), seed)
+            out = sensor_noise(out, gain, seed)
             drawn["noise"] = seed
         self.last_params = drawn
         return out

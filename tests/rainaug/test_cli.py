@@ -3,6 +3,7 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import torch
 from kornia.io import ImageLoadType, load_image, write_image
 
@@ -166,3 +167,21 @@ def test_synth_physical_rain_is_the_same_bytes_whatever_the_batch(tmp_path):
         assert main([*args, "--batch", batch]) == 0
     one, three = tree_bytes(tmp_path / "1"), tree_bytes(tmp_path / "3")
     assert all(one[name] == three[name] for name in NAMES)
+
+
+def test_synth_night_on_a_wet_road_is_darker_and_records_its_road(tmp_path):
+    from PIL import Image
+
+    make_tree(tmp_path / "src")
+    write_depths(tmp_path / "depth", tmp_path / "src", metres=8.0)
+    common = ["--rain-rate", "25", "--depth", str(tmp_path / "depth")]
+    assert main(["synth", str(tmp_path / "src"), str(tmp_path / "night"), *common,
+                 "--light", "night", "--wet"]) == 0  # fmt: skip
+    lines = (tmp_path / "night" / "manifest.jsonl").read_text().splitlines()
+    assert all(0.7 <= json.loads(line)["params"]["wetness"] <= 1 for line in lines)
+    name = NAMES[0]
+    night = np.asarray(Image.open(tmp_path / "night" / name), np.float32)
+    clean = np.asarray(Image.open(tmp_path / "src" / name), np.float32)
+    assert night.mean() < 0.5 * clean.mean()
+    plain = ["synth", str(tmp_path / "src"), str(tmp_path / "o3"), "--wet"]
+    assert main(plain) == 2  # a wet road goes with physical rain

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from rainaug.physics import LIGHTS, PhysicalRainAug, RainyConditions
-from rainaug.physical.conditions import MAX_GAIN, READ_NOISE, relight
+from rainaug.physical.conditions import MAX_GAIN, READ_NOISE, SHOT_NOISE, relight
 
 
 def scene():
@@ -31,7 +31,7 @@ def test_night_is_darker_and_noisier_by_the_gain():
     aug = RainyConditions(rain_rate=1.0, light="night", wet=False, lens=False)
     out = aug(flat, depth=torch.full((1, 1, 48, 160), 3.0))
     # shot and read noise at the night's gain: variance = shot x gain x signal + (read x gain)^2
-    expected = (0.08 * MAX_GAIN / 2000 + (READ_NOISE * MAX_GAIN) ** 2) ** 0.5
+    expected = (0.08 * MAX_GAIN * SHOT_NOISE + (READ_NOISE * MAX_GAIN) ** 2) ** 0.5
     assert float((out - night).std()) == pytest.approx(expected, rel=0.15)
 
 
