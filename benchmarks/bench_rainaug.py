@@ -2,7 +2,12 @@
 
 ``physical_batch`` is `rainaug.PhysicalRainAug` at moderate-to-heavy rain, 10 mm/h, in front of
 a road-like depth map (5 m at the bottom row to 80 m at the horizon, sky above): its drops are
-real 3D drops, so the work is the drops between 0.5 and 4 m, not the image size alone.
+real 3D drops, so the work is the drops between 0.1 and 4 m and the far grain, not the image
+size alone. ``physical_heavy`` draws the training range (``"heavy"``, 10-50 mm/h, a dry road),
+``physical_wet`` the same on a wet road (its mirror, puddles), ``lens_optics`` drops on the glass
+alone (`LensDropsAug.from_optics`), and ``physical_all`` the range with every cue on
+(``PhysicalRainAug.from_conditions``: the overcast light, the wet road, drops on the glass). The
+differences between them are each cue's share.
 
 ``rcflane_compiled`` is ``torch.compile(rcflane, fullgraph=True)`` with static streak bounds
 (``StreakBounds``), a fresh draw each call: one graph for every draw.
@@ -44,6 +49,10 @@ METHODS = (
     "rcflane_numpy",
     "rcflane_workers",
     "physical_batch",
+    "physical_heavy",
+    "physical_wet",
+    "lens_optics",
+    "physical_all",
     "albumentations",
     "kornia_rain",
 )
@@ -120,6 +129,20 @@ def build(method: str, images: np.ndarray, device: str, workers: int = 2):
 
         aug, batch = PhysicalRainAug(rain_rate=10.0), as_batch(images, device)
         depth = road_depth(len(images), device)
+        return lambda: aug(batch, depth=depth)
+    if method in ("physical_heavy", "physical_wet", "lens_optics", "physical_all"):
+        from rainaug import LensDropsAug, PhysicalRainAug
+
+        batch, depth = as_batch(images, device), road_depth(len(images), device)
+        if method == "lens_optics":  # drops on the glass alone
+            lens = LensDropsAug.from_optics(glass_distance=(0.08, 0.15)).to(device)
+            return lambda: lens(batch)
+        if method == "physical_heavy":
+            aug = PhysicalRainAug(rain_rate="heavy")
+        elif method == "physical_wet":
+            aug = PhysicalRainAug(rain_rate="heavy", wetness=(0.7, 1.0), puddles=(0.0, 0.3))
+        else:  # the training range with every cue on: wet road, lens water (by day)
+            aug = PhysicalRainAug.from_conditions(rain_rate=(10.0, 50.0), light="day").to(device)
         return lambda: aug(batch, depth=depth)
     if method in ("rcflane_batch", "rcflane_numpy"):
         from rainaug import RCFLaneAug
@@ -243,9 +266,11 @@ def main() -> None:
             timed[m] / timed["rcflane_batch"] for m in ("rcflane_numpy", "rcflane_workers")
         ]
         print(f"per image vs rcflane_batch: numpy {per_image[0]:.2f}x, workers {per_image[1]:.2f}x")
-    if "rcflane_batch" in timed and "physical_batch" in timed:
-        ratio = timed["physical_batch"] / timed["rcflane_batch"]
-        print(f"physical_batch vs rcflane_batch (same batch): {ratio:.2f}x the time")
+    for physical in ("physical_batch", "physical_heavy", "physical_wet", "lens_optics",
+                     "physical_all"):  # fmt: skip
+        if "rcflane_batch" in timed and physical in timed:
+            ratio = timed[physical] / timed["rcflane_batch"]
+            print(f"{physical} vs rcflane_batch (same batch): {ratio:.2f}x the time")
 
 
 if __name__ == "__main__":

@@ -85,13 +85,18 @@ def lens_drops(
     p = {f: v.to(device=img.device, dtype=dtype) for f, v in params.to_dict().items()}
     widest_blur = float(host_array(params.blur).max(initial=0.3))  # a host copy: no device sync
     half = math.ceil(max_radius + 5 * max(widest_blur, 0.3)) + 1  # the soft edge's tail: < 1 %
-    views, alpha, index = _drop_patches(x, p, half, 2 * math.ceil(3 * max(widest_blur, 0.3)) + 1)
+    # a drop shows the scene m times wider than itself: the view samples it every m px, so it
+    # comes from the scene shrunk by up to m / 2 (no aliasing, and far less to blur)
+    present = host_array(params.magnification)[host_array(params.radius) > 0]
+    shrink = int(min(8, max(1, float(present.min()) // 2))) if present.size else 1
+    blur_size = 2 * math.ceil(3 * max(widest_blur, 0.3)) + 1
+    views, alpha, index = _drop_patches(x, p, half, blur_size, shrink)
     mixed, cover = _composite(x, views, alpha, index)
     output = torch.lerp(x, mixed, cover).clamp(0, 1).to(img.dtype)
     return {"output": output, "alpha": cover.to(img.dtype)} if return_alpha else output
 
 
-def _drop_patches(x: Tensor, p: dict[str, Tensor], half: int, blur_size: int):
+def _drop_patches(x: Tensor, p: dict[str, Tensor], half: int, blur_size: int, shrink: int = 1):
     """Each drop's patch: its refracted view ``(B, C, K, S, S)``, alpha and flat pixel indices."""
     batch, _, height, width = x.shape
     offsets = torch.arange(-half, half + 1, device=x.device, dtype=x.dtype)
@@ -111,7 +116,8 @@ def _drop_patches(x: Tensor, p: dict[str, Tensor], half: int, blur_size: int):
     sample_x = _fisheye(cx - magnification * dx, width).expand_as(alpha)
     sample_y = _fisheye(cy - magnification * dy, height).expand_as(alpha)
     grid = torch.stack(((sample_x + 0.5) / width * 2 - 1, (sample_y + 0.5) / height * 2 - 1), -1)
-    blurred = _blurred(x, p["blur"], blur_size)
+    small = F.avg_pool2d(x, shrink, ceil_mode=True) if shrink > 1 else x
+    blurred = _blurred(small, p["blur"], blur_size)  # the grid is normalised: any size
     size = 2 * half + 1
     flat_grid = grid.reshape(batch, -1, size, 2)  # the K patches stacked: one call a batch
     views = F.grid_sample(blurred, flat_grid, align_corners=False, padding_mode="border")

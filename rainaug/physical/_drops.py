@@ -45,6 +45,7 @@ class _Slice:
     gaussian: bool = True  # near slices: a Gaussian footprint (fixed by the camera and size)
 
 
+_GAUSSIAN_DIAMETER = MAX_DIAMETER  # mm: the drop whose footprint decides the splat kind
 FASTEST = 9.65  # m/s: the Atlas law's limit, above any drop's speed
 
 
@@ -75,9 +76,9 @@ def plan_slices(maxima, camera: Camera, height: int, width: int, near, far, slic
             maxima["exposure"], maxima["wind"], maxima["speed_kmh"] / 3.6, camera, height, width, lo
         )
         middle = math.sqrt(lo * hi)
-        # bilinear where even the largest drop's footprint is below half a pixel: a choice of
-        # the camera and the image size alone, never of the batch
-        gaussian = _sigma_bound(camera, middle, MAX_DIAMETER) >= 0.5
+        # bilinear where the largest drop's footprint is below half a pixel (a bilinear splat is
+        # ~0.42 px wide): a choice of the camera and the image size alone, never of the batch
+        gaussian = _sigma_bound(camera, middle, _GAUSSIAN_DIAMETER) >= 0.5
         # the window holds the drops up to ~98 % of the count (d + 4 / Lambda) at the slice's
         # near edge; the rare larger drops keep their energy in a footprint clamped to it
         large = min(min_diameter + 4 / slope(maxima["rain_rate"]), MAX_DIAMETER)
@@ -85,7 +86,7 @@ def plan_slices(maxima, camera: Camera, height: int, width: int, near, far, slic
         margin = longest / 2 + (math.ceil(3 * blur) + 1 if gaussian else 1)
         area = (width + 2 * margin) * (height + 2 * margin) / camera.focal**2  # per m^2 at 1 m
         expected = concentration * (hi**3 - lo**3) / 3 * area
-        drops = math.ceil(expected + 6 * math.sqrt(expected) + 8)  # Poisson's tail, 6 sigma
+        drops = math.ceil(expected + 6 * math.sqrt(expected) + 3)  # Poisson's tail, 6 sigma
         points = min(_MAX_POINTS, max(2, math.ceil(longest / _spacing(gaussian, blur)) + 1))
         plan.append(_Slice(lo, hi, drops, points, blur, gaussian))
     return plan

@@ -71,12 +71,13 @@ def relight(img: Tensor, light: Light) -> Tensor:
         >>> round(float(relight(torch.full((1, 3, 2, 2), 0.5), LIGHTS["night"]).max()), 3)
         0.08
     """
+    # contrast c about the mean m, then saturation s about the grey g, in one expression:
+    # m + c (g - m) + s c (x - g) = s c x + c (1 - s) g + (1 - c) m
+    c, s = light.contrast, light.saturation
+    scale = light.level * min(1 / light.level, MAX_GAIN)
     mean = img.mean(dim=(1, 2, 3), keepdim=True)
-    flat = mean + light.contrast * (img - mean)
-    grey = flat.mean(dim=1, keepdim=True)
-    coloured = grey + light.saturation * (flat - grey)
-    gain = min(1 / light.level, MAX_GAIN)
-    return (coloured * (light.level * gain)).clamp(0, 1)
+    rest = (1 - c) * mean + c * (1 - s) * img.mean(dim=1, keepdim=True)  # one channel
+    return (rest + s * c * img).mul_(scale).clamp_(0, 1)
 
 
 def sensor_noise(img: Tensor, gain: float, seed: Tensor) -> Tensor:

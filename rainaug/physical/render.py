@@ -294,10 +294,11 @@ def _render(img, depth, params, camera, *, near, far, slices, min_diameter, boun
         f: getattr(params, f).to(device=img.device, dtype=dtype).view(-1, 1, 1, 1)
         for f in FIELD_HELP
     }
+    light = environment(x, z, camera)  # from the dry scene: the road's sheen barely moves it
     if bounds["wetness"] > 0:  # a static choice: no sample can be wet otherwise
-        wet = wet_surface(x, z, camera, column["wetness"], column["puddles"], params.seed)
+        wet = wet_surface(x, z, camera, column["wetness"], column["puddles"], params.seed,
+                          sky=light["airlight"])  # fmt: skip
         x = wet["output"]
-    light = environment(x, z, camera)
     beta = (
         rain_extinction(column["rain_rate"]) - math.log(CONTRAST_THRESHOLD) / column["visibility"]
     )

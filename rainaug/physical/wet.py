@@ -53,7 +53,7 @@ WATER_INDEX = 1.33
 WET_ALBEDO = 0.6  # of the dry brightness left to wet asphalt (Lekner & Dorf's darkening)
 ROUGH_SHARE = 0.5  # of a mirror's reflection a wet rough road returns (the rest scattered)
 ROAD_TOLERANCE = 0.05  # relative depth difference from the road plane that still counts as road
-MARCH_STEPS = 24
+MARCH_STEPS = 16
 _MARCH_DEPTH = 300.0  # metres: the reflected ray's farthest sample
 _PUDDLE_CELL = (2.0, 6.0)  # metres across and along the road of the puddle noise's lattice
 
@@ -93,22 +93,22 @@ def road_mask(depth: Tensor, camera: Camera, tolerance: float = ROAD_TOLERANCE) 
     return (on_plane & (rows > 0)).to(depth.dtype)
 
 
-def _mirror_depth(depth: Tensor, camera: Camera, road: Tensor, stride: int) -> Tensor:
+def _mirror_depth(depth: Tensor, camera: Camera, road: Tensor, stride: tuple[int, int]) -> Tensor:
     """How deep each road pixel's reflected ray is where it hits the scene, ``(B, 1, H/s, W/s)``.
 
-    ``inf`` where it left the frame at the top; on every ``stride``-th row and column.
+    ``inf`` where it left the frame at the top; on every ``stride = (rows, cols)``-th pixel.
     Marched over `MARCH_STEPS` log-spaced depths, one depth lookup a step for the whole batch;
     the last step is the sky (`SKY_DEPTH`), so a ray inside the frame always hits.
     """
     height, width = depth.shape[-2:]
     _cx, cy = camera.center()
-    rows = torch.arange(0, height, stride, device=depth.device, dtype=depth.dtype)
-    cols = torch.arange(0, width, stride, device=depth.device)
+    rows = torch.arange(0, height, stride[0], device=depth.device, dtype=depth.dtype)
+    cols = torch.arange(0, width, stride[1], device=depth.device)
     u = ((rows - cy) / camera.focal).clamp_min(1e-6).view(-1, 1).expand(-1, cols.shape[0])
     ground = camera.height / u
     flat, on_road = depth.flatten(1), road.flatten(1) > 0
-    found = torch.full_like(road[..., ::stride, ::stride], math.inf)
-    searching = road[..., ::stride, ::stride] > 0
+    found = torch.full_like(road[..., :: stride[0], :: stride[1]], math.inf)
+    searching = road[..., :: stride[0], :: stride[1]] > 0
     before = torch.full_like(found, math.inf)  # the last sample's scene, unless it was road
     for step in range(1, MARCH_STEPS + 1):
         ray = ground * (_MARCH_DEPTH / ground) ** (step / MARCH_STEPS)  # metres along the ray
@@ -126,17 +126,19 @@ def _mirror_depth(depth: Tensor, camera: Camera, road: Tensor, stride: int) -> T
     return found
 
 
-def _mirror_rows(depth: Tensor, camera: Camera, road: Tensor, stride: int = 2):
+def _mirror_rows(depth: Tensor, camera: Camera, road: Tensor, stride=(4, 2)):
     """Each road pixel's reflected hit: its image row ``(B, 1, H, W)``, and whether it left.
 
     The row is in the pixel's own column; the second map is 1 where the ray left the frame at
     the top.
-    The march runs on every ``stride``-th pixel; each full-size pixel takes its block's hit
-    depth and its own row: ``y' = cy + f (2 h / Z_hit - u)``.
+    The march runs on every 4th row and 2nd column (a mirror image is mostly the same object
+    down a column); each full-size pixel takes its block's hit depth and its own row:
+    ``y' = cy + f (2 h / Z_hit - u)``.
     """
     height, width = depth.shape[-2:]
     found = _mirror_depth(depth, camera, road, stride)
-    found = found.repeat_interleave(stride, 2).repeat_interleave(stride, 3)[..., :height, :width]
+    found = found.repeat_interleave(stride[0], 2).repeat_interleave(stride[1], 3)
+    found = found[..., :height, :width]
     rows, _ = _rows_cols(camera, height, width, depth)
     left = torch.isinf(found) & (road > 0)
     y_hit = camera.center()[1] + camera.focal * (2 * camera.height / found - rows.clamp_min(1e-6))
@@ -285,14 +287,17 @@ def wet_road(
     return {k: v.to(img.dtype) for k, v in layers.items()}
 
 
-def wet_surface(x, z, camera: Camera, wet, share, seed, road=None) -> dict[str, Tensor]:
+def wet_surface(x, z, camera: Camera, wet, share, seed, road=None, sky=None) -> dict[str, Tensor]:
     """`wet_road` on checked input (``z`` clamped to `SKY_DEPTH`, camera at the image's size).
 
     ``wet``, ``share``: ``(B, 1, 1, 1)``; ``seed``: ``(B,)``; ``road``: None (from the depth)
-    or a mask. Returns ``output``, ``road``, ``reflection`` and ``reflectance``.
+    or a mask; ``sky``: the horizon sky ``(B, C, 1, 1)`` if known (`environment`). Returns
+    ``output``, ``road``, ``reflection`` and ``reflectance``.
     """
     road = road_mask(z, camera) if road is None else road
-    layers = _reflect(x, z, camera, road, share, seed)
+    if sky is None:
+        sky = environment(x, z, camera, lamps=False)["airlight"]
+    layers = _reflect(x, z, camera, road, share, seed, sky)
     reflectance = wet * layers["reflectance"] * road
     darkened = x * (1 - wet * road * (1 - WET_ALBEDO))
     output = torch.lerp(darkened, layers["reflection"], reflectance).clamp(0, 1)
@@ -311,7 +316,7 @@ def _ground(ground: object, depth: Tensor) -> Tensor:
     return ground.to(depth.dtype)
 
 
-def _reflect(x, z, camera, road, share, seed) -> dict[str, Tensor]:
+def _reflect(x, z, camera, road, share, seed, sky) -> dict[str, Tensor]:
     """The mirror image on the road and how much of it each pixel shows (before ``wetness``)."""
     height, width = x.shape[-2:]
     rows, cols = _rows_cols(camera, height, width, z)
@@ -319,7 +324,6 @@ def _reflect(x, z, camera, road, share, seed) -> dict[str, Tensor]:
     column = torch.arange(width, device=z.device, dtype=z.dtype).expand_as(y_hit)
     grid = torch.stack(((column + 0.5) / width * 2 - 1, (y_hit + 0.5) / height * 2 - 1), -1)
     mirror = F.grid_sample(x, grid[:, 0], align_corners=False, padding_mode="border")
-    sky = environment(x, z, camera, lamps=False)["airlight"]
     mirror = torch.where(left > 0, sky.expand_as(mirror), mirror * (y_hit >= 0))
     rough = _rough(mirror)
     puddle = _puddles(z, camera, share, seed, stride=4) * road
