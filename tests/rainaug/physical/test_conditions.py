@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from rainaug.physics import LIGHTS, PhysicalRainAug, RainyConditions
 from rainaug.physical.conditions import MAX_GAIN, READ_NOISE, SHOT_NOISE, relight
+from rainaug.physics import LIGHTS, PhysicalRainAug, RainyConditions
 
 
 def scene():
