@@ -33,7 +33,7 @@ def lane_scene(index: int = 1) -> tuple[torch.Tensor, torch.Tensor]:
 
 def draw(seed: int = 1, **fixed) -> object:
     generator = torch.Generator().manual_seed(seed)
-    settings = {"exposure": 0.002, "wind": 0.5, "drop_gain": 1.2, "airlight": 0.75} | fixed
+    settings = {"exposure": 0.002, "wind": 0.5, "drop_gain": 1.2, "airlight": 1.0} | fixed
     return sample_physical(1, generator=generator, **settings)
 
 
