@@ -3,11 +3,11 @@
     python examples/make_rain_gallery.py --out docs/img [--before docs/img/gallery_before.png]
 
 One lane scene at KITTI's full size (1242x375) and its exact depth, one seed per panel:
-clean | the renderer before this release (``--before``: a crop rendered once by the old code
-and kept, since the code is gone) | 10, 25 and 100 mm/h by day on a wet road | 25 mm/h at
-night | the wet road alone | water on the lens alone. The night panel is the same scene relit to night
-(`rainaug.physics.LIGHTS`) with street lamps painted in (bulbs 5.5 m up, pools of light under
-them): LaneScenes has no lamps of its own.
+clean | the renderer before this release (``--before``: a crop rendered once by the old
+code and kept, since the code is gone) | 10, 25 and 100 mm/h by day on a wet road | 25 mm/h
+at night | the wet road alone | water on the lens alone. The night panel is the same scene
+relit to night (`rainaug.physics.LIGHTS`) with street lamps painted in (bulbs 5.5 m up, pools
+of light under them): LaneScenes has no lamps of its own.
 """
 
 from __future__ import annotations

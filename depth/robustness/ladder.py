@@ -14,13 +14,15 @@ import rainaug
 from rainaug import functional as RF
 from rainaug.core.seeds import derive_seed
 
-# The renderer this ladder uses: today's physical rain (streaks, defocus, extinction, lens drops;
-# no wet road, night or spray yet). A result is only comparable to results of the same version.
-LADDER_VERSION = "rain-ladder/0.1 (physical rain without wet road, night or spray)"
+# The renderer this ladder uses: physical rain lit from the image, with its far grain, the wet
+# road, lens water sized by its optics and the night (no spray yet). A result is only
+# comparable to results of the same version (0.1: grey-lit rain, no wet road or night).
+LADDER_VERSION = "rain-ladder/0.2 (physical rain lit from the image, wet road, lens, night)"
 SEED = 20261224  # every corruption's draws come from this seed and its name and severity
 FOG_AIRLIGHT = 0.8  # grey level of the fog's airlight (an overcast sky)
 # What needs the scene's dense depth (occlusion, extinction): not renderable on sparse LiDAR.
-DENSE_DEPTH = frozenset({"physical", "physical+lens", "fog"})
+DENSE_DEPTH = frozenset({"physical", "physical+wet", "physical+lens", "night", "fog"})
+RATES = (2.5, 10.0, 25.0, 50.0, 100.0)  # mm/h: light, moderate, heavy (two), violent
 
 
 @dataclass(frozen=True)
@@ -36,10 +38,14 @@ class Corruption:
 LADDER = {
     c.name: c
     for c in (
-        Corruption("physical", (2.5, 10.0, 25.0, 50.0, 100.0), "mm/h",
-                   "rainaug.PhysicalRainAug(rain_rate=R), KITTI's camera, depth from the scene"),
-        Corruption("physical+lens", (2.5, 10.0, 25.0, 50.0, 100.0), "mm/h",
-                   "physical rain at R, rainaug.LensDropsAug(count=(1 + R // 10, 3 + R // 5))"),
+        Corruption("physical", RATES, "mm/h",
+                   "rainaug.PhysicalRainAug(rain_rate=R), KITTI's camera, a dry road"),
+        Corruption("physical+wet", RATES, "mm/h",
+                   "physical rain at R on a wet road: wetness 1, puddles 0.3"),
+        Corruption("physical+lens", RATES, "mm/h",
+                   "wet-road rain at R, LensDropsAug.from_optics(count=(1 + R // 5, 4 + R // 3))"),
+        Corruption("night", RATES, "mm/h",
+                   "wet-road rain at R relit to night (rainaug.physics.LIGHTS), gain 16, noise"),
         Corruption("fog", (1000.0, 400.0, 150.0, 75.0, 40.0), "m visibility",
                    "rainaug.functional.depth_fog, fog_lambda = -ln(0.05) / V, airlight 0.8"),
         Corruption("rcflane", ("light", "rainkitti", "heavy"), "preset",
@@ -77,13 +83,8 @@ def corrupt(name: str, severity: Any, images: Tensor, depth: Tensor) -> Tensor:
 
 def _renderer(name: str, severity: Any) -> Callable[[Tensor, Tensor], Tensor]:
     """``render(images, dense_depth)`` of one corruption and severity."""
-    if name in ("physical", "physical+lens"):
-        rain = rainaug.PhysicalRainAug(rain_rate=float(severity), validate=False)
-        count = (1 + int(severity) // 10, 3 + int(severity) // 5)
-        lens = (
-            rainaug.LensDropsAug(count=count, validate=False) if name == "physical+lens" else None
-        )
-        return lambda x, z: rain(x, depth=z) if lens is None else lens(rain(x, depth=z))
+    if name in ("physical", "physical+wet", "physical+lens", "night"):
+        return _physical(name, float(severity))
     if name == "fog":
         lam = -math.log(0.05) / severity
         return lambda x, z: RF.depth_fog(x, z, lam, FOG_AIRLIGHT).clamp(0, 1)
@@ -92,3 +93,23 @@ def _renderer(name: str, severity: Any) -> Callable[[Tensor, Tensor], Tensor]:
         return lambda x, z: aug(x)
     aug = rainaug.PhotoshopRainAug(severity, validate=False)
     return lambda x, z: aug(x)
+
+
+def _physical(name: str, rate: float) -> Callable[[Tensor, Tensor], Tensor]:
+    """Physical rain at ``rate``: dry, on a wet road, through a wet lens, or at night."""
+    from rainaug.physical.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
+
+    road = {} if name == "physical" else {"wetness": 1.0, "puddles": 0.3}
+    rain = rainaug.PhysicalRainAug(rain_rate=rate, validate=False, **road)
+    if name in ("physical", "physical+wet"):
+        return lambda x, z: rain(x, depth=z)
+    if name == "night":  # the noise's seed from the rain's own draw: part of the fixed draw
+
+        def night(x, z):
+            out = rain(relight(x, LIGHTS["night"]), depth=z)
+            return sensor_noise(out, MAX_GAIN, rain.last_params.seed)
+
+        return night
+    count = (1 + int(rate) // 5, 4 + int(rate) // 3)
+    lens = rainaug.LensDropsAug.from_optics(count=count, glass_distance=(0.08, 0.15))
+    return lambda x, z: lens(rain(x, depth=z))

@@ -3,8 +3,9 @@
 The shipped clean LapDepth-R18 (lapdepth_r18.clean), 64 held-out LaneScenes at 96x320 (the
 realism cross-test's), heavy rain at 25 mm/h, three rain draws per cue: clean | streaks only
 (drops, grain and veil, a dry road) | + the wet road | + water on the lens | + night (relit to
-night, gain and sensor noise) | the night's light alone, without rain. Intervals: 95 % bootstrap over scenes and draws (`paper.stats`),
-paired between rows. Spray is not rendered, so not in the table.
+night, gain and sensor noise) | the night's light alone, without rain. Intervals: 95 %
+bootstrap over scenes and draws (`paper.stats`), paired between rows. Spray is not rendered,
+so not in the table.
 
     python experiments/depth/cue_ablation.py [--rate 25] [--draws 3] [--device cpu]
 

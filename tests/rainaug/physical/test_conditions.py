@@ -42,3 +42,14 @@ def test_night_is_darker_and_noisier_by_the_gain():
 def test_bad_conditions_name_the_argument(kwargs, match):
     with pytest.raises((ValueError, TypeError), match=match):
         RainyConditions(**kwargs)
+
+
+def test_every_cue_runs_on_the_device_as_on_the_cpu(device):
+    img, depth = scene()
+    aug = RainyConditions(rain_rate=25.0, light="night", speed_kmh=60.0)
+    torch.manual_seed(0)
+    on_cpu = aug(img, depth=depth)
+    again = aug(img.to(device), depth=depth.to(device), params=aug.last_params)
+    assert again.device.type == device.type
+    # the same drops, grain, road and lens drops (counter-based or from the stored draw)
+    assert float((again.cpu() - on_cpu).abs().mean()) < 1e-3
