@@ -150,7 +150,7 @@ def _blurred(x: Tensor, blur: Tensor, size: int) -> Tensor:
     flat = F.pad(x.reshape(1, batch * channels, height, width), (pad, pad, pad, pad), "replicate")
     flat = F.conv2d(flat, taps.view(-1, 1, 1, size), groups=batch * channels)
     flat = F.conv2d(flat, taps.view(-1, 1, size, 1), groups=batch * channels)
-    return flat.view_as(x)
+    return flat.view_as(x).to(x.dtype)  # autocast runs the convolutions in its own dtype
 
 
 def _composite(x: Tensor, views: Tensor, alpha: Tensor, index: Tensor):

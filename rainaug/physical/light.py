@@ -128,4 +128,5 @@ def _lamps(img: Tensor, ambient: Tensor) -> Tensor:
     small = F.pad(small, (size // 2,) * 4, mode="constant")
     small = F.conv2d(small, taps.view(1, 1, 1, -1).expand(channels, 1, 1, size), groups=channels)
     small = F.conv2d(small, taps.view(1, 1, -1, 1).expand(channels, 1, size, 1), groups=channels)
-    return F.interpolate(small, size=(height, width), mode="bilinear", align_corners=False)
+    glow = F.interpolate(small, size=(height, width), mode="bilinear", align_corners=False)
+    return glow.to(img.dtype)  # autocast runs the convolutions in its own dtype

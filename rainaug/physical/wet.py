@@ -176,7 +176,7 @@ def _puddles(depth: Tensor, camera: Camera, share: Tensor, seed: Tensor, stride:
 
 def _smear(layer: Tensor, sigma_y: float, sigma_x: float) -> Tensor:
     """A separable Gaussian blur, long down the columns: a rough wet road's reflection."""
-    channels = layer.shape[1]
+    channels, dtype = layer.shape[1], layer.dtype
     for axis, sigma in ((2, sigma_y), (3, sigma_x)):
         size = 2 * math.ceil(3 * sigma) + 1
         offsets = torch.arange(size, device=layer.device, dtype=layer.dtype) - size // 2
@@ -186,7 +186,7 @@ def _smear(layer: Tensor, sigma_y: float, sigma_x: float) -> Tensor:
         pad = (0, 0, size // 2, size // 2) if axis == 2 else (size // 2, size // 2, 0, 0)
         layer = F.conv2d(F.pad(layer, pad, mode="replicate"), (taps / taps.sum()).expand(shape),
                          groups=channels)  # fmt: skip
-    return layer
+    return layer.to(dtype)  # autocast runs the convolution in its own dtype
 
 
 def _rough(mirror: Tensor) -> Tensor:

@@ -81,6 +81,9 @@ def test_half_precision_chw_and_tiny_images_work():
     assert tiny.shape == (1, 3, 2, 3)
     aug = PhysicalRainAug(rain_rate=10.0, wetness=1.0, camera=CAM)
     assert aug(img[0], depth=depth[0]).shape == (1, 3, 120, 400)
+    with torch.autocast("cpu", dtype=torch.bfloat16):  # its convolutions run in bfloat16
+        assert aug(img, depth=depth).dtype == torch.float32
+    assert aug(img.bfloat16(), depth=depth).dtype == torch.bfloat16
 
 
 @pytest.mark.parametrize(
