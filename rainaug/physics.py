@@ -73,6 +73,7 @@ from rainaug.physical.render import (
     sample_drops,
 )
 from rainaug.physical.sampling import sample_physical
+from rainaug.physical.spray import spray, spray_depth
 from rainaug.physical.wet import fresnel, road_mask, wet_road
 
 __all__ = [
@@ -105,5 +106,7 @@ __all__ = [
     "sample_drops",
     "sample_physical",
     "slope",
+    "spray",
+    "spray_depth",
     "wet_road",
 ]

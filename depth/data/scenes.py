@@ -107,10 +107,12 @@ def render_scenes(
     width: int,
     max_depth: float = 80.0,
     camera: Camera | None = None,
+    vehicles: bool = False,
 ):
     """Render a batch of scenes: images ``(B, 3, H, W)`` in [0, 1], depth ``(B, 1, H, W)`` in m.
 
-    ``camera``: the intrinsics (`camera_intrinsics`; None: KITTI's).
+    ``camera``: the intrinsics (`camera_intrinsics`; None: KITTI's); ``vehicles``: also return
+    the ``(B, 1, H, W)`` mask of the vehicles' pixels (where spray comes from).
     """
     device = scenes["boxes"].device
     focal, cy, cx = camera_intrinsics(height, width, camera)
@@ -141,7 +143,11 @@ def render_scenes(
         image * (scenes["exposure"].view(-1, 1, 1, 1) * scenes["tint"].view(-1, 3, 1, 1))
     ).clamp(0, 1)
     depth = torch.where(torch.isfinite(t) & (t < max_depth), t, 0.0).unsqueeze(1)
-    return image, depth
+    if not vehicles:
+        return image, depth
+    kinds = torch.cat((torch.zeros_like(scenes["kinds"][:, :1]), scenes["kinds"]), dim=1)
+    hit = kinds.gather(1, slot.flatten(1)).view_as(slot) == KIND_VEHICLE
+    return image, depth, hit.unsqueeze(1).to(image.dtype)
 
 
 def _surface_coordinates(slot, axis, points) -> tuple[Tensor, Tensor]:
@@ -334,8 +340,11 @@ class LaneScenes(Dataset):
         images, depths = self.batch([index])
         return images[0], depths[0]
 
-    def batch(self, indices, device: torch.device | str | None = None) -> tuple[Tensor, Tensor]:
-        """Render scenes ``indices`` together on ``device``: ``(B, 3, H, W)``, ``(B, 1, H, W)``."""
+    def batch(self, indices, device: torch.device | str | None = None, vehicles: bool = False):
+        """Render scenes ``indices`` together on ``device``: ``(B, 3, H, W)``, ``(B, 1, H, W)``.
+
+        ``vehicles=True`` also returns the ``(B, 1, H, W)`` mask of the vehicles' pixels.
+        """
         indices = [int(i) for i in (indices.tolist() if isinstance(indices, Tensor) else indices)]
         for i in indices:
             if not 0 <= i < self.length:
@@ -345,4 +354,5 @@ class LaneScenes(Dataset):
             (low, high), (drawn_low, drawn_high) = self.exposure, EXPOSURE_RANGE
             share = (scenes["exposure"] - drawn_low) / (drawn_high - drawn_low)
             scenes["exposure"] = low + share * (high - low)
-        return render_scenes(scenes, *self.size, max_depth=self.max_depth, camera=self.camera)
+        return render_scenes(scenes, *self.size, max_depth=self.max_depth, camera=self.camera,
+                             vehicles=vehicles)  # fmt: skip

@@ -150,11 +150,12 @@ class PhysicalRainAug(RainAugmentation):
     @classmethod
     def from_conditions(cls, rain_rate: RangeArg | str = 25.0, light: str = "day", wet: bool = True,
                         lens: bool = True, speed_kmh: float = 0.0, camera: Camera | None = None,
-                        noise: bool = True):  # fmt: skip
+                        noise: bool = True, spray: bool = False):  # fmt: skip
         """A whole rainy frame as a user names it: `rainaug.physics.RainyConditions`.
 
         The light (overcast day, dusk, night, with the 2 ms shutter cap's gain and noise), this
-        rain, the wet road and drops on the glass, in one module: ``aug(img, depth=depth)``.
+        rain, the wet road, the spray of the vehicles ahead (``spray=True``: the call takes
+        ``vehicles=``, a mask) and drops on the glass, in one module: ``aug(img, depth=depth)``.
 
         Examples:
             >>> aug = PhysicalRainAug.from_conditions(rain_rate=25, light="night", speed_kmh=80)
@@ -163,7 +164,7 @@ class PhysicalRainAug(RainAugmentation):
         """
         from rainaug.physical.conditions import RainyConditions  # it builds on this class
 
-        return RainyConditions(rain_rate, light, wet, lens, speed_kmh, camera, noise)
+        return RainyConditions(rain_rate, light, wet, lens, speed_kmh, camera, noise, spray)
 
     params_type = PhysicalRainParams
 

@@ -8,6 +8,8 @@ One module for the whole picture a camera takes in the rain, in the order light 
    `MAX_GAIN`): the frame comes out darker and noisier. For frames taken by day; a frame already
    taken at night is best given ``light="day"`` (the rain's light comes from the image anyway);
 2. **the rain and the road** (`PhysicalRainAug`): drops, grain, veil, and the wet road;
+   with ``spray=True``, the mist of the vehicles ahead (`rainaug.physics.spray`, from the
+   ``vehicles=`` mask given to the call), at the rain's rate and the traffic's speed;
 3. **water on the glass** (`LensDropsAug.from_optics`): drops sized by their optics;
 4. **the sensor**: where the light needs gain, its noise: shot noise (variance `SHOT_NOISE` x
    signal x gain) and read noise (standard deviation `READ_NOISE` x gain), in [0, 1] units.
@@ -35,6 +37,7 @@ from rainaug.lens.augmentation import LensDropsAug
 from rainaug.physical.augmentation import PhysicalRainAug
 from rainaug.physical.camera import Camera
 from rainaug.physical.grain import normal_noise
+from rainaug.physical.spray import spray
 
 __all__ = ["LIGHTS", "MAX_GAIN", "READ_NOISE", "SHOT_NOISE", "Light", "RainyConditions"]
 
@@ -95,22 +98,26 @@ class RainyConditions(nn.Module):
         light: ``"day"``, ``"dusk"`` or ``"night"`` (`LIGHTS`).
         wet: wet the road (wetness 0.7-1, puddles 0-30 % of it).
         lens: put drops on the glass 8-15 cm in front of the lens.
-        speed_kmh: the camera's forward speed.
+        speed_kmh: the camera's forward speed, and the traffic's (its spray).
         camera: the camera (KITTI's by default).
         noise: add the sensor's shot and read noise at the light's gain (dusk, night).
+        spray: the spray of the vehicles ahead; the call then needs ``vehicles=``, a
+            ``(B, 1, H, W)`` mask of their pixels.
 
     Shape:
-        - Input: ``(B, C, H, W)`` in [0, 1] with ``depth=`` ``(B, 1, H, W)`` metres.
+        - Input: ``(B, C, H, W)`` in [0, 1] with ``depth=`` ``(B, 1, H, W)`` metres (and
+          ``vehicles=`` of the same shape, with ``spray``).
         - Output: as the input.
     """
 
     def __init__(self, rain_rate: float | tuple[float, float] | str = 25.0, light: str = "day",
                  wet: bool = True, lens: bool = True, speed_kmh: float = 0.0,
-                 camera: Camera | None = None, noise: bool = True) -> None:  # fmt: skip
+                 camera: Camera | None = None, noise: bool = True,
+                 spray: bool = False) -> None:  # fmt: skip
         super().__init__()
         if light not in LIGHTS:
             raise ValueError(f"light: expected one of {list(LIGHTS)}, got {light!r}")
-        for name, flag in (("wet", wet), ("lens", lens), ("noise", noise)):
+        for name, flag in (("wet", wet), ("lens", lens), ("noise", noise), ("spray", spray)):
             if not isinstance(flag, bool):
                 raise TypeError(f"{name}: expected True or False, got {flag!r}")
         self.light, self.camera = LIGHTS[light], camera or Camera()
@@ -119,14 +126,21 @@ class RainyConditions(nn.Module):
         self.lens = (
             LensDropsAug.from_optics(self.camera, glass_distance=(0.08, 0.15)) if lens else None
         )
-        self.noise, self.last_params = noise, None
+        self.noise, self.spray, self.speed_kmh, self.last_params = noise, spray, speed_kmh, None
 
-    def forward(self, img: Tensor, *, depth: Tensor, params: dict | None = None) -> Tensor:
+    def forward(self, img: Tensor, *, depth: Tensor, vehicles: Tensor | None = None,
+                params: dict | None = None) -> Tensor:  # fmt: skip
         """Rain ``img`` (with its ``depth``); ``params=last_params`` replays a call exactly."""
         params = params or {}
+        if self.spray and vehicles is None:
+            raise ValueError("vehicles: RainyConditions(spray=True) needs vehicles=, a mask")
         out = relight(img, self.light)
         out = self.rain(out, depth=depth, params=params.get("rain"))
         drawn = {"rain": self.rain.last_params.to_dict()}
+        if self.spray:
+            rain = drawn["rain"]
+            out = spray(out, depth, vehicles, rain["rain_rate"], self.speed_kmh, self.camera,
+                        seed=rain["seed"] + 7)  # fmt: skip
         if self.lens is not None:
             out = self.lens(out, params=params.get("lens"))
             drawn["lens"] = self.lens.last_params.to_dict()
