@@ -5,7 +5,8 @@
 One lane scene at KITTI's full size (1242x375) and its exact depth, one seed per panel:
 clean | the renderer before this release (``--before``: a crop rendered once by the old
 code and kept, since the code is gone) | 10, 25 and 100 mm/h by day on a wet road | 25 mm/h
-at night | the wet road alone | water on the lens alone. The night panel is the same scene
+at night | the wet road alone | water on the lens alone | every cue at 25 mm/h and 80 km/h
+(overcast light, wet road, spray, lens) | the spray alone. The night panel is the same scene
 relit to night (`rainaug.physics.LIGHTS`) with street lamps painted in (bulbs 5.5 m up, pools
 of light under them): LaneScenes has no lamps of its own.
 """
@@ -22,15 +23,16 @@ from PIL import Image, ImageDraw, ImageFont
 from depth.data import LaneScenes
 from rainaug.lens import LensDropsAug
 from rainaug.physical.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
-from rainaug.physics import Camera, physical_rain, sample_physical, wet_road
+from rainaug.physics import Camera, RainyConditions, physical_rain, sample_physical, spray, wet_road
 
 CROP = (slice(110, 370), slice(420, 820))  # 400x260 px of the 1242x375 frame, 1:1
 SCENE = 1
 
 
-def scene() -> tuple[torch.Tensor, torch.Tensor]:
-    image, depth = LaneScenes(SCENE + 1, size=(375, 1242), max_depth=1e4).batch([SCENE])
-    return image, torch.where(depth > 0, depth, math.inf)
+def scene() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    scenes = LaneScenes(SCENE + 1, size=(375, 1242), max_depth=1e4)
+    image, depth, cars = scenes.batch([SCENE], vehicles=True)
+    return image, torch.where(depth > 0, depth, math.inf), cars
 
 
 def rain(image, depth, rate: float, seed: int = 1, **fields):
@@ -80,7 +82,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("docs/img"))
     parser.add_argument("--before", type=Path, help="a crop of the old renderer at 25 mm/h")
     args = parser.parse_args()
-    image, depth = scene()
+    image, depth, cars = scene()
     torch.manual_seed(3)
     lens = LensDropsAug.from_optics(glass_distance=(0.08, 0.15), count=(14, 14))
     panels = [(image, "clean")]
@@ -91,6 +93,9 @@ def main() -> None:
     wet = wet_road(image, depth, 1.0, puddles=0.3, seed=torch.tensor([2]))
     panels += [(night(image, depth, 25.0), "25 mm/h, night, wet road, lamps painted in")]
     panels += [(wet, "wet road alone"), (lens(image), "water on the lens alone")]
+    everything = RainyConditions(rain_rate=25.0, light="day", speed_kmh=80.0, spray=True)
+    panels += [(everything(image, depth=depth, vehicles=cars), "25 mm/h, 80 km/h: all cues")]
+    panels += [(spray(image, depth, cars, 50.0, 100.0), "spray alone, 50 mm/h, 100 km/h")]
     crops = [label(img[0][(slice(None), *CROP)], text) for img, text in panels]
     if args.before is not None:
         crops.insert(1, Image.open(args.before).convert("RGB"))

@@ -2,10 +2,10 @@
 
 The shipped clean LapDepth-R18 (lapdepth_r18.clean), 64 held-out LaneScenes at 96x320 (the
 realism cross-test's), heavy rain at 25 mm/h, three rain draws per cue: clean | streaks only
-(drops, grain and veil, a dry road) | + the wet road | + water on the lens | + night (relit to
-night, gain and sensor noise) | the night's light alone, without rain. Intervals: 95 %
-bootstrap over scenes and draws (`paper.stats`), paired between rows. Spray is not rendered,
-so not in the table.
+(drops, grain and veil, a dry road) | + the wet road | + water on the lens | + the spray of the
+traffic ahead at 80 km/h | + night (relit to night, gain and sensor noise) | the night's light
+alone, without rain. Intervals: 95 % bootstrap over scenes and draws (`paper.stats`), paired
+between rows.
 
     python experiments/depth/cue_ablation.py [--rate 25] [--draws 3] [--device cpu]
 
@@ -28,12 +28,20 @@ from depth.metrics import per_image_metrics
 from depth.train import dense
 from rainaug.lens import LensDropsAug
 from rainaug.physical.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
-from rainaug.physics import physical_rain, sample_physical
+from rainaug.physics import physical_rain, sample_physical, spray
 
-CUES = ("clean", "streaks only", "+ wet road", "+ lens water", "+ night", "night light alone")
+CUES = (
+    "clean",
+    "streaks only",
+    "+ wet road",
+    "+ lens water",
+    "+ spray",
+    "+ night",
+    "night light alone",
+)
 
 
-def rainy(cue: str, clean: torch.Tensor, depth: torch.Tensor, rate: float, draw: int):
+def rainy(cue, clean, depth, cars, rate: float, draw: int):
     """The test images under the cues up to ``cue`` (each adds to the one before)."""
     if cue == "clean":
         return clean
@@ -44,12 +52,14 @@ def rainy(cue: str, clean: torch.Tensor, depth: torch.Tensor, rate: float, draw:
     generator = torch.Generator().manual_seed(1000 + draw)
     road = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)} if level >= 2 else {}
     params = sample_physical(clean.shape[0], rain_rate=rate, generator=generator, **road)
-    light = LIGHTS["night" if level >= 4 else "day"]
-    out = physical_rain(relight(clean, light) if level >= 4 else clean, depth, params)
+    light = LIGHTS["night" if level >= 5 else "day"]
+    out = physical_rain(relight(clean, light) if level >= 5 else clean, depth, params)
+    if level >= 4:  # the traffic ahead at 80 km/h
+        out = spray(out, depth, cars, rate, 80.0, seed=params.seed)
     if level >= 3:
         torch.manual_seed(2000 + draw)
         out = LensDropsAug.from_optics(glass_distance=(0.08, 0.15))(out)
-    if level >= 4:
+    if level >= 5:
         out = sensor_noise(out, MAX_GAIN, params.seed)
     return out
 
@@ -69,13 +79,14 @@ def main() -> None:
     parser.add_argument("--draws", type=int, default=3)
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args()
-    clean, gt = LaneScenes(TEST_SCENES, size=(96, 320), seed=TEST_SEED).batch(range(TEST_SCENES))
+    scenes = LaneScenes(TEST_SCENES, size=(96, 320), seed=TEST_SEED)
+    clean, gt, cars = scenes.batch(range(TEST_SCENES), vehicles=True)
     model = create_model("lapdepth_r18", pretrained="clean").to(args.device).eval()
     values = {}
     for cue in CUES:
         draws = 1 if cue == "clean" else args.draws
         rows = [
-            abs_rel(model, rainy(cue, clean, dense(gt), args.rate, d).to(args.device),
+            abs_rel(model, rainy(cue, clean, dense(gt), cars, args.rate, d).to(args.device),
                     gt.to(args.device))
             for d in range(draws)
         ]  # fmt: skip
