@@ -23,6 +23,7 @@ from rainaug.physical.rainfall import (
     fall_speed,
     slope,
 )
+from rainaug.physical.volume import rig_margin
 
 _MIN_PATH_DEPTH = 0.05  # metres: a drop's path is kept in front of the camera
 _MAX_POINTS = 512  # samples along a streak at most: one per pixel (or per sigma, if wider)
@@ -65,7 +66,11 @@ def _sigma_bound(camera: Camera, middle: float, diameter_mm: float) -> float:
 
 
 def plan_slices(maxima, camera: Camera, height: int, width: int, near, far, slices, min_diameter):
-    """Static capacity of each slice for the batch's maxima (no device value is read)."""
+    """Static capacity of each slice for the batch's maxima (no device value is read).
+
+    ``maxima["rig_width"]`` (metres, default 0) widens each slice to the right by the disparity
+    its near edge has across that baseline: the drops every camera of a rig sees.
+    """
     edges = [near * (far / near) ** (i / slices) for i in range(slices + 1)]
     # the energy-weighted drop size at the largest rate (_slice_sigma's, for every sample)
     typical = min(min_diameter + 3 / slope(maxima["rain_rate"]), MAX_DIAMETER)
@@ -84,7 +89,8 @@ def plan_slices(maxima, camera: Camera, height: int, width: int, near, far, slic
         large = min(min_diameter + 4 / slope(maxima["rain_rate"]), MAX_DIAMETER)
         blur = max(_sigma_bound(camera, lo, large), _sigma_bound(camera, middle, typical), 0.3)
         margin = longest / 2 + (math.ceil(3 * blur) + 1 if gaussian else 1)
-        area = (width + 2 * margin) * (height + 2 * margin) / camera.focal**2  # per m^2 at 1 m
+        rig = rig_margin(maxima.get("rig_width", 0.0), camera, lo)
+        area = (width + 2 * margin + rig) * (height + 2 * margin) / camera.focal**2  # m^2 at 1 m
         expected = concentration * (hi**3 - lo**3) / 3 * area
         drops = math.ceil(expected + 6 * math.sqrt(expected) + 3)  # Poisson's tail, 6 sigma
         points = min(_MAX_POINTS, max(2, math.ceil(longest / _spacing(gaussian, blur)) + 1))
@@ -236,11 +242,13 @@ def _spill(part: _Slice, rate: Tensor, min_diameter: float, camera: Camera) -> T
     return torch.ceil(3 * sigma).view(-1, 1) + 1
 
 
-def draw_slices(seed: Tensor, p: dict[str, Tensor], plan, camera, size, min_diameter, dtype):
+def draw_slices(seed: Tensor, p: dict[str, Tensor], plan, camera, size, min_diameter, dtype,
+                rig_width: float = 0.0):  # fmt: skip
     """Each slice's drops for a ``(B,)`` seed; ``p``: ``(B, 1)`` rain rate, exposure, wind, speed.
 
     A sample's drops spread over its own margin (its longest streak), so that their positions,
-    counts and presence depend on its own parameters and seed alone.
+    counts and presence depend on its own parameters and seed alone; ``rig_width`` widens the
+    region to the right for the cameras of a rig (`rainaug.physical.volume`).
     """
     height, width = size
     rate, device = p["rain_rate"], p["rain_rate"].device
@@ -250,11 +258,12 @@ def draw_slices(seed: Tensor, p: dict[str, Tensor], plan, camera, size, min_diam
         u = _uniforms(seed, index, part.drops, 5, device)
         longest = _longest(p["exposure"], p["wind"], p["speed"], camera, height, width, part.near)
         margin = (longest / 2 + _spill(part, rate, min_diameter, camera)).double()  # (B, 1) px
-        x = u[..., 0] * (width + 2 * margin) - margin - 0.5
+        rig = rig_margin(rig_width, camera, part.near)
+        x = u[..., 0] * (width + 2 * margin + rig) - margin - 0.5
         y = u[..., 1] * (height + 2 * margin) - margin - 0.5
         z = (part.near**3 + u[..., 2] * (part.far**3 - part.near**3)) ** (1 / 3)
         size_draw, arrival = -torch.log(u[..., 3]), torch.cumsum(-torch.log(u[..., 4]), dim=1)
-        area = (width + 2 * margin) * (height + 2 * margin) / camera.focal**2
+        area = (width + 2 * margin + rig) * (height + 2 * margin) / camera.focal**2
         volume = ((part.far**3 - part.near**3) / 3 * area).to(dtype)  # (B, 1) m^3
         expected = concentration * volume
         out.append(
@@ -266,6 +275,8 @@ def draw_slices(seed: Tensor, p: dict[str, Tensor], plan, camera, size, min_diam
                 "presence": (expected - arrival.to(dtype)).clamp(0, 1),
                 "expected": expected[:, 0],
                 "volume": volume[:, 0],
+                "x_margin": ((margin + 0.5).to(dtype), (margin + rig - 0.5).to(dtype)),
+                "y_margin": (margin + 0.5).to(dtype),
                 "plan": part,
             }
         )

@@ -166,6 +166,42 @@ class PhysicalRainAug(RainAugmentation):
 
         return RainyConditions(rain_rate, light, wet, lens, speed_kmh, camera, noise, spray)
 
+    def stereo(self, left: Tensor, right: Tensor, *, depth: Tensor, depth_right: Tensor,
+               baseline: float = 0.54, params: dict | None = None):  # fmt: skip
+        """A stereo pair rained by the same drops: each at its own disparity ``f B / Z``.
+
+        ``baseline``: the right camera's offset in metres (KITTI: 0.54); ``params=
+        aug.last_views`` replays the pair. Shapes: ``(B, C, H, W)`` views, ``(B, 1, H, W)``
+        depths (each view's own).
+
+        Examples:
+            >>> aug = PhysicalRainAug(rain_rate=25.0)
+            >>> img, depth = torch.rand(1, 3, 48, 160), torch.full((1, 1, 48, 160), 20.0)
+            >>> left, right = aug.stereo(img, img, depth=depth, depth_right=depth)
+            >>> left.shape == right.shape, torch.equal(left, right)
+            (True, False)
+        """
+        from rainaug.physical.views import rain_stereo
+
+        return rain_stereo(self, left, right, depth, depth_right, baseline, params)
+
+    def sequence(self, clip: Tensor, *, depth: Tensor, interval: float = 0.1,
+                 params: dict | None = None) -> Tensor:  # fmt: skip
+        """A ``(B, T, C, H, W)`` clip rained by drops that fall from frame to frame.
+
+        ``interval``: seconds between frames (KITTI: 0.1); the camera drives on at the draw's
+        ``speed_kmh``. ``params=aug.last_views`` replays the clip.
+
+        Examples:
+            >>> aug = PhysicalRainAug(rain_rate=25.0)
+            >>> clip, depth = torch.rand(1, 3, 3, 48, 160), torch.full((1, 3, 1, 48, 160), 20.0)
+            >>> aug.sequence(clip, depth=depth).shape
+            torch.Size([1, 3, 3, 48, 160])
+        """
+        from rainaug.physical.views import rain_sequence
+
+        return rain_sequence(self, clip, depth, interval, params)
+
     params_type = PhysicalRainParams
 
     def apply_transform(

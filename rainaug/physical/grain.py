@@ -90,7 +90,7 @@ def _at_depth(table: Tensor, depth: Tensor, far: float) -> Tensor:
     return torch.lerp(below, above, (u.flatten(1) - flat)).view_as(depth)
 
 
-def _noise(seed: Tensor, height: int, width: int, device, dtype) -> Tensor:
+def _noise(seed: Tensor, height: int, width: int, device, dtype, shift=None) -> Tensor:
     """``(B, 3, H, W)``: two Poisson arrival times and a standard normal per pixel.
 
     A fixed texture (drawn once on the CPU: the same on every device) shifted by each seed.
@@ -105,6 +105,9 @@ def _noise(seed: Tensor, height: int, width: int, device, dtype) -> Tensor:
     tile = _TILES[key].flatten(1)
     seed = seed.to(device)
     dy, dx = (seed % _TILE[0]).view(-1, 1, 1), ((seed // _TILE[0]) % _TILE[1]).view(-1, 1, 1)
+    if shift is not None:  # a view's move, px (B, 2): the texture slides with its drops
+        moved = shift.to(device).round().long()
+        dx, dy = dx - moved[:, 0].view(-1, 1, 1), dy - moved[:, 1].view(-1, 1, 1)
     rows = (torch.arange(height, device=device).view(1, -1, 1) + dy) % _TILE[0]
     cols = (torch.arange(width, device=device).view(1, 1, -1) + dx) % _TILE[1]
     index = (rows * _TILE[1] + cols).flatten(1)  # (B, H W)
@@ -137,11 +140,12 @@ def _streaked(impulses: Tensor, length: Tensor) -> Tensor:
 
 
 def rain_grain(depth: Tensor, p: dict[str, Tensor], camera: Camera, *, far: float,
-               min_diameter: float = 1.0) -> Tensor:  # fmt: skip
+               min_diameter: float = 1.0, shift: Tensor | None = None) -> Tensor:  # fmt: skip
     """The far rain's coverage fluctuation ``(B, 1, H, W)`` (zero-mean at each depth).
 
     ``p``: ``(B, 1, 1, 1)`` ``rain_rate``, ``exposure``, ``wind``, ``speed_kmh`` and the int
-    ``seed`` ``(B,)``; ``depth`` in metres.
+    ``seed`` ``(B,)``; ``depth`` in metres; ``shift``: ``(B, 2)`` px the texture slides in a
+    view (`rainaug.physical.volume.grain_shift`).
     """
     column = {k: p[k].view(-1) for k in ("rain_rate", "exposure", "wind", "speed_kmh")}
     speed = column["speed_kmh"] / 3.6
@@ -153,7 +157,7 @@ def rain_grain(depth: Tensor, p: dict[str, Tensor], camera: Camera, *, far: floa
     near_m = _at_depth(mean, depth.clamp(max=edge), far)
     near_v = _at_depth(variance, depth.clamp(max=edge), far)
     far_v = _at_depth(variance, depth, far) - near_v
-    u = _noise(p["seed"], *depth.shape[-2:], depth.device, depth.dtype)
+    u = _noise(p["seed"], *depth.shape[-2:], depth.device, depth.dtype, shift)
     # impulses: lambda = m^2 / V events of V / m each, spread over streaks of `length` px (a
     # 2 mm drop's at 2 far); a pixel starts one at rate lambda / length, up to two (Poisson
     # arrivals). The count is a step; gradients reach the rain through the events' size.

@@ -26,6 +26,7 @@ from rainaug.physical.grain import rain_grain
 from rainaug.physical.light import SKY_DEPTH, environment, ray_length
 from rainaug.physical.params import FIELD_HELP, VALID_RANGES, PhysicalRainParams
 from rainaug.physical.rainfall import MAX_DIAMETER, rain_extinction
+from rainaug.physical.volume import advance, check_view, grain_shift
 from rainaug.physical.wet import wet_surface
 
 __all__ = [
@@ -107,7 +108,9 @@ def sample_drops(
         for name in ("rain_rate", "exposure", "wind")
     }
     column["speed"] = params.speed_kmh.to(device=device, dtype=dtype)[:, None] / 3.6
-    return draw_slices(params.seed, column, plan, camera, (height, width), min_diameter, dtype)
+    rig_width = maxima.get("rig_width", 0.0)
+    return draw_slices(params.seed, column, plan, camera, (height, width), min_diameter, dtype,
+                       rig_width)  # fmt: skip
 
 
 def check_depth(depth: object, img: Tensor, validate: bool | None) -> Tensor:
@@ -161,6 +164,7 @@ def physical_rain(
     min_diameter: float = 1.0,
     bounds: dict[str, float] | None = None,
     return_layers: bool = False,
+    view: dict | None = None,
     validate: bool | None = None,
 ) -> Tensor | dict[str, Tensor]:
     """Rain in the scene: attenuation by rain and fog, then the drops' streaks in front.
@@ -183,6 +187,9 @@ def physical_rain(
             ``coverage`` (the alpha of both, drawn with), ``transmission`` (t) and
             ``attenuated`` (before the streaks).
         validate: check the pixel and depth values (None: on CPU input only, no device sync).
+        view: ``{"time": (B,) s, "offset": (B, 3) m}``: the same drops at that time, seen by a
+            camera at that offset from this one (`rainaug.physical.volume`); with a rig, give
+            ``bounds["rig_width"]``, its widest |offset| across, the same for every view.
 
     Returns:
         The rainy images (clamped to [0, 1]), or a dict with ``output`` and the layers.
@@ -218,9 +225,12 @@ def physical_rain(
         raise ValueError(f"min_diameter: expected mm in (0, {MAX_DIAMETER}), got {min_diameter!r}")
     if camera is not None and not isinstance(camera, Camera):
         raise TypeError(f"camera: expected a rainaug.Camera, got {type(camera).__name__}")
+    if view is not None:
+        check_view(view, img.shape[0])  # refused here by name; render() reads it
     return render(
         img, depth, params, camera, near=near, far=far, slices=slices,
         min_diameter=min_diameter, bounds=bounds, return_layers=return_layers, validate=validate,
+        view=view,
     )  # fmt: skip
 
 
@@ -236,6 +246,7 @@ def render(
     min_diameter: float = 1.0,
     bounds: dict[str, float] | None = None,
     return_layers: bool = False,
+    view: dict | None = None,
     validate: bool | None = None,
 ) -> Tensor | dict[str, Tensor]:
     """`physical_rain` without its checks of the arguments other than the pixels and depth.
@@ -254,21 +265,25 @@ def render(
         layers["attenuated"] = img.clone()
         return layers | {"output": img.clone()} if return_layers else img.clone()
     settings = {"near": near, "far": far, "slices": slices, "min_diameter": min_diameter}
+    view = None if view is None else check_view(view, img.shape[0])
     # a sample's rain is its own: a batch too large for memory renders in chunks, the same rain
     bounds = _maxima(params, bounds)
     chunk = samples_per_chunk(bounds, camera, *img.shape[-2:], **settings)
     if chunk < img.shape[0]:
         parts = [
             _render(img[i : i + chunk], depth[i : i + chunk], params[i : i + chunk], camera,
-                    bounds=bounds, return_layers=return_layers, **settings)
+                    bounds=bounds, return_layers=return_layers,
+                    view=None if view is None else {k: v[i : i + chunk] for k, v in view.items()},
+                    **settings)
             for i in range(0, img.shape[0], chunk)
         ]  # fmt: skip
         if not return_layers:
             return torch.cat(parts)
         return {key: torch.cat([part[key] for part in parts]) for key in parts[0]}
     return _render(
-        img, depth, params, camera, bounds=bounds, return_layers=return_layers, **settings
-    )
+        img, depth, params, camera, bounds=bounds, return_layers=return_layers, view=view,
+        **settings,
+    )  # fmt: skip
 
 
 # The splats' working set of one chunk, in elements (each ~40 bytes of temporaries): ~320 MB.
@@ -284,7 +299,8 @@ def samples_per_chunk(bounds, camera, height, width, *, near, far, slices, min_d
     return max(1, MAX_SPLAT_ELEMENTS // per_sample)
 
 
-def _render(img, depth, params, camera, *, near, far, slices, min_diameter, bounds, return_layers):
+def _render(img, depth, params, camera, *, near, far, slices, min_diameter, bounds, return_layers,
+            view=None):  # fmt: skip
     """The renderer on one chunk of checked input (bounds given: no host read)."""
     dtype = compute_dtype(img.dtype)
     x, z = img.to(dtype), depth.to(dtype).clamp(max=SKY_DEPTH)
@@ -310,10 +326,17 @@ def _render(img, depth, params, camera, *, near, far, slices, min_diameter, boun
         params, camera, height, width, near=near, far=far, slices=slices,
         min_diameter=min_diameter, bounds=bounds, device=z.device, dtype=z.dtype,
     )  # fmt: skip
+    shift = None
+    if view is not None:  # the same drops, at the view's time, from the view's camera
+        moving = {
+            "wind": column["wind"].view(-1, 1),
+            "speed": column["speed_kmh"].view(-1, 1) / 3.6,
+        }
+        drops = advance(drops, moving, view, camera, (height, width))
+        shift = grain_shift(view, moving, camera, far)
     coverage = streak_coverage(drops, column, camera, z, min_diameter)
-    grain = rain_grain(
-        z, column | {"seed": params.seed}, camera, far=far, min_diameter=min_diameter
-    )
+    grain = rain_grain(z, column | {"seed": params.seed}, camera, far=far,
+                       min_diameter=min_diameter, shift=shift)  # fmt: skip
     # the grain's fluctuation about the veil's mean may thin it: alpha < 0 where it does
     streaks = -torch.expm1(-(coverage + grain))
     environment_light = column["drop_gain"] * (light["view"] + light["lamps"])

@@ -46,7 +46,7 @@ def test_gradients_reach_the_rain_rate_and_the_image():
     torch.autograd.gradcheck(
         lambda x: spray(
             x, depth[..., 36:44, 90:100].double(), cars[..., 36:44, 90:100].double(), 25.0, 80.0
-        ),  # fmt: skip
+        ),
         (small,),
     )
 

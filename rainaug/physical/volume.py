@@ -1,0 +1,104 @@
+"""One field of drops for every camera of a rig and every frame of a clip.
+
+`physical_rain` draws a sample's drops from its seed in the frame of a reference camera, at
+time 0. A **view** moves them: at time ``t`` every drop has fallen ``v(D) t``, drifted ``wind
+t`` and come ``speed t`` nearer (the rig drove on), and a camera at ``offset`` (metres: x right,
+y down, z forward of the reference, e.g. KITTI's right camera at ``(0.54, 0, 0)``) sees it at
+``(X - o_x, Y - o_y, Z - o_z)``. So a stereo pair sees each drop with the disparity ``f B / Z`` of
+its own depth, and consecutive frames see the same drops fall, frame after frame.
+
+The volume is periodic: a drop that falls out of its slice's frustum below comes back at the
+top (at the same depth), one that the rig passes comes back at the slice's far end. The
+reference camera's drops are drawn over a region wide enough for every camera of the rig
+(``rig_width``, the largest |offset| across: `sample_drops`), so a right camera's streaks at its
+right edge are drops the left one has too. Cameras are translated, not rotated.
+
+Examples:
+    >>> from rainaug.physical.sampling import sample_physical
+    >>> p = sample_physical(1, rain_rate=25.0, wind=0.0)
+    >>> view = {"time": torch.zeros(1), "offset": torch.zeros(1, 3)}
+    >>> check_view(view, 1)["offset"].shape
+    torch.Size([1, 1, 3])
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+from rainaug.physical.camera import Camera
+from rainaug.physical.rainfall import fall_speed
+
+__all__ = ["advance", "check_view"]
+
+
+def check_view(view: object, batch: int) -> dict[str, Tensor]:
+    """``{"time": (B,), "offset": (B, 3)}`` checked, as ``(B, 1)`` and ``(B, 1, 3)`` tensors."""
+    if not isinstance(view, dict) or set(view) - {"time", "offset"}:
+        raise TypeError(f"view: expected a dict of 'time' and 'offset', got {view!r}")
+    time = torch.as_tensor(view.get("time", torch.zeros(batch)), dtype=torch.float32)
+    offset = torch.as_tensor(view.get("offset", torch.zeros(batch, 3)), dtype=torch.float32)
+    if time.shape != (batch,):
+        raise ValueError(f"view['time']: expected ({batch},) seconds, got {tuple(time.shape)}")
+    if offset.shape != (batch, 3):
+        raise ValueError(f"view['offset']: expected ({batch}, 3) metres, got {tuple(offset.shape)}")
+    if not (bool(time.isfinite().all()) and bool(offset.isfinite().all())):
+        raise ValueError("view: expected finite time and offset, got NaN or inf")
+    return {"time": time.view(-1, 1), "offset": offset.view(-1, 1, 3)}
+
+
+def _wrap(value: Tensor, low, high) -> Tensor:
+    """``value`` folded into ``[low, high)`` (a periodic volume)."""
+    span = high - low
+    return low + torch.remainder(value - low, span)
+
+
+def advance(drops: list[dict], p: dict, view: dict, camera: Camera, size) -> list[dict]:
+    """Each slice's drops as the view's camera sees them at the view's time (mid-exposure).
+
+    ``p``: ``(B, 1)`` ``wind`` and ``speed`` (m/s); ``view``: `check_view`'s tensors on the
+    drops' device. Presence, size and the slice's plan stay: the same drops, moved.
+    """
+    height, width = size
+    cx, cy = camera.center()
+    f = camera.focal
+    time = view["time"].to(drops[0]["z"])
+    offset = view["offset"].to(drops[0]["z"])
+    moved = []
+    for part in drops:
+        plan, z0 = part["plan"], part["z"]
+        x_m, y_m = part["x_margin"], part["y_margin"]  # (B, 1) px: the sampled region's bounds
+        across, down = (part["x"] - cx) * z0 / f, (part["y"] - cy) * z0 / f
+        down = down + fall_speed(part["diameter"]) * time
+        across = across + p["wind"] * time
+        z = _wrap(z0 - p["speed"] * time, plan.near, plan.far)  # the rig drove on
+        # back to the reference camera's pixels, folded into the sampled region
+        x = _wrap(cx + f * across / z, -x_m[0], width + x_m[1])
+        y = _wrap(cy + f * down / z, -y_m, height + y_m)
+        # then the view's camera, translated by its offset
+        depth = z - offset[..., 2]
+        x = cx + f * ((x - cx) * z / f - offset[..., 0]) / depth
+        y = cy + f * ((y - cy) * z / f - offset[..., 1]) / depth
+        moved.append(part | {"x": x, "y": y, "z": depth})
+    return moved
+
+
+def grain_shift(view: dict, p: dict, camera: Camera, far: float) -> Tensor:
+    """``(B, 2)`` px the far grain moves in a view: its typical drop's disparity and fall.
+
+    The grain is a texture, not drops: it shifts as a whole, as a drop 2 ``far`` away would.
+    """
+    typical = 2 * far
+    time, offset = view["time"].view(-1), view["offset"].view(-1, 3)
+    dx = -camera.focal * (offset[:, 0] - p["wind"].view(-1) * time) / typical
+    dy = camera.focal * (6.5 * time - offset[:, 1]) / typical
+    return torch.stack((dx, dy), -1)
+
+
+def rig_margin(rig_width: float, camera: Camera, near: float) -> float:
+    """Pixels to the right of the image that the reference camera's drops reach for the rig."""
+    if not (isinstance(rig_width, int | float) and 0 <= rig_width < math.inf):
+        raise ValueError(f"rig_width: expected metres >= 0, got {rig_width!r}")
+    return camera.focal * rig_width / near
