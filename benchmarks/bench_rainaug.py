@@ -6,7 +6,7 @@ real 3D drops, so the work is the drops between 0.1 and 4 m and the far grain, n
 size alone. ``physical_heavy`` draws the training range (``"heavy"``, 10-50 mm/h, a dry road),
 ``physical_wet`` the same on a wet road (its mirror, puddles), ``lens_optics`` drops on the glass
 alone (`LensDropsAug.from_optics`), and ``physical_all`` the range with every cue on
-(``PhysicalRainAug.from_conditions``: the overcast light, the wet road, drops on the glass). The
+(``rainaug.RainyConditions``: the overcast light, the wet road, drops on the glass). The
 differences between them are each cue's share.
 
 ``rcflane_compiled`` is ``torch.compile(rcflane, fullgraph=True)`` with static streak bounds
@@ -131,7 +131,7 @@ def build(method: str, images: np.ndarray, device: str, workers: int = 2):
         depth = road_depth(len(images), device)
         return lambda: aug(batch, depth=depth)
     if method in ("physical_heavy", "physical_wet", "lens_optics", "physical_all"):
-        from rainaug import LensDropsAug, PhysicalRainAug
+        from rainaug import LensDropsAug, PhysicalRainAug, RainyConditions
 
         batch, depth = as_batch(images, device), road_depth(len(images), device)
         if method == "lens_optics":  # drops on the glass alone
@@ -142,7 +142,7 @@ def build(method: str, images: np.ndarray, device: str, workers: int = 2):
         elif method == "physical_wet":
             aug = PhysicalRainAug(rain_rate="heavy", wetness=(0.7, 1.0), puddles=(0.0, 0.3))
         else:  # the training range with every cue on: wet road, lens water (by day)
-            aug = PhysicalRainAug.from_conditions(rain_rate=(10.0, 50.0), light="day").to(device)
+            aug = RainyConditions(rain_rate=(10.0, 50.0), light="day").to(device)
         return lambda: aug(batch, depth=depth)
     if method in ("rcflane_batch", "rcflane_numpy"):
         from rainaug import RCFLaneAug

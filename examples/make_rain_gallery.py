@@ -21,8 +21,8 @@ import torch
 from PIL import Image, ImageDraw, ImageFont
 
 from depth.data import LaneScenes
+from rainaug.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
 from rainaug.lens import LensDropsAug
-from rainaug.physical.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
 from rainaug.physics import Camera, RainyConditions, physical_rain, sample_physical, spray, wet_road
 
 CROP = (slice(110, 370), slice(420, 820))  # 400x260 px of the 1242x375 frame, 1:1

@@ -15,6 +15,7 @@ from rainaug.core.commands import quiet_interrupt
 
 with quiet_interrupt():  # the console scripts: a Ctrl-C while torch imports ends in one line
     from rainaug import adversarial, fit, functional, grammar, lens, photoshop, physics
+    from rainaug.conditions import RainyConditions
     from rainaug.core.kitti import REFERENCE_WIDTH
     from rainaug.grammar import parse_rain
     from rainaug.lens import LensDropParams, LensDropsAug, lens_drops, sample_lens_drops
@@ -52,6 +53,7 @@ __all__ = [
     "RCFLaneAug",
     "RCFLaneParams",
     "RainComponent",
+    "RainyConditions",
     "StreakBounds",
     "adversarial",
     "fit",

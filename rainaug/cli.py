@@ -37,6 +37,7 @@ import torch
 from kornia.io import write_image
 
 from rainaug import functional as RF
+from rainaug.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
 from rainaug.core.commands import run_command
 from rainaug.core.folders import check_folders, check_settings
 from rainaug.core.images import (
@@ -53,7 +54,6 @@ from rainaug.core.kitti import REFERENCE_WIDTH
 from rainaug.core.seeds import derive_seed
 from rainaug.grammar import PHYSICAL, parse_rain
 from rainaug.physical.camera import Camera
-from rainaug.physical.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
 from rainaug.physics import (
     PhysicalRainParams,
     check_depth_values,

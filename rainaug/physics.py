@@ -48,9 +48,9 @@ Examples:
     torch.Size([2, 3, 48, 160])
 """
 
+from rainaug.conditions import LIGHTS, RainyConditions
 from rainaug.physical.augmentation import PhysicalRainAug
 from rainaug.physical.camera import Camera
-from rainaug.physical.conditions import LIGHTS, RainyConditions
 from rainaug.physical.grain import GRAIN_DEPTH, rain_grain
 from rainaug.physical.light import environment, ray_length
 from rainaug.physical.params import DEFAULT_RANGES, VALID_RANGES, PhysicalRainParams, field_range

@@ -97,7 +97,7 @@ def _renderer(name: str, severity: Any) -> Callable[[Tensor, Tensor], Tensor]:
 
 def _physical(name: str, rate: float) -> Callable[[Tensor, Tensor], Tensor]:
     """Physical rain at ``rate``: dry, on a wet road, through a wet lens, or at night."""
-    from rainaug.physical.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
+    from rainaug.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
 
     road = {} if name == "physical" else {"wetness": 1.0, "puddles": 0.3}
     rain = rainaug.PhysicalRainAug(rain_rate=rate, validate=False, **road)

@@ -26,8 +26,8 @@ from depth import create_model
 from depth.data import LaneScenes
 from depth.metrics import per_image_metrics
 from depth.train import dense
+from rainaug.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
 from rainaug.lens import LensDropsAug
-from rainaug.physical.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
 from rainaug.physics import physical_rain, sample_physical, spray
 
 CUES = (

@@ -61,8 +61,8 @@ def flicker(img, depth, mode: str, frames: int = 4) -> float:
     aug = PhysicalRainAug(rain_rate=RATE, wind=1.0)
     torch.manual_seed(0)
     if mode == "volume":
-        clip = aug.sequence(img[:, None].expand(-1, frames, -1, -1, -1).contiguous(),
-                            depth=depth[:, None].expand(-1, frames, -1, -1, -1).contiguous())  # fmt: skip
+        clip = img[:, None].expand(-1, frames, -1, -1, -1).contiguous()
+        clip = aug.sequence(clip, depth=depth[:, None].expand(-1, frames, -1, -1, -1).contiguous())
     elif mode == "independent":
         clip = torch.stack([aug(img, depth=depth) for _ in range(frames)], 1)
     else:

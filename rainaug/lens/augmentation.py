@@ -94,8 +94,8 @@ class LensDropsAug(RainAugmentation):
             >>> [round(v) for v in aug.ranges["magnification"]], round(aug.ranges["blur"][0])
             ([11, 33], 3)
         """
+        from rainaug.core.camera import Camera
         from rainaug.lens.optics import lens_optics
-        from rainaug.physical.camera import Camera
 
         camera = camera or Camera()
         ranges = lens_optics(camera, glass_distance)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-from rainaug.physical.camera import Camera
+from rainaug.core.camera import Camera
 
 __all__ = ["WATER_INDEX", "glass_defocus", "lens_optics"]
 

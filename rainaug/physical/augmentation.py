@@ -147,25 +147,6 @@ class PhysicalRainAug(RainAugmentation):
             "wetness": self.ranges["wetness"][1],
         }
 
-    @classmethod
-    def from_conditions(cls, rain_rate: RangeArg | str = 25.0, light: str = "day", wet: bool = True,
-                        lens: bool = True, speed_kmh: float = 0.0, camera: Camera | None = None,
-                        noise: bool = True, spray: bool = False):  # fmt: skip
-        """A whole rainy frame as a user names it: `rainaug.physics.RainyConditions`.
-
-        The light (overcast day, dusk, night, with the 2 ms shutter cap's gain and noise), this
-        rain, the wet road, the spray of the vehicles ahead (``spray=True``: the call takes
-        ``vehicles=``, a mask) and drops on the glass, in one module: ``aug(img, depth=depth)``.
-
-        Examples:
-            >>> aug = PhysicalRainAug.from_conditions(rain_rate=25, light="night", speed_kmh=80)
-            >>> aug(torch.rand(1, 3, 64, 200), depth=torch.full((1, 1, 64, 200), 9.0)).shape
-            torch.Size([1, 3, 64, 200])
-        """
-        from rainaug.physical.conditions import RainyConditions  # it builds on this class
-
-        return RainyConditions(rain_rate, light, wet, lens, speed_kmh, camera, noise, spray)
-
     def stereo(self, left: Tensor, right: Tensor, *, depth: Tensor, depth_right: Tensor,
                baseline: float = 0.54, params: dict | None = None):  # fmt: skip
         """A stereo pair rained by the same drops: each at its own disparity ``f B / Z``.

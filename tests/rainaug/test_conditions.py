@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from rainaug.physical.conditions import MAX_GAIN, READ_NOISE, SHOT_NOISE, relight
-from rainaug.physics import LIGHTS, PhysicalRainAug, RainyConditions
+from rainaug.conditions import MAX_GAIN, READ_NOISE, SHOT_NOISE, relight
+from rainaug.physics import LIGHTS, RainyConditions
 
 
 def scene():
@@ -18,7 +18,7 @@ def scene():
 def test_it_replays_and_every_light_renders():
     img, depth = scene()
     for light in LIGHTS:
-        aug = PhysicalRainAug.from_conditions(rain_rate=25, light=light, speed_kmh=80)
+        aug = RainyConditions(rain_rate=25, light=light, speed_kmh=80)
         out = aug(img, depth=depth)
         assert out.shape == img.shape and bool(((out >= 0) & (out <= 1)).all())
         assert torch.equal(out, aug(img, depth=depth, params=aug.last_params))

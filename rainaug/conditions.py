@@ -1,4 +1,4 @@
-"""Rain as a user names it: ``RainyConditions(rain_rate=25, light="night", wet=True, lens=True)``.
+"""Rain as a user names it: ``RainyConditions(rain_rate=25, light="night", wet=True)``.
 
 One module for the whole picture a camera takes in the rain, in the order light meets it:
 
@@ -33,9 +33,9 @@ from types import MappingProxyType
 import torch
 from torch import Tensor, nn
 
+from rainaug.core.camera import Camera
 from rainaug.lens.augmentation import LensDropsAug
 from rainaug.physical.augmentation import PhysicalRainAug
-from rainaug.physical.camera import Camera
 from rainaug.physical.grain import normal_noise
 from rainaug.physical.spray import spray
 
