@@ -192,9 +192,10 @@ def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[
             depth = torch.full_like(images[:, :1], DEFAULT_SCENE_DISTANCE)
         else:
             depth = torch.stack([item[2] for item in items]).to(args.device)
-        light = LIGHTS[getattr(args, "light", "day")]
-        rainy = physical_rain(relight(images, light), depth, params, args.camera)
-        gain = min(1 / light.level, MAX_GAIN)
+        light = LIGHTS.get(getattr(args, "light", None))  # None: the frames' own light
+        lit = images if light is None else relight(images, light)
+        rainy = physical_rain(lit, depth, params, args.camera)
+        gain = 1.0 if light is None else min(1 / light.level, MAX_GAIN)
         rainy = sensor_noise(rainy, gain, params.seed + 1) if gain > 1 else rainy
         records = [{k: v[0].item() for k, v in d.to_dict().items()} for d in draws]
         yield from zip(names, rainy, records, strict=True)
@@ -220,7 +221,7 @@ def _progress(total: int, initial: int):
 def synth(args: argparse.Namespace) -> int:
     """Rain every image under ``args.src`` into ``args.dst``; returns the exit code."""
     src, dst = check_folders(args.src, args.dst)
-    physical_only = args.depth or args.calib or args.wet or args.light != "day"
+    physical_only = args.depth or args.calib or args.wet or args.light
     if args.rain_rate is None and physical_only:
         raise ValueError(
             "--depth/--calib/--light/--wet: they go with physical rain, --rain-rate MM_PER_HOUR"
@@ -332,8 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
             sub.add_argument(
                 "--light",
                 choices=list(LIGHTS),
-                default="day",
-                help="with --rain-rate: the light (overcast day, dusk, night: gain and noise)",
+                help="with --rain-rate: relight to an overcast day, dusk or night (gain, noise)",
             )
             sub.add_argument(
                 "--wet", action="store_true", help="with --rain-rate: a wet road, puddles"

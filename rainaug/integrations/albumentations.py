@@ -26,6 +26,7 @@ import albumentations as A
 import numpy as np
 import torch
 
+from rainaug.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
 from rainaug.physical.augmentation import PhysicalRainAug
 from rainaug.rcflane.augmentation import RCFLaneAug
 from rainaug.rcflane.presets import REFERENCE_WIDTH
@@ -131,7 +132,10 @@ class PhysicalRain(A.ImageOnlyTransform):
         rain_rate: mm/h, a ``(min, max)`` range or a WMO class (``"heavy"``).
         p: probability of raining an image.
         depth_key: the additional target holding the depth map.
-        ranges: any other `rainaug.PhysicalRainAug` argument (``speed_kmh``, ``exposure``, ...).
+        light: None (the frame's own light), or ``"day"``, ``"dusk"``, ``"night"``
+            (`rainaug.conditions.LIGHTS`: relit, with the gain's sensor noise at dusk, night).
+        ranges: any other `rainaug.PhysicalRainAug` argument (``speed_kmh``, ``wetness``,
+            ``puddles``, ``exposure``, ...).
 
     Shape:
         - image: ``(H, W, 3)`` or ``(H, W)``, uint8 or float32; output: the same.
@@ -146,10 +150,23 @@ class PhysicalRain(A.ImageOnlyTransform):
     """
 
     def __init__(
-        self, rain_rate: Any = "heavy", p: float = 0.5, *, depth_key: str = "depth", **ranges: Any
+        self,
+        rain_rate: Any = "heavy",
+        p: float = 0.5,
+        *,
+        depth_key: str = "depth",
+        light: str | None = None,
+        **ranges: Any,
     ) -> None:
         super().__init__(p=p)
-        self.rain_rate, self.depth_key, self.ranges = rain_rate, depth_key, ranges
+        if light is not None and light not in LIGHTS:
+            raise ValueError(f"light: expected one of {list(LIGHTS)}, got {light!r}")
+        self.rain_rate, self.depth_key, self.light, self.ranges = (
+            rain_rate,
+            depth_key,
+            light,
+            ranges,
+        )
         self.aug = PhysicalRainAug(rain_rate=rain_rate, p=1.0, **ranges)
 
     @property
@@ -201,15 +218,23 @@ class PhysicalRain(A.ImageOnlyTransform):
         x = torch.from_numpy(np.ascontiguousarray(planar.transpose(2, 0, 1)))[None].float()
         x = x / 255 if img.dtype == np.uint8 else x
         z = torch.from_numpy(depth.reshape(1, 1, *img.shape[:2]).copy())
-        out = self.aug(x, params=rain, depth=z)[0].numpy().transpose(1, 2, 0)
+        if self.light is None:
+            out = self.aug(x, params=rain, depth=z)
+        else:  # relit first: the rain's light comes from the image
+            light = LIGHTS[self.light]
+            out = self.aug(relight(x, light), params=rain, depth=z)
+            gain = min(1 / light.level, MAX_GAIN)
+            out = sensor_noise(out, gain, rain["seed"] + 1) if gain > 1 else out
+        out = out[0].numpy().transpose(1, 2, 0)
         if img.dtype == np.uint8:
             out = np.round(out * 255).astype(np.uint8)
         return out[..., 0] if img.ndim == 2 else np.ascontiguousarray(out)
 
     def get_transform_init_args_names(self) -> tuple[str, ...]:
         """The named arguments `A.to_dict` records (the other ranges: `get_transform_init_args`)."""
-        return ("rain_rate", "depth_key")
+        return ("rain_rate", "depth_key", "light")
 
     def get_transform_init_args(self) -> dict[str, Any]:
         """What `A.to_dict` records, each range under its own name, for `A.from_dict`/replay."""
-        return {"rain_rate": self.rain_rate, "depth_key": self.depth_key} | self.ranges
+        named = {"rain_rate": self.rain_rate, "depth_key": self.depth_key, "light": self.light}
+        return named | self.ranges

@@ -188,3 +188,16 @@ def test_an_undeclared_depth_target_is_refused_by_name():
     undeclared = A.Compose([A.HorizontalFlip(p=1.0), PhysicalRain(p=1.0)], seed=0)
     with pytest.raises(ValueError, match=r"depth: declare it as a mask"):
         undeclared(image=image, depth=depth)  # the flip would leave the depth behind
+
+
+def test_physical_rain_relights_to_night_when_asked():
+    from rainaug.integrations.albumentations import PhysicalRain
+
+    image = photo()
+    depth = np.full(image.shape[:2], 12.0, dtype=np.float32)
+    pipe = A.Compose([PhysicalRain(rain_rate=25.0, p=1.0, light="night", wetness=1.0)],
+                     additional_targets={"depth": "mask"}, seed=0)  # fmt: skip
+    night = pipe(image=image, depth=depth)["image"]
+    assert night.mean() < 0.4 * image.mean()
+    with pytest.raises(ValueError, match="light"):
+        PhysicalRain(light="twilight")
