@@ -142,17 +142,7 @@ class Camera:
             ...     Camera.from_kitti_calib(path).principal_point
             (609.6, 172.9)
         """
-        entries = {}
-        try:
-            text = Path(path).read_text()
-        except UnicodeDecodeError:
-            raise ValueError(f"path: {path} is not text (a KITTI calib_cam_to_cam.txt?)") from None
-        except OSError as error:
-            raise ValueError(f"path: cannot read {path} ({error.strerror or error})") from None
-        for line in text.splitlines():
-            key, sep, values = line.partition(":")
-            if sep:
-                entries[key.strip()] = values.split()
+        entries = _read_calib(path)
         tag = f"0{camera}"
         try:
             projection = [float(v) for v in entries[f"P_rect_{tag}"]]
@@ -174,3 +164,46 @@ class Camera:
             image_size=(round(size[1]), round(size[0])),
             **kwargs,
         )
+
+    @staticmethod
+    def kitti_baseline(path: str | Path, left: int = 2, right: int = 3) -> float:
+        r"""Metres between two rectified KITTI cameras: ``(P_left[0,3] - P_right[0,3]) / f``.
+
+        A rectified projection's ``P[0, 3]`` is ``-f b_x`` for a camera ``b_x`` metres along the
+        rig; the colour pair 2 and 3 is ~0.54 m apart (the baseline of
+        `rainaug.PhysicalRainAug.stereo`).
+
+        Examples:
+            >>> import os, tempfile
+            >>> text = "P_rect_02: 721.5 0 609.6 44.86 0 721.5 172.9 0.2 0 0 1 0\n"
+            >>> text += "P_rect_03: 721.5 0 609.6 -339.5 0 721.5 172.9 2.2 0 0 1 0\n"
+            >>> with tempfile.TemporaryDirectory() as folder:
+            ...     path = os.path.join(folder, "calib_cam_to_cam.txt")
+            ...     _ = open(path, "w").write(text)
+            ...     round(Camera.kitti_baseline(path), 3)
+            0.533
+        """
+        entries = _read_calib(path)
+        try:
+            first, second = ([float(v) for v in entries[f"P_rect_0{n}"]] for n in (left, right))
+        except KeyError as missing:
+            raise ValueError(f"path: {path} has no {missing.args[0]}") from None
+        if len(first) != 12 or len(second) != 12 or first[0] <= 0:
+            raise ValueError(f"path: expected 12 values in P_rect_0{left} and P_rect_0{right}")
+        return (first[3] - second[3]) / first[0]
+
+
+def _read_calib(path: str | Path) -> dict[str, list[str]]:
+    """A KITTI calibration file's ``key: values`` lines, or a ValueError naming ``path``."""
+    try:
+        text = Path(path).read_text()
+    except UnicodeDecodeError:
+        raise ValueError(f"path: {path} is not text (a KITTI calib_cam_to_cam.txt?)") from None
+    except OSError as error:
+        raise ValueError(f"path: cannot read {path} ({error.strerror or error})") from None
+    entries = {}
+    for line in text.splitlines():
+        key, sep, values = line.partition(":")
+        if sep:
+            entries[key.strip()] = values.split()
+    return entries

@@ -295,6 +295,12 @@ def test_camera_from_kitti_calib_and_scaling(tmp_path):
     assert P.circle_of_confusion(2.0, half) == pytest.approx(P.circle_of_confusion(2.0, cam) / 2)
     with pytest.raises(ValueError, match="P_rect_03"):
         Camera.from_kitti_calib(calib, camera=3)
+    with pytest.raises(ValueError, match="P_rect_03"):
+        Camera.kitti_baseline(calib)
+    # the 2011_09_26 drives' right colour camera: tx = -f b, so b = (44.857 + 339.52) / f
+    calib.write_text(calib.read_text() + "P_rect_03: 7.215377e+02 0 6.095593e+02 -3.395242e+02 "
+                     "0 7.215377e+02 1.728540e+02 2.199936e+00 0 0 1 2.729905e-03\n")  # fmt: skip
+    assert Camera.kitti_baseline(calib) == pytest.approx((44.85728 + 339.5242) / 721.5377)
 
 
 # --- bad input --------------------------------------------------------------------------------
