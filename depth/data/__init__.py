@@ -1,7 +1,8 @@
-"""Datasets: procedural LaneScenes (the embedded default), dead leaves, the real KITTI layout."""
+"""Datasets: procedural LaneScenes (the embedded default), dead leaves, KITTI and DrivingStereo."""
 
+from depth.data.drivingstereo import DrivingStereoWeather
 from depth.data.kitti import KITTIDepth
 from depth.data.scenes import LaneScenes
 from kpn.data.textures import DeadLeaves
 
-__all__ = ["DeadLeaves", "KITTIDepth", "LaneScenes"]
+__all__ = ["DeadLeaves", "DrivingStereoWeather", "KITTIDepth", "LaneScenes"]

@@ -11,6 +11,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from depth.data.drivingstereo import WEATHERS
 from depth.robustness.ladder import DENSE_DEPTH, LADDER, LADDER_VERSION
 from depth.robustness.report import leaderboard, model_table, plot_curves, to_csv
 from depth.robustness.score import evaluate, rank_agreement, robustness_scores
@@ -28,16 +29,26 @@ def build_model(name: str, restorer: str | None) -> torch.nn.Module:
 
 
 def load_data(args: argparse.Namespace, count: int, device) -> tuple[Tensor, Tensor, str, tuple]:
-    """The scored set: held-out LaneScenes, or the first ``count`` images of a KITTI split.
+    """The scored set: held-out LaneScenes, a KITTI split's or a DrivingStereo weather set's.
 
-    KITTI's ground truth is sparse LiDAR: the corruptions that need dense depth
-    (`DENSE_DEPTH`) are left out there, and the result says so.
+    The first ``count`` images; with a DrivingStereo set, the real rain is its "clean" row.
+
+    KITTI's and DrivingStereo's ground truth is sparse LiDAR: the corruptions that need dense
+    depth (`DENSE_DEPTH`) are left out there, and the result says so.
     """
-    from depth.data import KITTIDepth, LaneScenes
+    from depth.data import DrivingStereoWeather, KITTIDepth, LaneScenes
     from kpn.engine import parse_size
     from kpn.evaluation.protocol import held_out_scenes
 
     given = [args.kitti_raw, args.kitti_gt, args.split]
+    kept = tuple(name for name in LADDER if name not in DENSE_DEPTH)
+    if args.drivingstereo:
+        if any(given):
+            raise ValueError("--drivingstereo: score one data set at a time, not with --kitti-*")
+        dataset = DrivingStereoWeather(args.drivingstereo, args.weather)
+        samples = [dataset[i] for i in range(min(count, len(dataset)))]
+        images, depth = (torch.stack(x).to(device) for x in zip(*samples, strict=True))
+        return images, depth, f"drivingstereo:{args.weather}", kept
     if not any(given):
         images, depth = held_out_scenes(LaneScenes, count, parse_size(args.size), 0, device)
         return images, depth, "lanescenes", tuple(LADDER)
@@ -49,7 +60,6 @@ def load_data(args: argparse.Namespace, count: int, device) -> tuple[Tensor, Ten
     dataset = KITTIDepth(args.kitti_raw, args.kitti_gt, args.split, mode="eval")
     samples = [dataset[i] for i in range(min(count, len(dataset)))]
     images, depth = (torch.stack(x).to(device) for x in zip(*samples, strict=True))
-    kept = tuple(name for name in LADDER if name not in DENSE_DEPTH)
     return images, depth, f"kitti:{Path(args.split).name}", kept
 
 
@@ -123,6 +133,10 @@ def parser() -> argparse.ArgumentParser:
     cli.add_argument("--kitti-raw", help="KITTI raw data (with --kitti-gt and --split)")
     cli.add_argument("--kitti-gt", help="KITTI's annotated depth")
     cli.add_argument("--split", help="the Eigen test list (rgb gt focal per line)")
+    cli.add_argument("--drivingstereo", help="DrivingStereo's root with its weather sets")
+    cli.add_argument(
+        "--weather", default="rainy", choices=WEATHERS, help="with --drivingstereo: the set"
+    )
     cli.add_argument(
         "--leaderboard", action="store_true", help="print every model scored in --out, by mCE"
     )
