@@ -101,6 +101,47 @@ class LensDropsAug(RainAugmentation):
         ranges = lens_optics(camera, glass_distance)
         return cls(count=count, reference_width=camera.image_size[1], **ranges | kwargs)
 
+    def sequence(self, clip: Tensor, *, interval: float = 0.1, slide: float = 20.0,
+                 airflow: float = 60.0, speed_kmh: float = 0.0, wiper_period: float | None = None,
+                 params: dict | None = None) -> Tensor:  # fmt: skip
+        """A ``(B, T, C, H, W)`` clip with water that lands, stays, slides and is wiped off.
+
+        One draw of drops for the clip (`rainaug.lens.motion.drops_at`): a third on the glass
+        from the start, the rest landing over the clip; they slide down (``slide`` px/s for a
+        20 px drop), are blown sideways at speed (``airflow`` px/s at 100 km/h) and cleared at
+        every ``wiper_period`` s. ``params=aug.last_views`` replays the clip.
+
+        Examples:
+            >>> aug = LensDropsAug.from_optics(count=(4, 8))
+            >>> clip = torch.rand(1, 3, 3, 48, 160)
+            >>> aug.sequence(clip, wiper_period=0.15).shape
+            torch.Size([1, 3, 3, 48, 160])
+        """
+        from rainaug.lens.motion import drops_at
+
+        if clip.ndim != 5:
+            raise ValueError(f"clip: expected (B, T, C, H, W), got {tuple(clip.shape)}")
+        if not (isinstance(interval, int | float) and interval > 0):
+            raise ValueError(f"interval: expected seconds > 0, got {interval!r}")
+        batch, frames, width = clip.shape[0], clip.shape[1], clip.shape[-1]
+        if params is None:
+            drawn = self._param_generator((batch, *clip.shape[2:]), self.same_on_batch)
+            landing = torch.rand(drawn["x"].shape) * 1.5 - 0.5  # a third from the start
+            params = {"drops": drawn, "arrival": landing.clamp(min=0) * frames * interval}
+        drops = LensDropParams.from_dict(params["drops"])
+        scale = 1.0 if self.ranges["reference_width"] is None else (
+            width / self.ranges["reference_width"]
+        )  # fmt: skip
+        bound = self.ranges["radius"][1] * scale
+        out = [
+            lens_drops(clip[:, k], drops_at(drops, params["arrival"], k * interval, slide=slide,
+                       airflow=airflow, speed_kmh=speed_kmh, wiper_period=wiper_period),
+                       max_radius=bound, validate=self.flags.get("validate"))
+            for k in range(frames)
+        ]  # fmt: skip
+        self.last_views = params
+        return torch.stack(out, 1)
+
     params_type = LensDropParams
 
     def apply_transform(self, input: Tensor, params: dict, flags: dict, transform=None) -> Tensor:
