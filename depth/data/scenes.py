@@ -125,9 +125,15 @@ def render_scenes(
     dy = rows.expand(shape)
     dz = (cos - sin * cols).expand(shape)
     t_road = torch.where(rows > 0, CAMERA_HEIGHT / rows.clamp_min(1e-9), math.inf).expand_as(dx)
-    t, slot, axis = _ray_boxes((dx, dy, dz), scenes["boxes"], t_road)
+    travel = scenes.get("travel")  # (B,) metres the camera has driven along the road
+    boxes = scenes["boxes"]
+    if travel is not None:  # the world stays, the camera moves: boxes seen travel m nearer
+        boxes = boxes - torch.stack([travel * (i in (2, 5)) for i in range(6)], -1)[:, None]
+    t, slot, axis = _ray_boxes((dx, dy, dz), boxes, t_road)
     px, py, pz = t * dx, t * dy, t * dz  # hit points in the road frame (garbage where t = inf)
     px, py, pz = (torch.where(torch.isfinite(t), p, 0.0) for p in (px, py, pz))
+    if travel is not None:  # textures are the world's: shade at world coordinates
+        pz = pz + travel.view(-1, 1, 1)
 
     footprint = torch.where(torch.isfinite(t), t, 1e4) / focal  # metres per pixel at the hit
     noise = _surface_noise(scenes, slot, axis, (px, py, pz), footprint)
@@ -339,6 +345,41 @@ class LaneScenes(Dataset):
     def __getitem__(self, index: int) -> tuple[Tensor, Tensor]:
         images, depths = self.batch([index])
         return images[0], depths[0]
+
+    def sequence(self, indices, frames: int, speed_kmh: float = 50.0, interval: float = 0.1,
+                 device: torch.device | str | None = None):  # fmt: skip
+        """Scenes ``indices`` seen while driving along the road: a clip per scene.
+
+        Returns images ``(B, T, 3, H, W)``, depth ``(B, T, 1, H, W)`` and the camera's position at
+        each frame in the first frame's camera coordinates, ``(B, T, 3)`` metres (x right, y
+        down, z forward): it drives ``speed_kmh`` along the road, which the camera sees turned
+        by the scene's yaw. The world (buildings, parked and moving vehicles alike) stands still.
+
+        Examples:
+            >>> clip, depth, position = LaneScenes(2, size=(48, 160)).sequence([0, 1], frames=3)
+            >>> clip.shape, position.shape
+            (torch.Size([2, 3, 3, 48, 160]), torch.Size([2, 3, 3]))
+        """
+        if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+            raise ValueError(f"frames: expected an int >= 1, got {frames!r}")
+        if not (speed_kmh >= 0 and interval > 0):
+            raise ValueError(
+                f"speed_kmh/interval: expected >= 0 and > 0, got {speed_kmh}, {interval}"
+            )
+        indices = [int(i) for i in indices]
+        scenes = stack_scenes([sample_scene(self.seed, i) for i in indices], device)
+        step = speed_kmh / 3.6 * interval
+        shots = []
+        for k in range(frames):
+            moved = scenes | {"travel": torch.full_like(scenes["yaw"], k * step)}
+            shots.append(render_scenes(moved, *self.size, max_depth=self.max_depth,
+                                       camera=self.camera))  # fmt: skip
+        images, depth = (torch.stack(parts, 1) for parts in zip(*shots, strict=True))
+        # the road's z axis in camera coordinates: (-sin yaw, 0, cos yaw)
+        yaw = scenes["yaw"].view(-1, 1)
+        along = torch.stack((-torch.sin(yaw), torch.zeros_like(yaw), torch.cos(yaw)), -1)
+        steps = torch.arange(frames, device=yaw.device, dtype=yaw.dtype).view(1, -1, 1) * step
+        return images, depth, along * steps
 
     def batch(self, indices, device: torch.device | str | None = None, vehicles: bool = False):
         """Render scenes ``indices`` together on ``device``: ``(B, 3, H, W)``, ``(B, 1, H, W)``.
