@@ -151,3 +151,43 @@ class RainyConditions(nn.Module):
             drawn["noise"] = seed
         self.last_params = drawn
         return out
+
+    def sequence(self, clip: Tensor, *, depth: Tensor, interval: float = 0.1,
+                 vehicles: Tensor | None = None, wiper_period: float | None = None,
+                 params: dict | None = None) -> Tensor:  # fmt: skip
+        """A ``(B, T, C, H, W)`` clip in the same rain: one field of drops, water that stays.
+
+        The drops fall from frame to frame (`PhysicalRainAug.sequence`), the glass keeps its
+        water, which slides and is wiped every ``wiper_period`` s (`LensDropsAug.sequence`);
+        the sensor's noise is new in every frame, as a sensor's is. ``depth`` (and
+        ``vehicles``, with ``spray``) are ``(B, T, 1, H, W)``; ``params=last_views`` replays.
+
+        Examples:
+            >>> aug = RainyConditions(rain_rate=25.0, light="dusk", speed_kmh=50.0)
+            >>> clip, depth = torch.rand(1, 3, 3, 48, 160), torch.full((1, 3, 1, 48, 160), 20.0)
+            >>> aug.sequence(clip, depth=depth, wiper_period=0.2).shape
+            torch.Size([1, 3, 3, 48, 160])
+        """
+        params = params or {}
+        if self.spray and vehicles is None:
+            raise ValueError("vehicles: RainyConditions(spray=True) needs vehicles=, a mask")
+        lit = relight(clip.flatten(0, 1), self.light).view_as(clip)
+        out = self.rain.sequence(lit, depth=depth, interval=interval, params=params.get("rain"))
+        drawn = {"rain": self.rain.last_views}
+        if self.spray:
+            rain = drawn["rain"]["rain"]
+            out = torch.stack([spray(out[:, k], depth[:, k], vehicles[:, k], rain["rain_rate"],
+                                     self.speed_kmh, self.camera, seed=rain["seed"] + 7)
+                               for k in range(clip.shape[1])], 1)  # fmt: skip
+        if self.lens is not None:
+            glass = {"speed_kmh": self.speed_kmh, "wiper_period": wiper_period}
+            out = self.lens.sequence(out, interval=interval, params=params.get("lens"), **glass)
+            drawn["lens"] = self.lens.last_views
+        gain = min(1 / self.light.level, MAX_GAIN)
+        if self.noise and gain > 1:
+            frames = clip.shape[0] * clip.shape[1]
+            seed = params.get("noise", torch.randint(0, 2**31, (frames,)))
+            out = sensor_noise(out.flatten(0, 1), gain, seed).view_as(clip)
+            drawn["noise"] = seed
+        self.last_views = drawn
+        return out

@@ -53,3 +53,17 @@ def test_every_cue_runs_on_the_device_as_on_the_cpu(device):
     assert again.device.type == device.type
     # the same drops, grain, road and lens drops (counter-based or from the stored draw)
     assert float((again.cpu() - on_cpu).abs().mean()) < 1e-3
+
+
+def test_a_clip_keeps_its_rain_and_its_glass_and_replays():
+    aug = RainyConditions(rain_rate=25.0, light="dusk", speed_kmh=50.0, spray=True)
+    clip = torch.rand(1, 3, 3, 48, 160)
+    depth = torch.full((1, 3, 1, 48, 160), 20.0)
+    cars = torch.zeros_like(depth)
+    cars[..., 20:35, 60:100] = 1.0
+    out = aug.sequence(clip, depth=depth, vehicles=cars, wiper_period=0.15)
+    assert out.shape == clip.shape
+    again = aug.sequence(clip, depth=depth, vehicles=cars, wiper_period=0.15, params=aug.last_views)
+    assert torch.equal(out, again)
+    with pytest.raises(ValueError, match="vehicles"):
+        aug.sequence(clip, depth=depth)
