@@ -63,6 +63,25 @@ def load_data(args: argparse.Namespace, count: int, device) -> tuple[Tensor, Ten
     return images, depth, f"kitti:{Path(args.split).name}", kept
 
 
+def _progress(label: str, corruptions: tuple[str, ...]):
+    """A progress bar over the ladder's steps (tqdm, from the [examples] extra), else lines."""
+    steps = sum(len(LADDER[name].severities) for name in corruptions)
+    try:
+        from tqdm import tqdm
+    except ImportError:  # stay usable without it: one line a step
+
+        class Lines:
+            def set_postfix_str(self, step: str) -> None:
+                print(f"  {label}: {step}", file=sys.stderr)
+
+            def update(self) -> None: ...
+
+            def close(self) -> None: ...
+
+        return Lines()
+    return tqdm(total=steps, desc=label, unit="step", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Score ``args.model`` (and the reference), resuming from OUT/NAME.json of this version."""
     out = Path(args.out)
@@ -88,10 +107,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     f"this ladder is {LADDER_VERSION!r}: use another --out"
                 )
         model = build_model(name, restorer).to(device)
-        tell = (
-            (lambda step: print(f"  {label}: {step}", file=sys.stderr)) if not args.quiet else None
-        )
+        bar = None if args.quiet else _progress(label, corruptions)
+        tell = None if bar is None else (lambda step: bar.set_postfix_str(step) or bar.update())
         result = evaluate(model, images, depth, corruptions=corruptions, progress=tell)
+        if bar is not None:
+            bar.close()
         result |= {"settings": settings, "label": label}
         path.with_suffix(".tmp").write_text(json.dumps(result, indent=1))
         path.with_suffix(".tmp").replace(path)

@@ -59,5 +59,8 @@ def test_the_ladder_scores_real_rain_without_the_dense_depth_corruptions(tmp_pat
     assert written["settings"]["data"] == "drivingstereo:rainy"
     assert set(written["corruptions"]) == {"rcflane", "photoshop"}
     capsys.readouterr()
+    loud = ["--drivingstereo", str(root), "--images", "2", "--out", str(tmp_path / "loud")]
+    assert main(loud) == 0
+    assert "lapdepth_r18" in capsys.readouterr().err  # the progress bar, on stderr
     assert main([*argv, "--kitti-raw", str(tmp_path)]) == 2
     assert "one data set at a time" in capsys.readouterr().err
