@@ -10,7 +10,8 @@ One module for the whole picture a camera takes in the rain, in the order light 
 2. **the rain and the road** (`PhysicalRainAug`): drops, grain, veil, and the wet road;
    with ``spray=True``, the mist of the vehicles ahead (`rainaug.physics.spray`, from the
    ``vehicles=`` mask given to the call), at the rain's rate and the traffic's speed;
-3. **water on the glass** (`LensDropsAug.from_optics`): drops sized by their optics;
+3. **water on the glass**: a rippled film (`rainaug.lens.film.water_film`, `FILM_STRENGTH`
+   px) and drops sized by their optics (`LensDropsAug.from_optics`);
 4. **the sensor**: where the light needs gain, its noise: shot noise (variance `SHOT_NOISE` x
    signal x gain) and read noise (standard deviation `READ_NOISE` x gain), in [0, 1] units.
    These are assumptions of the order of a machine-vision CCD such as KITTI's ICX267 (~9000
@@ -35,6 +36,7 @@ from torch import Tensor, nn
 
 from rainaug.core.camera import Camera
 from rainaug.lens.augmentation import LensDropsAug
+from rainaug.lens.film import water_film
 from rainaug.physical.augmentation import PhysicalRainAug
 from rainaug.physical.grain import normal_noise
 from rainaug.physical.spray import spray
@@ -44,6 +46,7 @@ __all__ = ["LIGHTS", "MAX_GAIN", "READ_NOISE", "SHOT_NOISE", "Light", "RainyCond
 MAX_GAIN = 16.0  # the camera's largest analog gain (an assumption: 24 dB)
 SHOT_NOISE = 1 / 9000  # variance per unit signal at gain 1: a ~9000 e- full well
 READ_NOISE = 0.002  # standard deviation at gain 1: ~18 e- of 9000
+FILM_STRENGTH = 3.0  # px at KITTI's width: the water film's ripples on a wet windshield
 
 
 @dataclass(frozen=True)
@@ -141,7 +144,8 @@ class RainyConditions(nn.Module):
             rain = drawn["rain"]
             out = spray(out, depth, vehicles, rain["rain_rate"], self.speed_kmh, self.camera,
                         seed=rain["seed"] + 7)  # fmt: skip
-        if self.lens is not None:
+        if self.lens is not None:  # the film on the glass, then the drops on it
+            out = water_film(out, FILM_STRENGTH, drawn["rain"]["seed"] + 11)
             out = self.lens(out, params=params.get("lens"))
             drawn["lens"] = self.lens.last_params.to_dict()
         gain = min(1 / self.light.level, MAX_GAIN)
@@ -180,6 +184,9 @@ class RainyConditions(nn.Module):
                                      self.speed_kmh, self.camera, seed=rain["seed"] + 7)
                                for k in range(clip.shape[1])], 1)  # fmt: skip
         if self.lens is not None:
+            film = drawn["rain"]["rain"]["seed"] + 11  # the same film over the clip
+            out = torch.stack([water_film(out[:, k], FILM_STRENGTH, film)
+                               for k in range(clip.shape[1])], 1)  # fmt: skip
             glass = {"speed_kmh": self.speed_kmh, "wiper_period": wiper_period}
             out = self.lens.sequence(out, interval=interval, params=params.get("lens"), **glass)
             drawn["lens"] = self.lens.last_views

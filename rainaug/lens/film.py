@@ -1,0 +1,70 @@
+"""A film of water on the glass: the scene seen through it wavers, in patches.
+
+Between the drops a wet windshield carries a thin, uneven film. It acts as a weak lens of
+varying thickness: the scene behind it is displaced by a smooth field of a few pixels, and
+blurred a little where the film is thick. Here the field is value noise of cells ``scale`` x
+the image width (the film's ripples), its amplitude ``strength`` px at KITTI's width, present
+on a ``coverage`` share of the glass (the rest is dry or evenly wet), all from a seed.
+
+Examples:
+    >>> import torch
+    >>> img = torch.rand(1, 3, 48, 160)
+    >>> torch.equal(water_film(img, strength=0.0, seed=torch.tensor([1])), img)
+    True
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from rainaug.core.kitti import REFERENCE_WIDTH
+
+__all__ = ["water_film"]
+
+
+def _noise(seed: Tensor, channels: int, rows: int, cols: int, device, dtype) -> Tensor:
+    """``(B, channels, rows, cols)`` smooth-able uniforms in [-1, 1), one generator per seed."""
+    grids = [
+        torch.rand((channels, rows, cols), generator=torch.Generator().manual_seed(int(s)))
+        for s in seed.tolist()
+    ]
+    return (torch.stack(grids) * 2 - 1).to(device=device, dtype=dtype)
+
+
+def water_film(img: Tensor, strength: float = 3.0, seed: Tensor | None = None, *,
+               scale: float = 0.08, coverage: float = 0.5) -> Tensor:  # fmt: skip
+    """``img`` seen through a rippled film of water on the glass (one ``grid_sample``).
+
+    Args:
+        img: ``(B, C, H, W)`` images in [0, 1].
+        strength: the largest displacement, px at KITTI's width (1242; scaled to the image).
+        seed: ``(B,)`` int seeds of the film (CPU; None: 0).
+        scale: the ripples' size as a share of the width.
+        coverage: the share of the glass the film covers, in [0, 1].
+
+    Shape:
+        - img: ``(B, C, H, W)``; output: the same.
+    """
+    if not (0 <= strength < 1e3):
+        raise ValueError(f"strength: expected px >= 0, got {strength!r}")
+    if not (0 < scale <= 1) or not (0 <= coverage <= 1):
+        raise ValueError(f"scale/coverage: expected (0, 1] and [0, 1], got {scale!r}, {coverage!r}")
+    if strength == 0 or coverage == 0:
+        return img
+    batch, _, height, width = img.shape
+    seed = torch.zeros(batch, dtype=torch.long) if seed is None else seed.cpu()
+    cell = max(2.0, scale * width)
+    rows, cols = int(height / cell) + 2, int(width / cell) + 2
+    field = _noise(seed, 3, rows, cols, img.device, img.dtype)
+    field = F.interpolate(field, size=(height, width), mode="bicubic", align_corners=False)
+    field = field.clamp(-1, 1)  # bicubic overshoots a little: the strength is a bound
+    patch = (((field[:, 2:3] + 1) / 2 - (1 - coverage)) / max(coverage, 1e-6)).clamp(0, 1)
+    shift = field[:, :2] * patch * (strength * width / REFERENCE_WIDTH)  # px, (B, 2, H, W)
+    ys, xs = torch.meshgrid(torch.arange(height, device=img.device, dtype=img.dtype),
+                            torch.arange(width, device=img.device, dtype=img.dtype),
+                            indexing="ij")  # fmt: skip
+    grid = torch.stack(((xs + shift[:, 0] + 0.5) / width * 2 - 1,
+                        (ys + shift[:, 1] + 0.5) / height * 2 - 1), -1)  # fmt: skip
+    return F.grid_sample(img, grid, align_corners=False, padding_mode="border")
