@@ -17,27 +17,31 @@ source (every one is tested against the formula written out):
   ``(1 - tau/T) I + (tau/T) E_drop``; a drop of image area ``a = pi w^2 / 4`` covers ``a T`` pixel
   seconds in all, so summed over the streak tau/T is ``a``, whatever the exposure: a long exposure
   spreads it thinner (faint streaks), a short one keeps it sharp. Overlapping drops combine as
-  ``alpha = 1 - exp(-sum tau/T)``. ``E_drop`` is the environment light a drop refracts from its
-  ~165 degree field of view, most of it from above the horizon (a drop shows the sky in its
-  lower half): the mean colour of the image rows above the principal point, times ``drop_gain``;
+  ``alpha = 1 - exp(-sum tau/T)``. ``E_drop`` is the light a drop refracts from its ~165 degree
+  field of view, half sky, half scene: ``0.94`` x that view plus ``0.06`` ambient, estimated
+  from the image itself, times ``drop_gain`` (`rainaug.physical.light`, `environment`);
 * attenuation: rain extinction ``beta = 0.312 R^0.67`` per km (Weber et al., as in Tremblay et
   al.'s renderer) (`rain_extinction`), plus a fog visibility V's ``-ln(0.05) / V`` (extinctions
-  add), Koschmieder ``t = exp(-beta Z)`` with airlight A: ``I t + A (1 - t)``.
+  add), Koschmieder ``t = exp(-beta r)`` along the ray (`ray_length`) with the image's horizon
+  sky as airlight A: ``I t + A (1 - t)``; a sky pixel is its own airlight;
+* the far rain, beyond ``far``: a grain with the laws' per-pixel variance (`rain_grain`);
+* the wet road (`wet_road`: Fresnel mirror, puddles, darker asphalt), spray behind vehicles
+  (`spray`), and one field of drops for a rig and a clip (``view=``,
+  `rainaug.physical.volume`).
 
 How it is fast and differentiable: the drops between ``near`` and ``far`` metres are drawn per
 depth slice (log-spaced) with static counts; each drop's path is sampled at points along the
-exposure and splatted bilinearly (no per-drop loop); each slice's canvas is blurred by its width
-and defocus; farther drops are too small to see one by one and act through the extinction. A
-drop's presence is ``clamp(lambda - E_i, 0, 1)`` with ``E_i`` the arrival times of a unit Poisson
-process, so the number of drops is Poisson(lambda) and still moves smoothly with the rain rate.
+exposure and splatted, bilinearly or as a Gaussian footprint of its own width and defocus (no
+per-drop loop). A drop's presence is ``clamp(lambda - E_i, 0, 1)`` with ``E_i`` the arrival
+times of a unit Poisson process, so the number of drops moves smoothly with the rain rate.
 Gradients reach the image and every continuous parameter (rain rate, exposure, wind, speed,
-drop gain, airlight, visibility), not the depth (occlusion is a step).
+drop gain, airlight, visibility, wetness, puddles), not the depth (occlusion is a step).
 
 Context: Halder et al. (ICCV 2019) and Tremblay et al. (IJCV 2020) simulate particles and
 render drop by drop, about 20 CPU seconds a frame as they report; not differentiable.
 
 This module is the public facade of `rainaug.physical` (laws, camera, params, sampler,
-renderer, augmentation).
+renderer, light, grain, wet road, spray, volume, augmentation) and of `rainaug.conditions`.
 
 Examples:
     >>> import torch

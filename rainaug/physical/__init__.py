@@ -1,8 +1,10 @@
 """Physical rain in the scene, in mm/h, from a depth map: the laws, the camera, the drops.
 
 Parts: ``rainfall`` (the laws), ``camera`` (`Camera`), ``params`` (`PhysicalRainParams` and what
-each field accepts), ``sampling`` (draws), ``render`` (`physical_rain`), ``augmentation``
-(`PhysicalRainAug`). Public as `rainaug.physics`.
+each field accepts), ``sampling`` (draws), ``render`` (`physical_rain`), ``light`` (the light
+from the image), ``grain`` (the far rain), ``wet`` (the wet road), ``spray``, ``volume`` and
+``views`` (one field of drops for a rig and a clip), ``augmentation`` (`PhysicalRainAug`).
+Public as `rainaug.physics`.
 """
 
 from rainaug.physical.augmentation import PhysicalRainAug
