@@ -1,7 +1,7 @@
 """The light rain is seen in, estimated from the image itself: sky, airlight, drop radiance.
 
-Physical rain used to light its drops and its veil with a random grey; a night scene then got a
-bright grey sky. Here every light comes from the image and its depth:
+A grey airlight unrelated to the image would turn a night sky grey; here every light comes from
+the image and its depth:
 
 * the sky: the pixels with no depth (``inf``, `SKY_DEPTH`); the **airlight** ``A`` is the sky
   near the horizon (the sky's rows weighted towards the horizon), Koschmieder's horizon sky. A
