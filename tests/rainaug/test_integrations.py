@@ -171,7 +171,8 @@ def test_physical_rain_in_a_pipeline_equals_the_augmentation_and_replays():
     replayed = A.ReplayCompose.replay(out["replay"], image=image, depth=depth)
     assert np.array_equal(replayed["image"], out["image"])
     drawn = out["replay"]["transforms"][1]["params"]["rain"]
-    x = torch.from_numpy(image[:, ::-1].copy()).permute(2, 0, 1)[None].float() / 255
+    # laid out as the transform lays it out (contiguous CHW): the same sums in the same order
+    x = torch.from_numpy(image[:, ::-1].copy()).permute(2, 0, 1)[None].float().contiguous() / 255
     z = torch.from_numpy(depth[:, ::-1].copy())[None, None]
     direct = PhysicalRainAug(rain_rate=50.0, speed_kmh=40.0)(x, params=drawn, depth=z)
     expected = np.round(direct[0].permute(1, 2, 0).numpy() * 255).astype(np.uint8)
