@@ -50,7 +50,7 @@ from rainaug.adversarial import (
     mix_params,
 )
 from rainaug.functional import rcflane
-from rainaug.grammar import parse_rain
+from rainaug.grammar import WET_ROAD, parse_rain
 
 HELD_OUT_PHYSICAL_SEED = 20240613  # the fixed draw of the held-out physical rain
 
@@ -218,8 +218,10 @@ def held_out_rainy(config: DepthTrainConfig, clean: Tensor, depth: Tensor) -> Te
     rate = physical_rate(config.rain)
     if rate is None:
         return held_out_rain(clean, config.rain)
+    (term,) = parse_rain(config.rain, RAIN_KINDS, single=True).terms
     generator = torch.Generator().manual_seed(HELD_OUT_PHYSICAL_SEED)
-    params = sample_physical(clean.shape[0], rate, generator=generator)
+    road = WET_ROAD if term.wet else {}
+    params = sample_physical(clean.shape[0], rate, generator=generator, **road)
     return physical_rain(clean, dense(depth), params)
 
 

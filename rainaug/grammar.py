@@ -6,13 +6,14 @@
     TERM := [N "*"] NAME              N >= 1: the term's weight (default 1)
     NAME := PRESET                    an RCFLane preset or mixture (`rainaug.preset_names`)
           | STYLE                     a Photoshop style (`rainaug.photoshop.PHOTOSHOP_PRESETS`)
-          | "physical:" RATE          physical rain (`rainaug.PhysicalRainAug`)
+          | "physical:" RATE          physical rain (`rainaug.PhysicalRainAug`), a dry road
+          | "physical-wet:" RATE      the same on a wet road (wetness 0.7-1, puddles 0-30 %)
     RATE := MM_PER_HOUR | LOW "-" HIGH | WMO_CLASS      (25, 10-50, heavy)
 
 ``rainkitti``, ``mixed``, ``2*photoshop_heavy+photoshop_light``, ``physical:25``,
-``physical:10-50`` and ``physical:heavy`` are specs. `parse_rain` checks a spec and returns a
-`RainSpec`; ``spec.augmentation()`` is the rain as one kornia-style module (`Rain`) that the
-trainers and the command lines call. The restorer trainer, the depth trainer and
+``physical:10-50``, ``physical:heavy`` and ``physical-wet:25`` are specs. `parse_rain` checks a
+spec and returns a `RainSpec`; ``spec.augmentation()`` is the rain as one kornia-style module
+(`Rain`) that the trainers and the command lines call. The restorer trainer, the depth trainer and
 ``rainaug synth`` all read their ``--rain`` through here.
 """
 
@@ -44,22 +45,26 @@ __all__ = [
 ]
 
 PHYSICAL = "physical:"  # physical:25, physical:10-50, physical:heavy
+PHYSICAL_WET = "physical-wet:"  # the same on a wet road
+WET_ROAD = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)}  # a road it has rained on a while
 KINDS = ("rcflane", "photoshop", "physical")
 
 
 @dataclass(frozen=True)
 class RainTerm:
-    """One rain of a spec: its name, weight and kind (``rain_rate`` for physical rain, mm/h)."""
+    """One rain of a spec: its name, weight, kind; physical rain's mm/h and wet road (``wet``)."""
 
     name: str
     weight: int
     kind: str
     rain_rate: tuple[float, float] | None = None
+    wet: bool = False
 
     def augmentation(self, p: float = 1.0, validate: bool | None = None) -> nn.Module:
         """This rain as a kornia augmentation (RCFLane, Photoshop or physical rain)."""
         if self.kind == "physical":
-            return PhysicalRainAug(rain_rate=self.rain_rate, p=p, validate=validate)
+            road = WET_ROAD if self.wet else {}
+            return PhysicalRainAug(rain_rate=self.rain_rate, p=p, validate=validate, **road)
         if self.kind == "photoshop":
             return PhotoshopRainAug(self.name, p=p, validate=validate)
         return RCFLaneAug.from_preset(self.name, p=p, validate=validate)
@@ -110,7 +115,7 @@ def rain_names(kinds: Collection[str] = KINDS) -> list[str]:
     """
     names = [*preset_names()] if "rcflane" in kinds else []
     names += sorted(PHOTOSHOP_PRESETS) if "photoshop" in kinds else []
-    return names + ([f"{PHYSICAL}RATE"] if "physical" in kinds else [])
+    return names + ([f"{PHYSICAL}RATE", f"{PHYSICAL_WET}RATE"] if "physical" in kinds else [])
 
 
 def parse_rain(spec: str, kinds: Collection[str] = KINDS, single: bool = False) -> RainSpec:
@@ -146,8 +151,10 @@ def _term(part: str, kinds: Collection[str]) -> RainTerm:
         weight, name = int(count), name.strip()
     else:
         name = part
-    if name.startswith(PHYSICAL) and "physical" in kinds:
-        return RainTerm(name, weight, "physical", _rain_rate(name.removeprefix(PHYSICAL)))
+    for prefix, wet in ((PHYSICAL, False), (PHYSICAL_WET, True)):
+        if name.startswith(prefix) and "physical" in kinds:
+            rate = _rain_rate(name.removeprefix(prefix))
+            return RainTerm(name, weight, "physical", rate, wet=wet)
     kind = "photoshop" if name in PHOTOSHOP_PRESETS else None
     kind = "rcflane" if name in preset_names() else kind
     if kind is None or kind not in kinds:

@@ -54,7 +54,7 @@ def test_bad_specs_are_refused_by_name(spec, kwargs, match):
 def test_each_term_is_its_own_augmentation():
     kinds = [type(t.augmentation()) for t in parse_rain("light+photoshop_light+physical:5").terms]
     assert kinds == [RCFLaneAug, PhotoshopRainAug, PhysicalRainAug]
-    assert rain_names(("physical",)) == ["physical:RATE"]
+    assert rain_names(("physical",)) == ["physical:RATE", "physical-wet:RATE"]
 
 
 def test_a_spec_shares_the_batch_by_its_weights():
@@ -96,3 +96,14 @@ def test_the_trainers_and_synth_read_the_same_grammar():
     with pytest.raises(SystemExit):
         build_parser().parse_args(["synth", "a", "b", "--rain-rate", "drizzle"])
     assert isinstance(build_parser(), argparse.ArgumentParser)
+
+
+def test_physical_rain_on_a_wet_road_is_a_spec():
+    from rainaug.grammar import WET_ROAD, parse_rain
+
+    (term,) = parse_rain("physical-wet:10-50").terms
+    assert term.kind == "physical" and term.wet and term.rain_rate == (10.0, 50.0)
+    aug = term.augmentation()
+    assert aug.ranges["wetness"] == WET_ROAD["wetness"]
+    assert not parse_rain("physical:25").terms[0].wet
+    assert parse_rain("physical:25").terms[0].augmentation().ranges["wetness"] == (0.0, 0.0)
