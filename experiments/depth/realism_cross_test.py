@@ -1,10 +1,11 @@
-"""Does realism matter here? LapDepth fine-tuned on RCFLane rain vs physical rain, tested on both.
+"""Does realism matter here? LapDepth fine-tuned on RCFLane, physical and wet-road physical rain.
 
 From the shipped clean LapDepth-R18 (lapdepth_r18.clean), each training rain, each seed: STEPS
 steps at 96x320, batch 4 (the shipped rain weights' size), then Abs Rel on 64 held-out scenes
 (another seed family than any training scene) under each test rain: RCFLane's ``rainkitti``
-(the held-out draw every table uses) and physical heavy rain (10-50 mm/h, its fixed held-out
-draw). Intervals: 95 % bootstrap over scenes and seeds (`paper.stats`), paired between rows.
+(the held-out draw every table uses), physical heavy rain (10-50 mm/h, its fixed held-out
+draw) and the same on a wet road (``physical-wet:heavy``). Intervals: 95 % bootstrap over
+scenes and seeds (`paper.stats`), paired between rows.
 
     python experiments/depth/realism_cross_test.py [--steps 300] [--seeds 0 1 2] [--device cpu]
 
@@ -28,7 +29,7 @@ from depth.metrics import METRIC_NAMES, per_image_metrics
 from depth.train import DepthTrainConfig, held_out_rainy, train
 from kpn.engine import load_checkpoint
 
-TRAIN_RAINS = {"rcflane": "rainkitti", "physical": "physical:heavy"}
+TRAIN_RAINS = {"rcflane": "rainkitti", "physical": "physical:heavy", "wet": "physical-wet:heavy"}
 TEST_SCENES, TEST_SEED = 64, 777  # seed family of the test scenes (training uses 0..2 + pool)
 ABS_REL = METRIC_NAMES.index("abs_rel")
 
