@@ -18,10 +18,11 @@ import math
 from pathlib import Path
 
 import torch
-from PIL import Image, ImageDraw, ImageFont
+from labelled import label  # examples/labelled.py
+from PIL import Image
 
 from depth.data import LaneScenes
-from rainaug.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
+from rainaug.conditions import LIGHTS, relight, sensor_noise
 from rainaug.lens import LensDropsAug
 from rainaug.physics import Camera, RainyConditions, physical_rain, sample_physical, spray, wet_road
 
@@ -64,17 +65,7 @@ def night(image, depth, rate: float):
     dark, depth = with_lamps(relight(image, LIGHTS["night"]), depth)
     params = sample_physical(1, rain_rate=rate, wind=0.5, wetness=1.0, puddles=0.3,
                              generator=torch.Generator().manual_seed(4))  # fmt: skip
-    return sensor_noise(physical_rain(dark, depth, params), MAX_GAIN, torch.tensor([4]))
-
-
-def label(crop: torch.Tensor, text: str) -> Image.Image:
-    picture = Image.fromarray((crop.clamp(0, 1).permute(1, 2, 0) * 255).round().byte().numpy())
-    draw = ImageDraw.Draw(picture)
-    font = ImageFont.load_default(size=15)
-    box = draw.textbbox((6, 5), text, font=font)
-    draw.rectangle((box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3), fill=(0, 0, 0))
-    draw.text((6, 5), text, fill=(255, 255, 255), font=font)
-    return picture
+    return sensor_noise(physical_rain(dark, depth, params), LIGHTS["night"].gain, torch.tensor([4]))
 
 
 def main() -> None:

@@ -15,12 +15,14 @@ import math
 from pathlib import Path
 
 import torch
-from PIL import Image, ImageDraw, ImageFont
+from labelled import label  # examples/labelled.py
+from PIL import Image
 
 from depth.data import LaneScenes
 from rainaug.physics import Camera, physical_rain, sample_physical
 
 CROP = (slice(120, 300), slice(200, 600))  # 400x180 px, 1:1
+DARK = (40, 40, 40)  # the label's box on a black streak layer
 BOUNDS = {"rain_rate": 50.0, "exposure": 0.002, "wind": 1.0, "speed_kmh": 0.0, "rig_width": 0.54}
 
 
@@ -28,15 +30,6 @@ def streaks(img, depth, params, view) -> torch.Tensor:
     layers = physical_rain(img, depth, params, Camera(), bounds=BOUNDS, view=view,
                            return_layers=True)  # fmt: skip
     return (3 * layers["streaks"][0]).clamp(0, 1).expand(3, -1, -1)
-
-
-def label(crop: torch.Tensor, text: str) -> Image.Image:
-    picture = Image.fromarray((crop.permute(1, 2, 0) * 255).round().byte().numpy())
-    draw, font = ImageDraw.Draw(picture), ImageFont.load_default(size=15)
-    box = draw.textbbox((6, 5), text, font=font)
-    draw.rectangle((box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3), fill=(40, 40, 40))
-    draw.text((6, 5), text, fill=(255, 255, 255), font=font)
-    return picture
 
 
 def main() -> None:
@@ -51,8 +44,10 @@ def main() -> None:
     pair = [({"offset": torch.tensor([[b, 0.0, 0.0]])}, name)
             for b, name in ((0.0, "left camera"), (0.54, "right camera, 0.54 m on"))]  # fmt: skip
     frames = [({"time": torch.tensor([t])}, f"t = {1000 * t:.0f} ms") for t in (0.0, 0.02, 0.04)]
-    crops = [label(streaks(img, depth, params, v)[(slice(None), *CROP)], n) for v, n in pair]
-    strip = [label(streaks(img, depth, params, v)[(slice(None), *CROP)], n) for v, n in frames]
+    crops = [label(streaks(img, depth, params, v)[(slice(None), *CROP)], n, DARK) for v, n in pair]
+    strip = [
+        label(streaks(img, depth, params, v)[(slice(None), *CROP)], n, DARK) for v, n in frames
+    ]
     w, h = crops[0].size
     small = [c.resize((w * 2 // 3, h * 2 // 3)) for c in strip]  # three across the page
     sheet = Image.new("RGB", (2 * w + 4, h + 4 + small[0].size[1]), "white")

@@ -37,7 +37,7 @@ import torch
 from kornia.io import write_image
 
 from rainaug import functional as RF
-from rainaug.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
+from rainaug.conditions import LIGHTS, relight, sensor_noise
 from rainaug.core.commands import run_command
 from rainaug.core.folders import check_folders, check_settings
 from rainaug.core.images import (
@@ -195,7 +195,7 @@ def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[
         light = LIGHTS.get(getattr(args, "light", None))  # None: the frames' own light
         lit = images if light is None else relight(images, light)
         rainy = physical_rain(lit, depth, params, args.camera)
-        gain = 1.0 if light is None else min(1 / light.level, MAX_GAIN)
+        gain = 1.0 if light is None else light.gain
         rainy = sensor_noise(rainy, gain, params.seed + 1) if gain > 1 else rainy
         records = [{k: v[0].item() for k, v in d.to_dict().items()} for d in draws]
         yield from zip(names, rainy, records, strict=True)

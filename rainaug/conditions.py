@@ -57,6 +57,11 @@ class Light:
     contrast: float
     saturation: float
 
+    @property
+    def gain(self) -> float:
+        """The gain the auto exposure sets at the 2 ms cap: ``1 / level``, at most `MAX_GAIN`."""
+        return min(1 / self.level, MAX_GAIN)
+
 
 LIGHTS = MappingProxyType(
     {
@@ -80,7 +85,7 @@ def relight(img: Tensor, light: Light) -> Tensor:
     # contrast c about the mean m, then saturation s about the grey g, in one expression:
     # m + c (g - m) + s c (x - g) = s c x + c (1 - s) g + (1 - c) m
     c, s = light.contrast, light.saturation
-    scale = light.level * min(1 / light.level, MAX_GAIN)
+    scale = light.level * light.gain
     mean = img.mean(dim=(1, 2, 3), keepdim=True)
     rest = (1 - c) * mean + c * (1 - s) * img.mean(dim=1, keepdim=True)  # one channel
     return (rest + s * c * img).mul_(scale).clamp_(0, 1)
@@ -148,10 +153,9 @@ class RainyConditions(nn.Module):
             out = water_film(out, FILM_STRENGTH, drawn["rain"]["seed"] + 11)
             out = self.lens(out, params=params.get("lens"))
             drawn["lens"] = self.lens.last_params.to_dict()
-        gain = min(1 / self.light.level, MAX_GAIN)
-        if self.noise and gain > 1:  # by day the frame's own noise is the sensor's
+        if self.noise and self.light.gain > 1:  # by day the frame's own noise is the sensor's
             seed = params.get("noise", torch.randint(0, 2**31, (img.shape[0],)))
-            out = sensor_noise(out, gain, seed)
+            out = sensor_noise(out, self.light.gain, seed)
             drawn["noise"] = seed
         self.last_params = drawn
         return out
@@ -175,26 +179,25 @@ class RainyConditions(nn.Module):
         params = params or {}
         if self.spray and vehicles is None:
             raise ValueError("vehicles: RainyConditions(spray=True) needs vehicles=, a mask")
+        batch, frames = clip.shape[:2]
         lit = relight(clip.flatten(0, 1), self.light).view_as(clip)
         out = self.rain.sequence(lit, depth=depth, interval=interval, params=params.get("rain"))
         drawn = {"rain": self.rain.last_views}
-        if self.spray:
-            rain = drawn["rain"]["rain"]
-            out = torch.stack([spray(out[:, k], depth[:, k], vehicles[:, k], rain["rain_rate"],
-                                     self.speed_kmh, self.camera, seed=rain["seed"] + 7)
-                               for k in range(clip.shape[1])], 1)  # fmt: skip
-        if self.lens is not None:
-            film = drawn["rain"]["rain"]["seed"] + 11  # the same film over the clip
-            out = torch.stack([water_film(out[:, k], FILM_STRENGTH, film)
-                               for k in range(clip.shape[1])], 1)  # fmt: skip
+        rain = drawn["rain"]["rain"]
+        per_frame = {k: rain[k].repeat_interleave(frames) for k in ("rain_rate", "seed")}
+        if self.spray:  # every frame of the clip a sample: its own cars, the draw's rain
+            out = spray(out.flatten(0, 1), depth.flatten(0, 1), vehicles.flatten(0, 1),
+                        per_frame["rain_rate"], self.speed_kmh, self.camera,
+                        seed=per_frame["seed"] + 7).view_as(clip)  # fmt: skip
+        if self.lens is not None:  # the same film over the clip
+            out = water_film(out.flatten(0, 1), FILM_STRENGTH, per_frame["seed"] + 11)
+            out = out.view_as(clip)
             glass = {"speed_kmh": self.speed_kmh, "wiper_period": wiper_period}
             out = self.lens.sequence(out, interval=interval, params=params.get("lens"), **glass)
             drawn["lens"] = self.lens.last_views
-        gain = min(1 / self.light.level, MAX_GAIN)
-        if self.noise and gain > 1:
-            frames = clip.shape[0] * clip.shape[1]
-            seed = params.get("noise", torch.randint(0, 2**31, (frames,)))
-            out = sensor_noise(out.flatten(0, 1), gain, seed).view_as(clip)
+        if self.noise and self.light.gain > 1:
+            seed = params.get("noise", torch.randint(0, 2**31, (batch * frames,)))
+            out = sensor_noise(out.flatten(0, 1), self.light.gain, seed).view_as(clip)
             drawn["noise"] = seed
         self.last_views = drawn
         return out

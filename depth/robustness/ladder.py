@@ -97,7 +97,7 @@ def _renderer(name: str, severity: Any) -> Callable[[Tensor, Tensor], Tensor]:
 
 def _physical(name: str, rate: float) -> Callable[[Tensor, Tensor], Tensor]:
     """Physical rain at ``rate``: dry, on a wet road, through a wet lens, or at night."""
-    from rainaug.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
+    from rainaug.conditions import LIGHTS, relight, sensor_noise
 
     road = {} if name == "physical" else {"wetness": 1.0, "puddles": 0.3}
     rain = rainaug.PhysicalRainAug(rain_rate=rate, validate=False, **road)
@@ -107,7 +107,7 @@ def _physical(name: str, rate: float) -> Callable[[Tensor, Tensor], Tensor]:
 
         def night(x, z):
             out = rain(relight(x, LIGHTS["night"]), depth=z)
-            return sensor_noise(out, MAX_GAIN, rain.last_params.seed)
+            return sensor_noise(out, LIGHTS["night"].gain, rain.last_params.seed)
 
         return night
     count = (1 + int(rate) // 5, 4 + int(rate) // 3)

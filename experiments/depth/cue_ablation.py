@@ -26,7 +26,7 @@ from depth import create_model
 from depth.data import LaneScenes
 from depth.metrics import per_image_metrics
 from depth.train import dense
-from rainaug.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
+from rainaug.conditions import LIGHTS, relight, sensor_noise
 from rainaug.lens import LensDropsAug
 from rainaug.physics import physical_rain, sample_physical, spray
 
@@ -46,8 +46,8 @@ def rainy(cue, clean, depth, cars, rate: float, draw: int):
     if cue == "clean":
         return clean
     if cue == "night light alone":  # the darkness and the gain's noise, no rain
-        return sensor_noise(relight(clean, LIGHTS["night"]), MAX_GAIN, torch.arange(3000 + draw,
-                            3000 + draw + clean.shape[0]))  # fmt: skip
+        night, seeds = LIGHTS["night"], torch.arange(clean.shape[0]) + 3000 + draw
+        return sensor_noise(relight(clean, night), night.gain, seeds)
     level = CUES.index(cue)
     generator = torch.Generator().manual_seed(1000 + draw)
     road = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)} if level >= 2 else {}
@@ -60,7 +60,7 @@ def rainy(cue, clean, depth, cars, rate: float, draw: int):
         torch.manual_seed(2000 + draw)
         out = LensDropsAug.from_optics(glass_distance=(0.08, 0.15))(out)
     if level >= 5:
-        out = sensor_noise(out, MAX_GAIN, params.seed)
+        out = sensor_noise(out, LIGHTS["night"].gain, params.seed)
     return out
 
 

@@ -143,21 +143,8 @@ class Camera:
             (609.6, 172.9)
         """
         entries = _read_calib(path)
-        tag = f"0{camera}"
-        try:
-            projection = [float(v) for v in entries[f"P_rect_{tag}"]]
-            size = [float(v) for v in entries[f"S_rect_{tag}"]]
-        except KeyError as missing:
-            raise ValueError(
-                f"path: {path} has no {missing.args[0]} (a KITTI calib_cam_to_cam.txt?)"
-            ) from None
-        except ValueError as error:
-            raise ValueError(f"path: {path}: unreadable camera {camera} entry ({error})") from None
-        if len(projection) != 12 or len(size) != 2:
-            raise ValueError(
-                f"path: expected 12 values in P_rect_{tag} and 2 in S_rect_{tag}, got "
-                f"{len(projection)} and {len(size)}"
-            )
+        projection = _entry(entries, f"P_rect_0{camera}", 12, path)
+        size = _entry(entries, f"S_rect_0{camera}", 2, path)
         return cls(
             focal=projection[0],
             principal_point=(projection[2], projection[6]),
@@ -184,13 +171,23 @@ class Camera:
             0.533
         """
         entries = _read_calib(path)
-        try:
-            first, second = ([float(v) for v in entries[f"P_rect_0{n}"]] for n in (left, right))
-        except KeyError as missing:
-            raise ValueError(f"path: {path} has no {missing.args[0]}") from None
-        if len(first) != 12 or len(second) != 12 or first[0] <= 0:
-            raise ValueError(f"path: expected 12 values in P_rect_0{left} and P_rect_0{right}")
+        first, second = (_entry(entries, f"P_rect_0{n}", 12, path) for n in (left, right))
+        if first[0] <= 0:
+            raise ValueError(f"path: {path}: P_rect_0{left} has a focal length <= 0")
         return (first[3] - second[3]) / first[0]
+
+
+def _entry(entries: dict[str, list[str]], key: str, count: int, path) -> list[float]:
+    """The ``count`` numbers of a calibration entry, or a ValueError naming ``path`` and ``key``."""
+    if key not in entries:
+        raise ValueError(f"path: {path} has no {key} (a KITTI calib_cam_to_cam.txt?)")
+    try:
+        values = [float(v) for v in entries[key]]
+    except ValueError as error:
+        raise ValueError(f"path: {path}: unreadable {key} ({error})") from None
+    if len(values) != count:
+        raise ValueError(f"path: expected {count} values in {key}, got {len(values)}")
+    return values
 
 
 def _read_calib(path: str | Path) -> dict[str, list[str]]:

@@ -155,6 +155,17 @@ def batch_param(value: Scalar, name: str, batch: int, like: Tensor) -> Tensor:
     return torch.full((batch, 1, 1, 1), float(value), device=like.device, dtype=like.dtype)
 
 
+def check_mask(mask: object, name: str, like: Tensor) -> Tensor:
+    """A ``(B, 1, H, W)`` mask of ``like``'s shape as ``like``'s dtype, refused by name."""
+    if not isinstance(mask, Tensor):
+        raise TypeError(f"{name}: expected a (B, 1, H, W) tensor, got {type(mask).__name__}")
+    if tuple(mask.shape) != tuple(like.shape):
+        raise ValueError(
+            f"{name}: expected shape {tuple(like.shape)} like depth, got {tuple(mask.shape)}"
+        )
+    return mask.to(like.dtype)
+
+
 def host_floats(value: Scalar, name: str, batch: int) -> np.ndarray:
     """A float or a ``(B,)``/``(1,)`` tensor as a ``(B,)`` float64 array on the host."""
     if isinstance(value, Tensor):

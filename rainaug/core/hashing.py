@@ -6,6 +6,7 @@ draw is a pure function of its seed and replays bit for bit on any device.
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor
 
 MASK32 = 0xFFFFFFFF
@@ -27,3 +28,20 @@ def hash32(x: Tensor) -> Tensor:
     x = x ^ (x >> 15)
     x = mul32(x, 0x846CA68B)
     return x ^ (x >> 16)
+
+
+def hashed_uniforms(seed: Tensor, stream: int, count: int, channels: int, device) -> Tensor:
+    """``(B, count, channels)`` float64 uniforms in (0, 1), hashed from ``(seed, stream, i)``.
+
+    Counter-based: the same numbers on every device for a seed, no generator state.
+
+    Examples:
+        >>> u = hashed_uniforms(torch.tensor([1, 2]), 0, 3, 2, "cpu")
+        >>> u.shape, bool(((u > 0) & (u < 1)).all())
+        (torch.Size([2, 3, 2]), True)
+    """
+    offset = ((stream + 1) * 0x632BE5AB) & MASK32  # a Weyl step per stream
+    key = hash32((seed.to(device)[:, None] + offset) & MASK32)
+    index = torch.arange(count * channels, device=device)
+    bits = hash32((key + mul32(index, GOLDEN32)) & MASK32)
+    return ((bits.double() + 0.5) / 2**32).view(-1, count, channels)

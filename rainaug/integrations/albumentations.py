@@ -26,7 +26,7 @@ import albumentations as A
 import numpy as np
 import torch
 
-from rainaug.conditions import LIGHTS, MAX_GAIN, relight, sensor_noise
+from rainaug.conditions import LIGHTS, relight, sensor_noise
 from rainaug.physical.augmentation import PhysicalRainAug
 from rainaug.rcflane.augmentation import RCFLaneAug
 from rainaug.rcflane.presets import REFERENCE_WIDTH
@@ -223,8 +223,7 @@ class PhysicalRain(A.ImageOnlyTransform):
         else:  # relit first: the rain's light comes from the image
             light = LIGHTS[self.light]
             out = self.aug(relight(x, light), params=rain, depth=z)
-            gain = min(1 / light.level, MAX_GAIN)
-            out = sensor_noise(out, gain, rain["seed"] + 1) if gain > 1 else out
+            out = sensor_noise(out, light.gain, rain["seed"] + 1) if light.gain > 1 else out
         out = out[0].numpy().transpose(1, 2, 0)
         if img.dtype == np.uint8:
             out = np.round(out * 255).astype(np.uint8)

@@ -123,32 +123,33 @@ class LensDropsAug(RainAugmentation):
             raise ValueError(f"clip: expected (B, T, C, H, W), got {tuple(clip.shape)}")
         if not (isinstance(interval, int | float) and interval > 0):
             raise ValueError(f"interval: expected seconds > 0, got {interval!r}")
-        batch, frames, width = clip.shape[0], clip.shape[1], clip.shape[-1]
+        batch, frames = clip.shape[:2]
         if params is None:
             drawn = self._param_generator((batch, *clip.shape[2:]), self.same_on_batch)
             landing = torch.rand(drawn["x"].shape) * 1.5 - 0.5  # a third from the start
             params = {"drops": drawn, "arrival": landing.clamp(min=0) * frames * interval}
         drops = LensDropParams.from_dict(params["drops"])
-        scale = 1.0 if self.ranges["reference_width"] is None else (
-            width / self.ranges["reference_width"]
-        )  # fmt: skip
-        bound = self.ranges["radius"][1] * scale
-        out = [
-            lens_drops(clip[:, k], drops_at(drops, params["arrival"], k * interval, slide=slide,
-                       airflow=airflow, speed_kmh=speed_kmh, wiper_period=wiper_period),
-                       max_radius=bound, validate=self.flags.get("validate"))
+        motion = {"slide": slide, "airflow": airflow, "speed_kmh": speed_kmh}
+        moved = LensDropParams.cat([
+            drops_at(drops, params["arrival"], k * interval, wiper_period=wiper_period, **motion)
             for k in range(frames)
-        ]  # fmt: skip
+        ])  # fmt: skip
+        # every frame a sample of one batch, frame by frame as the drops were stacked
+        frames_first = clip.transpose(0, 1).flatten(0, 1)
+        out = lens_drops(frames_first, moved, max_radius=self._radius_bound(clip.shape[-1]),
+                         validate=self.flags.get("validate"))  # fmt: skip
         self.last_views = params
-        return torch.stack(out, 1)
+        return out.view(frames, batch, *clip.shape[2:]).transpose(0, 1)
 
     params_type = LensDropParams
 
     def apply_transform(self, input: Tensor, params: dict, flags: dict, transform=None) -> Tensor:
         """Put the drawn drops on the batch."""
         drawn = LensDropParams.from_dict(params)
-        scale = 1.0 if self.ranges["reference_width"] is None else (
-            input.shape[-1] / self.ranges["reference_width"]
-        )  # fmt: skip
-        bound = self.ranges["radius"][1] * scale  # static patch size: no host read
+        bound = self._radius_bound(input.shape[-1])
         return lens_drops(input, drawn, max_radius=bound, validate=flags.get("validate"))
+
+    def _radius_bound(self, width: int) -> float:
+        """px: the largest radius a drop can have at this width (static patches: no host read)."""
+        reference = self.ranges["reference_width"]
+        return self.ranges["radius"][1] * (1.0 if reference is None else width / reference)

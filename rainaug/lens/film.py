@@ -19,18 +19,18 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
+from rainaug.core.hashing import hashed_uniforms
 from rainaug.core.kitti import REFERENCE_WIDTH
+
+_FILM_STREAM = 101  # the film's own stream of a seed's hashes
 
 __all__ = ["water_film"]
 
 
 def _noise(seed: Tensor, channels: int, rows: int, cols: int, device, dtype) -> Tensor:
-    """``(B, channels, rows, cols)`` smooth-able uniforms in [-1, 1), one generator per seed."""
-    grids = [
-        torch.rand((channels, rows, cols), generator=torch.Generator().manual_seed(int(s)))
-        for s in seed.tolist()
-    ]
-    return (torch.stack(grids) * 2 - 1).to(device=device, dtype=dtype)
+    """``(B, channels, rows, cols)`` uniforms in [-1, 1), hashed from each seed (no RNG state)."""
+    u = hashed_uniforms(seed, _FILM_STREAM, rows * cols, channels, device)
+    return (u.transpose(1, 2).reshape(-1, channels, rows, cols) * 2 - 1).to(dtype)
 
 
 def water_film(img: Tensor, strength: float = 3.0, seed: Tensor | None = None, *,
@@ -40,7 +40,7 @@ def water_film(img: Tensor, strength: float = 3.0, seed: Tensor | None = None, *
     Args:
         img: ``(B, C, H, W)`` images in [0, 1].
         strength: the largest displacement, px at KITTI's width (1242; scaled to the image).
-        seed: ``(B,)`` int seeds of the film (CPU; None: 0).
+        seed: ``(B,)`` int seeds of the film (None: 0).
         scale: the ripples' size as a share of the width.
         coverage: the share of the glass the film covers, in [0, 1].
 
@@ -54,7 +54,7 @@ def water_film(img: Tensor, strength: float = 3.0, seed: Tensor | None = None, *
     if strength == 0 or coverage == 0:
         return img
     batch, _, height, width = img.shape
-    seed = torch.zeros(batch, dtype=torch.long) if seed is None else seed.cpu()
+    seed = torch.zeros(batch, dtype=torch.long) if seed is None else seed
     cell = max(2.0, scale * width)
     rows, cols = int(height / cell) + 2, int(width / cell) + 2
     field = _noise(seed, 3, rows, cols, img.device, img.dtype)

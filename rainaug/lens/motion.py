@@ -60,7 +60,7 @@ def drops_at(
     if arrival.shape != drops.x.shape:
         raise ValueError(f"arrival: expected {tuple(drops.x.shape)}, got {tuple(arrival.shape)}")
     last_wipe = 0.0 if wiper_period is None else math.floor(time / wiper_period) * wiper_period
-    on_glass = (arrival <= time) & ((arrival >= last_wipe) | (last_wipe == 0.0))
+    on_glass = (arrival <= time) & (arrival >= last_wipe)  # landed, and since the last sweep
     since = (time - arrival).clamp(min=0)
     size = drops.radius / SLIDE_RADIUS
     y = drops.y + slide * size * since

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from rainaug.core.hashing import GOLDEN32, MASK32, hash32, mul32
+from rainaug.core.hashing import hashed_uniforms
 from rainaug.physical.camera import Camera
 from rainaug.physical.rainfall import (
     MAX_DIAMETER,
@@ -72,7 +72,7 @@ def plan_slices(maxima, camera: Camera, height: int, width: int, near, far, slic
     its near edge has across that baseline: the drops every camera of a rig sees.
     """
     edges = [near * (far / near) ** (i / slices) for i in range(slices + 1)]
-    # the energy-weighted drop size at the largest rate (_slice_sigma's, for every sample)
+    # the energy-weighted drop size at the largest rate (E[D^3] / E[D^2] of the tail)
     typical = min(min_diameter + 3 / slope(maxima["rain_rate"]), MAX_DIAMETER)
     concentration = drop_concentration(maxima["rain_rate"], min_diameter)
     plan = []
@@ -88,7 +88,7 @@ def plan_slices(maxima, camera: Camera, height: int, width: int, near, far, slic
         # near edge; the rare larger drops keep their energy in a footprint clamped to it
         large = min(min_diameter + 4 / slope(maxima["rain_rate"]), MAX_DIAMETER)
         blur = max(_sigma_bound(camera, lo, large), _sigma_bound(camera, middle, typical), 0.3)
-        margin = longest / 2 + (math.ceil(3 * blur) + 1 if gaussian else 1)
+        margin = longest / 2 + _spill(gaussian, blur)
         rig = rig_margin(maxima.get("rig_width", 0.0), camera, lo)
         area = (width + 2 * margin + rig) * (height + 2 * margin) / camera.focal**2  # m^2 at 1 m
         expected = concentration * (hi**3 - lo**3) / 3 * area
@@ -106,18 +106,6 @@ def _spacing(gaussian: bool, sigma) -> float:
     a line, not a row of dots.
     """
     return max(1.0, 0.75 * sigma) if gaussian else 1.0
-
-
-def _uniforms(seed: Tensor, stream: int, count: int, channels: int, device) -> Tensor:
-    """``(B, count, channels)`` float64 uniforms in (0, 1), hashed from ``(seed, stream, i)``.
-
-    Counter-based: the same numbers on every device for a seed, no generator state.
-    """
-    offset = ((stream + 1) * 0x632BE5AB) & MASK32  # a Weyl step per slice
-    key = hash32((seed.to(device)[:, None] + offset) & MASK32)
-    index = torch.arange(count * channels, device=device)
-    bits = hash32((key + mul32(index, GOLDEN32)) & MASK32)
-    return ((bits.double() + 0.5) / 2**32).view(-1, count, channels)
 
 
 RING = 2  # px of border around the coverage canvas: splats that leave the image land there
@@ -194,11 +182,6 @@ def _drop_sigma(part: _Slice, drops: dict, camera: Camera) -> Tensor:
     return sigma.clamp(0.3, part.max_sigma)[..., None]
 
 
-def _slice_sigma(part: _Slice, p: dict[str, Tensor], camera: Camera) -> Tensor:
-    """The slice's widest footprint sigma per sample ``(B, 1, 1)`` (its spill beyond the image)."""
-    return torch.full_like(p["rain_rate"], part.max_sigma).view(-1, 1, 1)
-
-
 def _gaussian(x: Tensor, sigma: Tensor, radius: int, size: int) -> tuple[Tensor, Tensor]:
     """Normalised Gaussian taps ``(..., 2r+1)`` around ``round(x)`` and their pixel indices.
 
@@ -230,16 +213,13 @@ def _splat_gaussian(canvas: Tensor, x, y, value: Tensor, sigma: Tensor, radius: 
     return canvas
 
 
-def _spill(part: _Slice, rate: Tensor, min_diameter: float, camera: Camera) -> Tensor | float:
+def _spill(gaussian: bool, sigma: float) -> float:
     """Px beyond the image from which a drop's splat still reaches it: 1 bilinear, 3 sigma + 1.
 
     A bilinear splat at x touches pixels floor(x) and floor(x) + 1 only; a Gaussian one ends at
-    its own ``ceil(3 sigma)``: drops farther out would splat into the cut ring, so none is drawn.
+    ``ceil(3 sigma)`` of the slice's window: drops farther out would splat into the cut ring.
     """
-    if not part.gaussian:
-        return 1.0
-    sigma = _slice_sigma(part, {"rain_rate": rate.view(-1), "min_diameter": min_diameter}, camera)
-    return torch.ceil(3 * sigma).view(-1, 1) + 1
+    return math.ceil(3 * sigma) + 1 if gaussian else 1.0
 
 
 def draw_slices(seed: Tensor, p: dict[str, Tensor], plan, camera, size, min_diameter, dtype,
@@ -255,9 +235,9 @@ def draw_slices(seed: Tensor, p: dict[str, Tensor], plan, camera, size, min_diam
     lam, concentration = slope(rate), drop_concentration(rate, min_diameter)
     out = []
     for index, part in enumerate(plan):
-        u = _uniforms(seed, index, part.drops, 5, device)
+        u = hashed_uniforms(seed, index, part.drops, 5, device)
         longest = _longest(p["exposure"], p["wind"], p["speed"], camera, height, width, part.near)
-        margin = (longest / 2 + _spill(part, rate, min_diameter, camera)).double()  # (B, 1) px
+        margin = (longest / 2 + _spill(part.gaussian, part.max_sigma)).double()  # (B, 1) px
         rig = rig_margin(rig_width, camera, part.near)
         x = u[..., 0] * (width + 2 * margin + rig) - margin - 0.5
         y = u[..., 1] * (height + 2 * margin) - margin - 0.5
@@ -275,23 +255,22 @@ def draw_slices(seed: Tensor, p: dict[str, Tensor], plan, camera, size, min_diam
                 "presence": (expected - arrival.to(dtype)).clamp(0, 1),
                 "expected": expected[:, 0],
                 "volume": volume[:, 0],
-                "x_margin": ((margin + 0.5).to(dtype), (margin + rig - 0.5).to(dtype)),
-                "y_margin": (margin + 0.5).to(dtype),
+                # the region the drops were drawn over, px: a view folds moved drops back in
+                "x_range": ((-margin - 0.5).to(dtype), (width + margin + rig - 0.5).to(dtype)),
+                "y_range": ((-margin - 0.5).to(dtype), (height + margin - 0.5).to(dtype)),
                 "plan": part,
             }
         )
     return out
 
 
-def streak_coverage(drops: list[dict], column: dict, camera: Camera, depth: Tensor, min_diameter):
+def streak_coverage(drops: list[dict], column: dict, camera: Camera, depth: Tensor):
     """The drops' coverage, the sum of tau/T over the slices' drops: ``(B, 1, H, W)``."""
     height, width = depth.shape[-2:]
     per_drop = {
         "exposure": column["exposure"].view(-1, 1, 1),
         "speed": column["speed_kmh"].view(-1, 1, 1) / 3.6,
         "wind": column["wind"].view(-1, 1, 1),
-        "rain_rate": column["rain_rate"].view(-1),
-        "min_diameter": min_diameter,
     }
     ringed = (depth.shape[0], height + 2 * RING, width + 2 * RING)
     coverage = torch.zeros(ringed, device=depth.device, dtype=depth.dtype)

@@ -38,6 +38,7 @@ from torch import Tensor
 
 from rainaug.physical.camera import Camera
 from rainaug.physical.rainfall import MAX_DIAMETER, fall_speed, marshall_palmer
+from rainaug.physical.volume import TYPICAL_SPEED
 
 __all__ = ["GRAIN_DEPTH", "grain_moments", "normal_noise", "rain_grain"]
 
@@ -47,7 +48,6 @@ _DIAMETERS = 48  # quadrature nodes over the drop sizes
 _IMPULSE_BAND = 3.0  # impulses from far to this many times far, Gaussian noise beyond
 _MAX_GRAIN_STREAK = 16  # px: the grain streaks' length capacity
 _TILE = (509, 1021)  # the noise texture, prime-sized so that its repeats do not line up
-_TYPICAL_SPEED = 6.5  # m/s: a 2 mm drop's fall (Atlas), the grain streaks' length
 _TILES: dict[tuple, Tensor] = {}
 
 
@@ -81,13 +81,15 @@ def grain_moments(rain_rate, exposure, wind, speed, camera: Camera, *, far: floa
     return mean, variance
 
 
-def _at_depth(table: Tensor, depth: Tensor, far: float) -> Tensor:
-    """The cumulative ``(B, K + 1)`` table at each pixel's depth ``(B, 1, H, W)``, lerped."""
+def _at_depth(tables: tuple[Tensor, ...], depth: Tensor, far: float) -> list[Tensor]:
+    """Each cumulative ``(B, K + 1)`` table at each pixel's depth ``(B, 1, H, W)``, lerped."""
     u = torch.log(depth.clamp(far, GRAIN_DEPTH) / far) * (_NODES / math.log(GRAIN_DEPTH / far))
-    low = u.detach().floor().clamp(0, _NODES - 1)
-    flat = low.long().flatten(1)
-    below, above = table.gather(1, flat), table.gather(1, flat + 1)
-    return torch.lerp(below, above, (u.flatten(1) - flat)).view_as(depth)
+    flat = u.detach().floor().clamp(0, _NODES - 1).long().flatten(1)
+    weight = u.flatten(1) - flat
+    return [
+        torch.lerp(table.gather(1, flat), table.gather(1, flat + 1), weight).view_as(depth)
+        for table in tables
+    ]
 
 
 def _noise(seed: Tensor, height: int, width: int, device, dtype, shift=None) -> Tensor:
@@ -154,14 +156,14 @@ def rain_grain(depth: Tensor, p: dict[str, Tensor], camera: Camera, *, far: floa
     mean, variance = mean.to(depth.dtype), variance.to(depth.dtype)
     band = min(_NODES, math.ceil(_NODES * math.log(_IMPULSE_BAND) / math.log(GRAIN_DEPTH / far)))
     edge = far * (GRAIN_DEPTH / far) ** (band / _NODES)
-    near_m = _at_depth(mean, depth.clamp(max=edge), far)
-    near_v = _at_depth(variance, depth.clamp(max=edge), far)
-    far_v = _at_depth(variance, depth, far) - near_v
+    near_m, near_v = _at_depth((mean, variance), depth.clamp(max=edge), far)
+    (all_v,) = _at_depth((variance,), depth, far)
+    far_v = all_v - near_v
     u = _noise(p["seed"], *depth.shape[-2:], depth.device, depth.dtype, shift)
     # impulses: lambda = m^2 / V events of V / m each, spread over streaks of `length` px (a
     # 2 mm drop's at 2 far); a pixel starts one at rate lambda / length, up to two (Poisson
     # arrivals). The count is a step; gradients reach the rain through the events' size.
-    typical = _TYPICAL_SPEED * camera.focal / (2 * far)
+    typical = TYPICAL_SPEED * camera.focal / (2 * far)
     length = (column["exposure"] * typical).round().clamp(1, _MAX_GRAIN_STREAK).long()
     rate = near_m.square() / near_v.clamp_min(1e-20) / length.view(-1, 1, 1, 1)
     count = (u[:, :1] < rate).to(depth.dtype) + (u[:, 1:2] < rate)

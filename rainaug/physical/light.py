@@ -99,10 +99,9 @@ def environment(
     rows = torch.arange(height, device=img.device, dtype=img.dtype).view(-1, 1)
     towards_horizon = torch.exp((rows - horizon) / (_HORIZON_ROWS * height)).clamp(max=1)
     sky_light, sky_seen = _mean(img, sky * towards_horizon)
-    upper = _mean(img[..., :horizon, :], torch.ones_like(sky[..., :horizon, :]))[0]
+    upper = img[..., :horizon, :].mean(dim=(2, 3), keepdim=True)
     airlight = torch.where(sky_seen > 0, sky_light, upper)  # no sky in view: the upper rows
-    below = _mean(img[..., horizon:, :], torch.ones_like(sky[..., horizon:, :]))[0]
-    below = below if horizon < height else upper
+    below = img[..., horizon:, :].mean(dim=(2, 3), keepdim=True) if horizon < height else upper
     ambient = img.mean(dim=(2, 3), keepdim=True)
     view = FOV_SHARE * (airlight + below) / 2 + (1 - FOV_SHARE) * ambient
     light = {"sky": sky, "airlight": airlight, "view": view}

@@ -225,8 +225,6 @@ def physical_rain(
         raise ValueError(f"min_diameter: expected mm in (0, {MAX_DIAMETER}), got {min_diameter!r}")
     if camera is not None and not isinstance(camera, Camera):
         raise TypeError(f"camera: expected a rainaug.Camera, got {type(camera).__name__}")
-    if view is not None:
-        check_view(view, img.shape[0])  # refused here by name; render() reads it
     return render(
         img, depth, params, camera, near=near, far=far, slices=slices,
         min_diameter=min_diameter, bounds=bounds, return_layers=return_layers, validate=validate,
@@ -332,24 +330,23 @@ def _render(img, depth, params, camera, *, near, far, slices, min_diameter, boun
             "wind": column["wind"].view(-1, 1),
             "speed": column["speed_kmh"].view(-1, 1) / 3.6,
         }
-        drops = advance(drops, moving, view, camera, (height, width))
+        drops = advance(drops, moving, view, camera)
         shift = grain_shift(view, moving, camera, far)
-    coverage = streak_coverage(drops, column, camera, z, min_diameter)
+    coverage = streak_coverage(drops, column, camera, z)
     grain = rain_grain(z, column | {"seed": params.seed}, camera, far=far,
                        min_diameter=min_diameter, shift=shift)  # fmt: skip
     # the grain's fluctuation about the veil's mean may thin it: alpha < 0 where it does
-    streaks = -torch.expm1(-(coverage + grain))
+    alpha = -torch.expm1(-(coverage + grain))
     environment_light = column["drop_gain"] * (light["view"] + light["lamps"])
-    # (1 - alpha) (I t + A (1 - t)) + alpha E = I t (1 - alpha) + (A (1 - t) (1 - alpha) + alpha E):
-    # the per-pixel maps are one channel, so only two passes touch the three-channel image
-    uncovered = 1 - streaks
-    light_in = torch.addcmul(airlight * (1 - transmission) * uncovered, streaks, environment_light)
+    # (1 - alpha) (I t + A (1 - t)) + alpha E = I t (1 - alpha) + (A (1 - t) (1 - alpha) + alpha E)
+    uncovered = 1 - alpha
+    light_in = torch.addcmul(airlight * (1 - transmission) * uncovered, alpha, environment_light)
     output = torch.addcmul(light_in, x, transmission * uncovered).clamp_(0, 1).to(img.dtype)
     if not return_layers:
         return output
     attenuated = _attenuated(x, transmission, airlight)
     layers = {"streaks": -torch.expm1(-coverage), "grain": grain, "transmission": transmission}
-    layers |= {"attenuated": attenuated, "coverage": streaks}
+    layers |= {"attenuated": attenuated, "coverage": alpha}
     return {k: v.to(img.dtype) for k, v in layers.items()} | {"output": output}
 
 

@@ -36,11 +36,13 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from rainaug.core.checks import check_image, check_unit_range, should_validate
+from rainaug.core.checks import check_image, check_mask, check_unit_range, should_validate
 from rainaug.core.dtypes import compute_dtype
 from rainaug.physical.camera import Camera
+from rainaug.physical.grain import normal_noise
 from rainaug.physical.light import SKY_DEPTH, environment
 from rainaug.physical.rainfall import law_input
+from rainaug.physical.render import check_depth
 
 __all__ = ["MAX_SPRAY_DEPTH", "SPRAY_DEPTH", "spray", "spray_depth"]
 
@@ -68,13 +70,7 @@ def _check_vehicles(vehicles: object, depth: Tensor) -> Tensor:
             "vehicles: spray needs a (B, 1, H, W) mask of the vehicles' pixels (a segmentation, "
             "or LaneScenes(...).batch(..., vehicles=True))"
         )
-    if not isinstance(vehicles, Tensor):
-        raise TypeError(f"vehicles: expected a (B, 1, H, W) tensor, got {type(vehicles).__name__}")
-    if tuple(vehicles.shape) != tuple(depth.shape):
-        raise ValueError(
-            f"vehicles: expected shape {tuple(depth.shape)} like depth, got {tuple(vehicles.shape)}"
-        )
-    return vehicles.to(depth.dtype)
+    return check_mask(vehicles, "vehicles", depth)
 
 
 def _cloud(vehicles: Tensor, z: Tensor, camera: Camera, seed: Tensor):
@@ -118,8 +114,6 @@ def _gauss(layer: Tensor, sigma_x: Tensor, sigma_y: Tensor, radius: int) -> Tens
 
 def _turbulence(z: Tensor, seed: Tensor) -> Tensor:
     """Value noise in [0.4, 1.6], cells of ~1/40 of the width: a mist broken into wisps."""
-    from rainaug.physical.grain import normal_noise
-
     height, width = z.shape[-2:]
     cell = max(2, width // 40)
     small = normal_noise(seed, 1, -(-height // cell) + 1, -(-width // cell) + 1, device=z.device,
@@ -150,8 +144,6 @@ def spray(img: Tensor, depth: Tensor, vehicles: Tensor, rain_rate, speed_kmh,
     Shape:
         - img: ``(B, C, H, W)``; depth, vehicles: ``(B, 1, H, W)``; output: as img.
     """
-    from rainaug.physical.render import check_depth  # the renderer imports this module
-
     check_image(img)
     check_depth(depth, img, validate)
     if should_validate(validate, img):

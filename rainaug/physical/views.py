@@ -23,6 +23,11 @@ def _draw(aug, images: Tensor, params: dict | None):
     return PhysicalRainParams.from_dict(drawn), raining, True
 
 
+def _repeat(drawn: PhysicalRainParams, times: int) -> PhysicalRainParams:
+    """Each sample's draw for ``times`` views in a row (the same seed: the same drops)."""
+    return PhysicalRainParams(**{k: v.repeat_interleave(times) for k, v in drawn.to_dict().items()})
+
+
 def _rain(aug, img, depth, drawn, fresh, view, rig_width: float) -> Tensor:
     bounds = aug.bounds | {"rig_width": rig_width}
     kwargs = {"near": aug.near, "far": aug.far, "bounds": bounds, "view": view}
@@ -39,18 +44,14 @@ def rain_stereo(aug, left, right, depth, depth_right, baseline, params):
         raise ValueError(f"right: expected the left view's shape {tuple(left.shape)}, got "
                          f"{tuple(right.shape)}")  # fmt: skip
     drawn, raining, fresh = _draw(aug, left, params)
-    batch = left.shape[0]
-    offset = torch.zeros(batch, 3)
-    views = ({"offset": offset}, {"offset": offset + torch.tensor([baseline, 0.0, 0.0])})
-    out = [
-        _rain(aug, img, d, drawn, fresh, view, baseline)
-        for img, d, view in zip((left, right), (depth, depth_right), views, strict=True)
-    ]
+    # both views in one batch, sample by sample: left, right, left, right, ...
+    pair, depths = torch.stack((left, right), 1), torch.stack((depth, depth_right), 1)
+    offset = torch.tensor([[0.0, 0.0, 0.0], [baseline, 0.0, 0.0]]).repeat(left.shape[0], 1)
+    out = _rain(aug, pair.flatten(0, 1), depths.flatten(0, 1), _repeat(drawn, 2), fresh,
+                {"offset": offset}, baseline).view_as(pair)  # fmt: skip
     aug.last_views = {"rain": drawn.to_dict(), "raining": raining}
-    keep = raining.to(left.device).view(-1, 1, 1, 1)
-    return tuple(
-        torch.where(keep, rained, img) for rained, img in zip(out, (left, right), strict=True)
-    )
+    out = torch.where(raining.to(left.device).view(-1, 1, 1, 1, 1), out, pair)
+    return out[:, 0], out[:, 1]
 
 
 def rain_sequence(aug, clip: Tensor, depth: Tensor, interval: float, params) -> Tensor:
@@ -69,10 +70,9 @@ def rain_sequence(aug, clip: Tensor, depth: Tensor, interval: float, params) -> 
         )
     batch, frames = clip.shape[:2]
     drawn, raining, fresh = _draw(aug, clip[:, 0], params)
-    out = []
-    for k in range(frames):
-        view = {"time": torch.full((batch,), k * interval)}
-        out.append(_rain(aug, clip[:, k], depth[:, k], drawn, fresh, view, 0.0))
+    # every frame a sample of one batch: the draw repeated, each at its own time
+    time = (torch.arange(frames) * interval).repeat(batch)
+    out = _rain(aug, clip.flatten(0, 1), depth.flatten(0, 1), _repeat(drawn, frames), fresh,
+                {"time": time}, 0.0).view_as(clip)  # fmt: skip
     aug.last_views = {"rain": drawn.to_dict(), "raining": raining}
-    keep = raining.to(clip.device).view(-1, 1, 1, 1, 1)
-    return torch.where(keep, torch.stack(out, 1), clip)
+    return torch.where(raining.to(clip.device).view(-1, 1, 1, 1, 1), out, clip)

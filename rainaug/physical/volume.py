@@ -31,6 +31,9 @@ from torch import Tensor
 from rainaug.physical.camera import Camera
 from rainaug.physical.rainfall import fall_speed
 
+MIN_VIEW_DEPTH = 0.05  # metres: nearer a view's camera (or behind it) a drop is not drawn
+TYPICAL_SPEED = 6.5  # m/s: a 2 mm drop's fall (Atlas), the far grain's
+
 __all__ = ["advance", "check_view"]
 
 
@@ -55,13 +58,12 @@ def _wrap(value: Tensor, low, high) -> Tensor:
     return low + torch.remainder(value - low, span)
 
 
-def advance(drops: list[dict], p: dict, view: dict, camera: Camera, size) -> list[dict]:
+def advance(drops: list[dict], p: dict, view: dict, camera: Camera) -> list[dict]:
     """Each slice's drops as the view's camera sees them at the view's time (mid-exposure).
 
     ``p``: ``(B, 1)`` ``wind`` and ``speed`` (m/s); ``view``: `check_view`'s tensors on the
     drops' device. Presence, size and the slice's plan stay: the same drops, moved.
     """
-    height, width = size
     cx, cy = camera.center()
     f = camera.focal
     time = view["time"].to(drops[0]["z"])
@@ -69,19 +71,21 @@ def advance(drops: list[dict], p: dict, view: dict, camera: Camera, size) -> lis
     moved = []
     for part in drops:
         plan, z0 = part["plan"], part["z"]
-        x_m, y_m = part["x_margin"], part["y_margin"]  # (B, 1) px: the sampled region's bounds
         across, down = (part["x"] - cx) * z0 / f, (part["y"] - cy) * z0 / f
         down = down + fall_speed(part["diameter"]) * time
         across = across + p["wind"] * time
         z = _wrap(z0 - p["speed"] * time, plan.near, plan.far)  # the rig drove on
         # back to the reference camera's pixels, folded into the sampled region
-        x = _wrap(cx + f * across / z, -x_m[0], width + x_m[1])
-        y = _wrap(cy + f * down / z, -y_m, height + y_m)
-        # then the view's camera, translated by its offset
+        x = _wrap(cx + f * across / z, *part["x_range"])
+        y = _wrap(cy + f * down / z, *part["y_range"])
+        # then the view's camera, translated by its offset; a drop it has passed is not seen
         depth = z - offset[..., 2]
+        ahead = depth > MIN_VIEW_DEPTH
+        depth = depth.clamp(min=MIN_VIEW_DEPTH)
         x = cx + f * ((x - cx) * z / f - offset[..., 0]) / depth
         y = cy + f * ((y - cy) * z / f - offset[..., 1]) / depth
-        moved.append(part | {"x": x, "y": y, "z": depth})
+        presence = part["presence"] * ahead
+        moved.append(part | {"x": x, "y": y, "z": depth, "presence": presence})
     return moved
 
 
@@ -93,7 +97,7 @@ def grain_shift(view: dict, p: dict, camera: Camera, far: float) -> Tensor:
     typical = 2 * far
     time, offset = view["time"].view(-1), view["offset"].view(-1, 3)
     dx = -camera.focal * (offset[:, 0] - p["wind"].view(-1) * time) / typical
-    dy = camera.focal * (6.5 * time - offset[:, 1]) / typical
+    dy = camera.focal * (TYPICAL_SPEED * time - offset[:, 1]) / typical
     return torch.stack((dx, dy), -1)
 
 

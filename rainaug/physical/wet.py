@@ -40,9 +40,17 @@ import math
 import numpy as np
 import torch
 import torch.nn.functional as F
+from kornia.filters import gaussian_blur2d
 from torch import Tensor
 
-from rainaug.core.checks import check_image, check_unit_range, host_array, should_validate
+from rainaug.core.checks import (
+    batch_param,
+    check_image,
+    check_mask,
+    check_unit_range,
+    host_floats,
+    should_validate,
+)
 from rainaug.core.dtypes import compute_dtype
 from rainaug.physical.camera import Camera
 from rainaug.physical.light import SKY_DEPTH, environment
@@ -175,18 +183,10 @@ def _puddles(depth: Tensor, camera: Camera, share: Tensor, seed: Tensor, stride:
 
 
 def _smear(layer: Tensor, sigma_y: float, sigma_x: float) -> Tensor:
-    """A separable Gaussian blur, long down the columns: a rough wet road's reflection."""
-    channels, dtype = layer.shape[1], layer.dtype
-    for axis, sigma in ((2, sigma_y), (3, sigma_x)):
-        size = 2 * math.ceil(3 * sigma) + 1
-        offsets = torch.arange(size, device=layer.device, dtype=layer.dtype) - size // 2
-        taps = torch.exp(-0.5 * (offsets / sigma) ** 2)
-        taps = taps.view(1, 1, -1, 1) if axis == 2 else taps.view(1, 1, 1, -1)
-        shape = (channels, 1, size, 1) if axis == 2 else (channels, 1, 1, size)
-        pad = (0, 0, size // 2, size // 2) if axis == 2 else (size // 2, size // 2, 0, 0)
-        layer = F.conv2d(F.pad(layer, pad, mode="replicate"), (taps / taps.sum()).expand(shape),
-                         groups=channels)  # fmt: skip
-    return layer.to(dtype)  # autocast runs the convolution in its own dtype
+    """A separable Gaussian blur to 3 sigma, long down the columns: a rough road's reflection."""
+    size = (2 * math.ceil(3 * sigma_y) + 1, 2 * math.ceil(3 * sigma_x) + 1)
+    smeared = gaussian_blur2d(layer, size, (sigma_y, sigma_x), border_type="replicate")
+    return smeared.to(layer.dtype)  # autocast runs the convolution in its own dtype
 
 
 def _rough(mirror: Tensor) -> Tensor:
@@ -209,17 +209,13 @@ def _per_sample(value: object, name: str, batch: int, like: Tensor) -> Tensor:
 
     The values are checked where that is free: numbers and CPU tensors (not while tracing).
     """
-    if isinstance(value, bool) or not isinstance(value, int | float | Tensor):
-        raise TypeError(f"{name}: expected a number or a (B,) tensor in [0, 1], got {value!r}")
-    tensor = torch.as_tensor(value).to(device=like.device, dtype=like.dtype)
-    if tensor.ndim > 1 or (tensor.ndim == 1 and tensor.shape[0] not in (1, batch)):
-        raise ValueError(f"{name}: expected a number or a ({batch},) tensor, got {value!r}")
+    tensor = batch_param(value, name, batch, like)  # the type and shape, by name
     readable = not isinstance(value, Tensor) or value.device.type == "cpu"
     if readable and not torch.compiler.is_compiling():
-        values = host_array(value) if isinstance(value, Tensor) else np.float64(value)
+        values = host_floats(value, name, batch)
         if not np.all((values >= 0) & (values <= 1)):  # NaN fails too
             raise ValueError(f"{name}: expected values in [0, 1], got {value!r}")
-    return tensor.reshape(-1, 1, 1, 1)
+    return tensor
 
 
 def wet_road(
@@ -279,7 +275,7 @@ def wet_road(
     wet = _per_sample(wetness, "wetness", batch, x)
     share = _per_sample(puddles, "puddles", batch, x)
     camera = (camera or Camera()).scaled_to(height, width)
-    road = _ground(ground, z) if ground is not None else None
+    road = check_mask(ground, "ground", z) if ground is not None else None
     seeds = torch.zeros(batch, dtype=torch.long) if seed is None else seed
     layers = wet_surface(x, z, camera, wet, share, seeds, road)
     if not return_layers:
@@ -303,17 +299,6 @@ def wet_surface(x, z, camera: Camera, wet, share, seed, road=None, sky=None) -> 
     output = torch.lerp(darkened, layers["reflection"], reflectance).clamp(0, 1)
     return {"output": output, "road": road, "reflection": layers["reflection"],
             "reflectance": reflectance}  # fmt: skip
-
-
-def _ground(ground: object, depth: Tensor) -> Tensor:
-    """A given road mask, checked against the depth's shape."""
-    if not isinstance(ground, Tensor):
-        raise TypeError(f"ground: expected a (B, 1, H, W) tensor, got {type(ground).__name__}")
-    if tuple(ground.shape) != tuple(depth.shape):
-        raise ValueError(
-            f"ground: expected shape {tuple(depth.shape)} like depth, got {tuple(ground.shape)}"
-        )
-    return ground.to(depth.dtype)
 
 
 def _reflect(x, z, camera, road, share, seed, sky) -> dict[str, Tensor]:

@@ -33,7 +33,7 @@ def test_the_right_camera_sees_each_drop_at_its_own_disparity():
     p, cam, slices = drops_of(1, rig_width=B)
     moving = {"wind": p.wind.view(-1, 1), "speed": torch.zeros(1, 1)}
     view = check_view({"offset": torch.tensor([[B, 0.0, 0.0]])}, 1)
-    right = advance(slices, moving, view, cam, (H, W))
+    right = advance(slices, moving, view, cam)
     for left, seen in zip(slices, right, strict=True):
         disparity = left["x"] - seen["x"]
         assert torch.allclose(disparity, cam.focal * B / left["z"], rtol=1e-4, atol=1e-3)
@@ -43,7 +43,7 @@ def test_the_right_camera_sees_each_drop_at_its_own_disparity():
 def test_a_drop_falls_and_drifts_by_the_laws_between_frames():
     p, cam, slices = drops_of(2)
     moving = {"wind": p.wind.view(-1, 1), "speed": torch.zeros(1, 1)}
-    later = advance(slices, moving, check_view({"time": torch.tensor([0.002])}, 1), cam, (H, W))
+    later = advance(slices, moving, check_view({"time": torch.tensor([0.002])}, 1), cam)
     for now, then in zip(slices, later, strict=True):
         fall = cam.focal * fall_speed(now["diameter"]) * 0.002 / now["z"]
         drift = cam.focal * float(p.wind) * 0.002 / now["z"]
