@@ -52,11 +52,11 @@ def fine_tune(root: Path, rain: str, seed: int, steps: int, device: str) -> Path
 
 
 @torch.no_grad()
-def abs_rel(model, test: dict[str, torch.Tensor], batch: int = 8) -> dict[str, torch.Tensor]:
-    """Per-scene Abs Rel of ``model`` under each test rain."""
+def abs_rel(model, test: dict[str, torch.Tensor], batch: int = 8, names=tuple(TRAIN_RAINS)):
+    """Per-scene Abs Rel of ``model`` under each test rain ``names`` (keys of ``test``)."""
     model.eval()
     out = {}
-    for name in TRAIN_RAINS:
+    for name in names:
         rainy, values = test[name], []
         for i in range(0, rainy.shape[0], batch):
             pred = model(rainy[i : i + batch])

@@ -167,11 +167,14 @@ class PhysicalRainAug(RainAugmentation):
         return rain_stereo(self, left, right, depth, depth_right, baseline, params)
 
     def sequence(self, clip: Tensor, *, depth: Tensor, interval: float = 0.1,
-                 params: dict | None = None) -> Tensor:  # fmt: skip
+                 poses: Tensor | None = None, params: dict | None = None) -> Tensor:  # fmt: skip
         """A ``(B, T, C, H, W)`` clip rained by drops that fall from frame to frame.
 
-        ``interval``: seconds between frames (KITTI: 0.1); the camera drives on at the draw's
-        ``speed_kmh``. ``params=aug.last_views`` replays the clip.
+        ``interval``: seconds between frames (KITTI: 0.1). Without ``poses`` the camera drives
+        straight on at the draw's ``speed_kmh``; ``poses``, ``(B, T, 4, 4)`` camera-to-world
+        (any world: each clip is re-based on its first frame; KITTI's from
+        `rainaug.core.poses`), move and turn it through world-fixed drops, and the draw's speed
+        only draws the streaks within an exposure. ``params=aug.last_views`` replays the clip.
 
         Examples:
             >>> aug = PhysicalRainAug(rain_rate=25.0)
@@ -181,7 +184,7 @@ class PhysicalRainAug(RainAugmentation):
         """
         from rainaug.physical.views import rain_sequence
 
-        return rain_sequence(self, clip, depth, interval, params)
+        return rain_sequence(self, clip, depth, interval, params, poses)
 
     params_type = PhysicalRainParams
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from rainaug.core.poses import check_poses, relative_to_first
 from rainaug.physical.params import PhysicalRainParams
 from rainaug.physical.render import physical_rain, render
 
@@ -54,8 +55,11 @@ def rain_stereo(aug, left, right, depth, depth_right, baseline, params):
     return out[:, 0], out[:, 1]
 
 
-def rain_sequence(aug, clip: Tensor, depth: Tensor, interval: float, params) -> Tensor:
-    """A ``(B, T, C, H, W)`` clip rained by drops that fall from frame to frame."""
+def rain_sequence(aug, clip: Tensor, depth: Tensor, interval: float, params, poses=None) -> Tensor:
+    """A ``(B, T, C, H, W)`` clip rained by drops that fall from frame to frame.
+
+    ``poses``: ``(B, T, 4, 4)`` camera-to-world, any world (re-based on each clip's first frame).
+    """
     if clip.ndim != 5 or depth.ndim != 5 or depth.shape[:2] != clip.shape[:2]:
         raise ValueError(
             f"clip/depth: expected (B, T, C, H, W) and (B, T, 1, H, W), got {tuple(clip.shape)} "
@@ -71,8 +75,11 @@ def rain_sequence(aug, clip: Tensor, depth: Tensor, interval: float, params) -> 
     batch, frames = clip.shape[:2]
     drawn, raining, fresh = _draw(aug, clip[:, 0], params)
     # every frame a sample of one batch: the draw repeated, each at its own time
-    time = (torch.arange(frames) * interval).repeat(batch)
+    view = {"time": (torch.arange(frames) * interval).repeat(batch)}
+    if poses is not None:
+        poses = check_poses(poses, "poses", (batch, frames))
+        view["pose"] = relative_to_first(poses).flatten(0, 1).to(torch.float32)
     out = _rain(aug, clip.flatten(0, 1), depth.flatten(0, 1), _repeat(drawn, frames), fresh,
-                {"time": time}, 0.0).view_as(clip)  # fmt: skip
+                view, 0.0).view_as(clip)  # fmt: skip
     aug.last_views = {"rain": drawn.to_dict(), "raining": raining}
     return torch.where(raining.to(clip.device).view(-1, 1, 1, 1, 1), out, clip)

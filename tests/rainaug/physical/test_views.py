@@ -107,3 +107,71 @@ def test_bad_views_name_the_argument(call, match):
         call(aug, img, depth)
     with pytest.raises(ValueError, match="view"):
         check_view({"time": torch.tensor([float("nan")])}, 1)
+
+
+def yawed(angle: float, travel=(0.0, 0.0, 0.0)) -> Tensor:
+    """The rig turned ``angle`` rad about its y axis (down), at ``travel`` m: a (1, 4, 4) pose."""
+    c, s = np.cos(angle), np.sin(angle)
+    pose = torch.eye(4)
+    pose[:3, :3] = torch.tensor([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    pose[:3, 3] = torch.tensor(travel)
+    return pose[None]
+
+
+def test_a_pose_of_straight_travel_is_the_draws_own_speed():
+    p, cam, slices = drops_of(3)
+    moving = {"wind": p.wind.view(-1, 1), "speed": torch.full((1, 1), 10.0)}
+    t = torch.tensor([0.1])
+    by_speed = advance(slices, moving, check_view({"time": t}, 1), cam)
+    posed = check_view({"time": t, "pose": yawed(0.0, (0.0, 0.0, 1.0))}, 1)
+    by_pose = advance(slices, moving | {"speed": torch.zeros(1, 1)}, posed, cam)
+    for a, b in zip(by_speed, by_pose, strict=True):
+        assert torch.allclose(a["x"], b["x"], atol=1e-3) and torch.allclose(a["z"], b["z"])
+
+
+def test_a_turning_rig_sees_world_fixed_drops_rotated():
+    _, cam, slices = drops_of(4)
+    cx, cy = cam.center()
+    still = {"wind": torch.zeros(1, 1), "speed": torch.zeros(1, 1)}
+    pose = yawed(0.05)  # turned right by 2.9 degrees
+    turned = advance(slices, still, check_view({"pose": pose}, 1), cam)
+    rotation = pose[0, :3, :3].double()
+    for now, then in zip(slices, turned, strict=True):
+        world = torch.stack(((now["x"] - cx) * now["z"] / cam.focal,
+                             (now["y"] - cy) * now["z"] / cam.focal, now["z"]), -1)  # fmt: skip
+        seen = world.double() @ rotation  # R^T X written out
+        x = cx + cam.focal * seen[..., 0] / seen[..., 2]
+        inside = (x > then["x_range"][0] + 1) & (x < then["x_range"][1] - 1)  # not folded
+        inside &= (seen[..., 2] > now["plan"].near) & (seen[..., 2] < now["plan"].far)
+        assert float(inside.float().mean()) > 0.5
+        assert torch.allclose(then["x"].double()[inside], x[inside], atol=1e-2)
+        assert torch.allclose(then["z"].double()[inside], seen[..., 2][inside], atol=1e-4)
+
+
+def test_a_clip_with_poses_replays_and_its_first_frame_is_the_single_image():
+    aug = PhysicalRainAug(rain_rate=25.0, speed_kmh=0.0)
+    clip, depth = torch.rand(1, 3, 3, 48, 160), torch.full((1, 3, 1, 48, 160), 20.0)
+    poses = torch.cat([yawed(0.02 * k, (0.0, 0.0, 1.0 * k)) for k in range(3)])[None]
+    poses = yawed(0.3, (5.0, 0.0, 2.0)) @ poses  # any world frame: re-based on the first
+    torch.manual_seed(0)
+    rained = aug.sequence(clip, depth=depth, poses=poses)
+    again = aug.sequence(clip, depth=depth, poses=poses, params=aug.last_views)
+    assert torch.equal(rained, again)
+    straight = aug.sequence(clip, depth=depth, params=aug.last_views)
+    assert not torch.equal(rained[:, 1], straight[:, 1])  # the turn moved the drops
+    single = aug(clip[:, 0], params=aug.last_views["rain"], depth=depth[:, 0])
+    assert torch.allclose(rained[:, 0], single, atol=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("poses", "message"),
+    [
+        (torch.eye(4).repeat(1, 2, 1, 1), r"poses: expected \(1, 3, 4, 4\)"),
+        (torch.eye(4).repeat(1, 3, 1, 1) * 2, "poses: expected rigid"),
+        (torch.full((1, 3, 4, 4), float("nan")), "poses: expected finite"),
+    ],
+)
+def test_poses_that_are_not_rigid_or_do_not_match_the_clip_are_refused(poses, message):
+    clip, depth = torch.rand(1, 3, 3, 48, 160), torch.full((1, 3, 1, 48, 160), 20.0)
+    with pytest.raises((ValueError, TypeError), match=message):
+        PhysicalRainAug(rain_rate=25.0).sequence(clip, depth=depth, poses=poses)
