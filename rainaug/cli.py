@@ -22,6 +22,13 @@ dense (0, KITTI's "no measurement", is refused). Without ``--depth`` every pixel
 ``DST/manifest.shard-K-of-N.jsonl``: N machines (or a SLURM array) fill one DST without
 overlap, each shard resumable; ``cat DST/manifest.shard-*-of-N.jsonl`` is the whole manifest,
 each image once (a run with another split, or none, into that DST is refused).
+
+``--sequence`` (with ``--rain-rate``) reads SRC as KITTI raw drives: each drive is one field of
+drops (`rainaug.drives`), every frame of ``image_02`` and ``image_03`` a view of it at the
+frame's time and oxts pose, the right camera at the calibration's baseline, so the pair is
+stereo-consistent and the frames show the drops falling. Calibration comes from each drive's
+date folder (or ``--calib``, with ``calib_imu_to_velo.txt`` and ``calib_velo_to_cam.txt``
+beside it); ``--shard`` then splits by drive, and batches never span two drives.
 """
 
 from __future__ import annotations
@@ -52,6 +59,7 @@ from rainaug.core.images import (
 )
 from rainaug.core.kitti import REFERENCE_WIDTH
 from rainaug.core.seeds import derive_seed
+from rainaug.drives import drive_frames, drive_of, load_drive
 from rainaug.grammar import PHYSICAL, parse_rain
 from rainaug.physical.camera import Camera
 from rainaug.physics import (
@@ -183,22 +191,48 @@ def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[
             )
             yield from zip(names, RF.rcflane(images, params), params.records(), strict=True)
             continue
-        wet = getattr(args, "wet", False)
-        draws = [physical_draw(name, args.seed, args.rain_rate, args.camera, wet) for name in names]
-        params = PhysicalRainParams(
-            **{k: torch.cat([d.to_dict()[k] for d in draws]) for k in draws[0].to_dict()}
-        )
+        params, camera, view, bounds, noise_seed = _physical_inputs(names, args)
         if args.depth is None:
             depth = torch.full_like(images[:, :1], DEFAULT_SCENE_DISTANCE)
         else:
             depth = torch.stack([item[2] for item in items]).to(args.device)
         light = LIGHTS.get(getattr(args, "light", None))  # None: the frames' own light
         lit = images if light is None else relight(images, light)
-        rainy = physical_rain(lit, depth, params, args.camera)
+        rainy = physical_rain(lit, depth, params, camera, view=view, bounds=bounds)
         gain = 1.0 if light is None else light.gain
-        rainy = sensor_noise(rainy, gain, params.seed + 1) if gain > 1 else rainy
-        records = [{k: v[0].item() for k, v in d.to_dict().items()} for d in draws]
+        rainy = sensor_noise(rainy, gain, noise_seed) if gain > 1 else rainy
+        records = [{k: v[i].item() for k, v in params.to_dict().items()} for i in range(len(names))]
+        if view is not None:  # a drive's frame: where and when it was seen
+            for record, time in zip(records, view["time"].tolist(), strict=True):
+                record["time"] = round(time, 6)
         yield from zip(names, rainy, records, strict=True)
+
+
+def _physical_inputs(names: list[str], args: argparse.Namespace):
+    """Params, camera, view, bounds and noise seeds of a chunk of physical rain.
+
+    One draw per image; with ``--sequence`` one per drive, every frame a view of it (a chunk
+    never spans two drives, so one camera and one set of bounds serve it).
+    """
+    wet = getattr(args, "wet", False)
+    if not getattr(args, "sequence", False):
+        draws = [physical_draw(name, args.seed, args.rain_rate, args.camera, wet) for name in names]
+        params = _cat_params(draws)
+        return params, args.camera, None, None, params.seed + 1
+    keys = [drive_of(name) for name in names]
+    drive = args.drives.setdefault(
+        keys[0][0], load_drive(args.src, keys[0][0], args.seed, args.rain_rate, wet, args.calib)
+    )
+    views = [drive.view(camera, index) for _, camera, index in keys]
+    view = {key: torch.stack([v[key] for v in views]) for key in views[0]}
+    noise = torch.tensor([image_seed(args.seed, name) for name in names])
+    params = _cat_params([drive.params] * len(names))
+    return params, drive.camera, view, drive.bounds(), noise
+
+
+def _cat_params(draws: list[PhysicalRainParams]) -> PhysicalRainParams:
+    fields = draws[0].to_dict()
+    return PhysicalRainParams(**{k: torch.cat([d.to_dict()[k] for d in draws]) for k in fields})
 
 
 def physical_draw(
@@ -221,10 +255,11 @@ def _progress(total: int, initial: int):
 def synth(args: argparse.Namespace) -> int:
     """Rain every image under ``args.src`` into ``args.dst``; returns the exit code."""
     src, dst = check_folders(args.src, args.dst)
-    physical_only = args.depth or args.calib or args.wet or args.light
+    physical_only = args.depth or args.calib or args.wet or args.light or args.sequence
     if args.rain_rate is None and physical_only:
         raise ValueError(
-            "--depth/--calib/--light/--wet: they go with physical rain, --rain-rate MM_PER_HOUR"
+            "--depth/--calib/--light/--wet/--sequence: they go with physical rain, --rain-rate "
+            "MM_PER_HOUR"
         )
     if args.depth is not None:  # DST is never written under the depth maps either
         check_folders(args.depth, dst, names=("--depth", "DST"))
@@ -241,19 +276,22 @@ def synth(args: argparse.Namespace) -> int:
         settings |= {"preset": None, "pixel_units": None, "rain_rate": args.rain_rate}
         settings |= {"depth": depth, "calib": args.calib and str(Path(args.calib).resolve())}
         settings |= {"light": args.light, "wet": args.wet}
+    settings |= {"sequence": args.sequence}
     check_settings(dst, settings)
     dst.mkdir(parents=True, exist_ok=True)
     name = MANIFEST if shards == 1 else f"manifest.shard-{shard}-of-{shards}.jsonl"
     manifest_path = dst / name
     done = load_manifest(manifest_path, dst)
-    files = find_images(src)[shard - 1 :: shards]
+    args.src, args.drives = src, {}  # --sequence: each drive's rain, loaded once
+    files = drive_frames(find_images(src), shard, shards) if args.sequence else (
+        find_images(src)[shard - 1 :: shards])  # fmt: skip
     check_not_theirs(dst, files, set(done) | load_pending(manifest_path), name)
     rewrite_manifest(manifest_path, done.values())
     bar = _progress(len(files), sum(name in done for name in files))
     failed: list[tuple[str, str]] = []
     # Chunks are fixed slices of the full sorted list and enter the manifest whole, so a resumed
     # run batches every image exactly as an uninterrupted one would: the same bytes.
-    chunks = [files[i : i + args.batch] for i in range(0, len(files), args.batch)]
+    chunks = _chunks(files, args.batch, drive_of if args.sequence else None)
     with manifest_path.open("a") as manifest:
         for chunk in chunks:
             if all(name in done for name in chunk):
@@ -285,6 +323,14 @@ def synth(args: argparse.Namespace) -> int:
     for name, reason in failed:
         print(f"  failed: {name}: {reason}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _chunks(files: list[str], batch: int, group_of=None) -> list[list[str]]:
+    """``batch``-sized slices of ``files``; with ``group_of``, of each group (a drive) apart."""
+    groups: dict[object, list[str]] = {}
+    for name in files:
+        groups.setdefault(None if group_of is None else group_of(name)[0], []).append(name)
+    return [part[i : i + batch] for part in groups.values() for i in range(0, len(part), batch)]
 
 
 def preview(args: argparse.Namespace) -> int:
@@ -337,6 +383,13 @@ def build_parser() -> argparse.ArgumentParser:
             )
             sub.add_argument(
                 "--wet", action="store_true", help="with --rain-rate: a wet road, puddles"
+            )
+            sub.add_argument(
+                "--sequence",
+                action="store_true",
+                help="with --rain-rate: SRC holds KITTI raw drives; each drive is one field of "
+                "drops, its frames in order at their oxts poses, image_02 and image_03 "
+                "stereo-consistent (--shard splits by drive)",
             )
             sub.add_argument(
                 "--shard", type=_shard, default=(1, 1), help="K/N: every N-th image from the K-th"

@@ -1,7 +1,8 @@
 """Self-supervised fine-tuning on rainy clips: one field of drops vs fresh drops every frame.
 
 From the shipped clean LapDepth-R18 (lapdepth_r18.clean), each rain mode, each seed: STEPS
-steps at 96x320, batch 4 clips of 3 LaneScenes frames (36 km/h, 10 Hz), rained with physical
+steps at 96x320, batch 4 of 256 clips of 3 LaneScenes frames (36 km/h, 10 Hz; rendered once
+and rained afresh at every step), rained with physical
 heavy rain (10-50 mm/h) on a wet road, either as one field of drops over the clip
 (`PhysicalRainAug.sequence`) or drawn afresh for every frame (what per-frame augmentation
 gives). No depth labels: Monodepth2's loss, the per-pixel minimum over the two neighbours of
@@ -43,7 +44,7 @@ from rainaug import PhysicalRainAug
 MODES = ("consistent", "independent")
 TEST_RAIN = "physical-wet:heavy"
 SIZE, BATCH, FRAMES, SPEED_KMH, INTERVAL = (96, 320), 4, 3, 36.0, 0.1
-POOL = 2000  # training scenes: indices drawn from these, another family than the test's
+CLIPS = 256  # training clips, rendered once (seed family 0) and rained afresh at every step
 
 
 def warp(source: Tensor, depth: Tensor, moved: Tensor) -> tuple[Tensor, Tensor]:
@@ -103,19 +104,32 @@ def rained(aug: PhysicalRainAug, clip: Tensor, depth: Tensor, mode: str) -> Tens
     return torch.stack(frames, 1)
 
 
+def clip_pool(root: Path) -> tuple[Tensor, Tensor, Tensor]:
+    """The training clips (clean), rendered once and kept under ``root``: every run's data."""
+    path = root / "clips.pt"
+    if not path.exists():
+        scenes = LaneScenes(CLIPS, size=SIZE, seed=0)
+        parts = [scenes.sequence(range(i, min(i + 16, CLIPS)), FRAMES, SPEED_KMH, INTERVAL)
+                 for i in range(0, CLIPS, 16)]  # fmt: skip
+        root.mkdir(parents=True, exist_ok=True)
+        torch.save([torch.cat(p) for p in zip(*parts, strict=True)], path.with_suffix(".tmp"))
+        path.with_suffix(".tmp").replace(path)
+    return tuple(torch.load(path))
+
+
 def fine_tune(root: Path, mode: str, seed: int, steps: int) -> Path:
     out = root / f"{mode}_s{seed}.pt"
     if out.exists():
         return out
     torch.manual_seed(seed)
-    scenes = LaneScenes(POOL, size=SIZE, seed=seed)
+    clips, depths, positions = clip_pool(root)
     model = create_model("lapdepth_r18", pretrained="clean").train()
     optimizer = torch.optim.AdamW(model.parameters(), lr=DepthTrainConfig.lr, weight_decay=1e-4)
     schedule = poly_schedule(optimizer, steps)
     aug = PhysicalRainAug("heavy", speed_kmh=SPEED_KMH, wetness=1.0, puddles=0.3, p=1.0)
     for step in range(steps):
-        indices = torch.randint(POOL, (BATCH,)).tolist()
-        clip, depth, position = scenes.sequence(indices, FRAMES, SPEED_KMH, INTERVAL)
+        pick = torch.randint(CLIPS, (BATCH,))
+        clip, depth, position = clips[pick], depths[pick], positions[pick]
         with torch.no_grad():
             clip = rained(aug, clip, depth, mode)
         loss = self_supervised_loss(model, clip, position)

@@ -185,3 +185,71 @@ def test_synth_night_on_a_wet_road_is_darker_and_records_its_road(tmp_path):
     assert night.mean() < 0.5 * clean.mean()
     plain = ["synth", str(tmp_path / "src"), str(tmp_path / "o3"), "--wet"]
     assert main(plain) == 2  # a wet road goes with physical rain
+
+
+CALIB = """S_rect_02: 1.200000e+02 4.000000e+01
+P_rect_02: 7.0e+01 0 6.0e+01 4.4857e+00 0 7.0e+01 2.0e+01 0 0 0 1 0
+R_rect_00: 1 0 0 0 1 0 0 0 1
+P_rect_03: 7.0e+01 0 6.0e+01 -3.3395e+01 0 7.0e+01 2.0e+01 0 0 0 1 0
+"""
+
+
+def make_drives(root: Path, frames: int = 3) -> list[str]:
+    """A KITTI raw tree: a date folder's calibration, two drives of ``frames`` stereo frames."""
+    date = root / "2011_09_26"
+    date.mkdir(parents=True)
+    (date / "calib_cam_to_cam.txt").write_text(CALIB)
+    (date / "calib_imu_to_velo.txt").write_text("R: 1 0 0 0 1 0 0 0 1\nT: 0 0 0\n")
+    (date / "calib_velo_to_cam.txt").write_text("R: 0 -1 0 0 0 -1 1 0 0\nT: 0 0 0\n")
+    g, names = torch.Generator().manual_seed(1), []
+    for drive in ("2011_09_26_drive_0001_sync", "2011_09_26_drive_0002_sync"):
+        oxts = date / drive / "oxts" / "data"
+        oxts.mkdir(parents=True)
+        for k in range(frames):  # driving east at ~1 m a frame (36 km/h)
+            values = [49.0, 8.4 + k * 1.37e-5, 100.0, 0.0, 0.0, 0.01 * k] + [0.0] * 24
+            (oxts / f"{k:010d}.txt").write_text(" ".join(map(str, values)))
+            for camera in ("image_02", "image_03"):
+                name = f"2011_09_26/{drive}/{camera}/data/{k:010d}.png"
+                (root / name).parent.mkdir(parents=True, exist_ok=True)
+                write_image(root / name, (torch.rand(3, 40, 120, generator=g) * 255).byte())
+                names.append(name)
+    return names
+
+
+def test_synth_sequence_rains_each_drive_as_one_field_of_drops(tmp_path):
+    from rainaug.drives import load_drive
+    from rainaug.physics import physical_rain
+
+    names = make_drives(tmp_path / "raw")
+    common = ["--rain-rate", "25", "--sequence", "--seed", "3"]
+    out = tmp_path / "out"
+    assert main(["synth", str(tmp_path / "raw"), str(out), *common, "--batch", "4"]) == 0
+    for shard in ("1/2", "2/2"):  # by drive: each shard rains whole drives, the same bytes
+        assert main(["synth", str(tmp_path / "raw"), str(tmp_path / "sharded"), *common,
+                     "--batch", "2", "--shard", shard]) == 0  # fmt: skip
+    whole, sharded = tree_bytes(out), tree_bytes(tmp_path / "sharded")
+    assert all(whole[name] == sharded[name] != (tmp_path / "raw" / name).read_bytes()
+               for name in names)  # fmt: skip
+    shard_one = (tmp_path / "sharded" / "manifest.shard-1-of-2.jsonl").read_text()
+    assert "drive_0001" in shard_one and "drive_0002" not in shard_one
+    entries = [json.loads(line) for line in (out / "manifest.jsonl").read_text().splitlines()]
+    assert [e["params"]["time"] for e in entries[:6]] == [0.0, 0.0, 0.1, 0.1, 0.2, 0.2]
+    # every frame is the drive's draw seen at its time, pose and camera
+    drive = load_drive(tmp_path / "raw", "2011_09_26/2011_09_26_drive_0001_sync", 3, 25.0, False)
+    assert abs(drive.baseline - (4.4857 + 33.395) / 70) < 1e-9
+    assert 30 < float(drive.params.speed_kmh) < 42  # the oxts: ~1 m a frame at 10 Hz
+    image = load_image(tmp_path / "raw" / names[3], ImageLoadType.RGB8)[None] / 255.0
+    depth = torch.full((1, 1, 40, 120), 30.0)
+    view = {k: v[None] for k, v in drive.view("image_03", 1).items()}
+    expected = physical_rain(image, depth, drive.params, drive.camera, view=view,
+                             bounds=drive.bounds())  # fmt: skip
+    written = load_image(out / names[3], ImageLoadType.RGB8)[None] / 255.0
+    assert (written - expected).abs().max() <= 1 / 255 + 1e-6
+
+
+def test_synth_sequence_refuses_a_tree_without_drives(tmp_path, capsys):
+    make_tree(tmp_path / "src")
+    args = ["synth", str(tmp_path / "src"), str(tmp_path / "out"), "--rain-rate", "25"]
+    assert main([*args, "--sequence"]) == 2
+    assert "--sequence: expected KITTI raw drives" in capsys.readouterr().err
+    assert main(["synth", str(tmp_path / "src"), str(tmp_path / "o2"), "--sequence"]) == 2
