@@ -37,6 +37,7 @@ from torch import Tensor, nn
 from rainaug.core.camera import Camera
 from rainaug.lens.augmentation import LensDropsAug
 from rainaug.lens.film import water_film
+from rainaug.lens.motion import water_flux
 from rainaug.physical.augmentation import PhysicalRainAug
 from rainaug.physical.grain import normal_noise
 from rainaug.physical.spray import spray
@@ -47,6 +48,7 @@ MAX_GAIN = 16.0  # the camera's largest analog gain (an assumption: 24 dB)
 SHOT_NOISE = 1 / 9000  # variance per unit signal at gain 1: a ~9000 e- full well
 READ_NOISE = 0.002  # standard deviation at gain 1: ~18 e- of 9000
 FILM_STRENGTH = 3.0  # px at KITTI's width: the water film's ripples on a wet windshield
+GLASS_DISTANCE = (0.08, 0.15)  # m: the glass in front of the lens (a windshield, a cover)
 
 
 @dataclass(frozen=True)
@@ -132,7 +134,7 @@ class RainyConditions(nn.Module):
         road = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)} if wet else {}
         self.rain = PhysicalRainAug(rain_rate, speed_kmh=speed_kmh, camera=self.camera, **road)
         self.lens = (
-            LensDropsAug.from_optics(self.camera, glass_distance=(0.08, 0.15)) if lens else None
+            LensDropsAug.from_optics(self.camera, glass_distance=GLASS_DISTANCE) if lens else None
         )
         self.noise, self.spray, self.speed_kmh, self.last_params = noise, spray, speed_kmh, None
 
@@ -161,14 +163,17 @@ class RainyConditions(nn.Module):
         return out
 
     def sequence(self, clip: Tensor, *, depth: Tensor, interval: float = 0.1,
-                 vehicles: Tensor | None = None, wiper_period: float | None = None,
+                 poses: Tensor | None = None, vehicles: Tensor | None = None,
+                 wiper_period: float | None = None,
                  params: dict | None = None) -> Tensor:  # fmt: skip
         """A ``(B, T, C, H, W)`` clip in the same rain: one field of drops, water that stays.
 
-        The drops fall from frame to frame (`PhysicalRainAug.sequence`), the glass keeps its
-        water, which slides and is wiped every ``wiper_period`` s (`LensDropsAug.sequence`);
-        the sensor's noise is new in every frame, as a sensor's is. ``depth`` (and
-        ``vehicles``, with ``spray``) are ``(B, T, 1, H, W)``; ``params=last_views`` replays.
+        The drops fall from frame to frame (`PhysicalRainAug.sequence`; ``poses``, ``(B, T, 4,
+        4)``, move and turn the rig through them). The glass keeps its water, which slides,
+        grows by the rain it catches (`water_flux`, the glass `GLASS_DISTANCE` away), merges
+        and is wiped every ``wiper_period`` s (`LensDropsAug.sequence`). The sensor's noise is
+        new in every frame, as a sensor's is. ``depth`` (and ``vehicles``, with ``spray``) are
+        ``(B, T, 1, H, W)``; ``params=last_views`` replays.
 
         Examples:
             >>> aug = RainyConditions(rain_rate=25.0, light="dusk", speed_kmh=50.0)
@@ -181,7 +186,8 @@ class RainyConditions(nn.Module):
             raise ValueError("vehicles: RainyConditions(spray=True) needs vehicles=, a mask")
         batch, frames = clip.shape[:2]
         lit = relight(clip.flatten(0, 1), self.light).view_as(clip)
-        out = self.rain.sequence(lit, depth=depth, interval=interval, params=params.get("rain"))
+        out = self.rain.sequence(lit, depth=depth, interval=interval, poses=poses,
+                                 params=params.get("rain"))  # fmt: skip
         drawn = {"rain": self.rain.last_views}
         rain = drawn["rain"]["rain"]
         per_frame = {k: rain[k].repeat_interleave(frames) for k in ("rain_rate", "seed")}
@@ -192,7 +198,10 @@ class RainyConditions(nn.Module):
         if self.lens is not None:  # the same film over the clip
             out = water_film(out.flatten(0, 1), FILM_STRENGTH, per_frame["seed"] + 11)
             out = out.view_as(clip)
-            glass = {"speed_kmh": self.speed_kmh, "wiper_period": wiper_period}
+            focal = self.camera.scaled_to(*clip.shape[-2:]).focal  # px per metre at 1 m
+            middle = sum(GLASS_DISTANCE) / 2  # the drops' sizes span the range; growth its middle
+            catch = water_flux(rain["rain_rate"], self.speed_kmh) / 2 * focal / middle
+            glass = {"speed_kmh": self.speed_kmh, "wiper_period": wiper_period, "grow": catch}
             out = self.lens.sequence(out, interval=interval, params=params.get("lens"), **glass)
             drawn["lens"] = self.lens.last_views
         if self.noise and self.light.gain > 1:

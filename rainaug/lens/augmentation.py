@@ -103,13 +103,14 @@ class LensDropsAug(RainAugmentation):
 
     def sequence(self, clip: Tensor, *, interval: float = 0.1, slide: float = 20.0,
                  airflow: float = 60.0, speed_kmh: float = 0.0, wiper_period: float | None = None,
-                 params: dict | None = None) -> Tensor:  # fmt: skip
-        """A ``(B, T, C, H, W)`` clip with water that lands, stays, slides and is wiped off.
+                 grow: float | Tensor = 0.0, params: dict | None = None) -> Tensor:  # fmt: skip
+        """A ``(B, T, C, H, W)`` clip with water that lands, stays, slides, merges, is wiped.
 
-        One draw of drops for the clip (`rainaug.lens.motion.drops_at`): a third on the glass
+        One draw of drops for the clip (`rainaug.lens.motion.drops_over`): a third on the glass
         from the start, the rest landing over the clip; they slide down (``slide`` px/s for a
-        20 px drop), are blown sideways at speed (``airflow`` px/s at 100 km/h) and cleared at
-        every ``wiper_period`` s. ``params=aug.last_views`` replays the clip.
+        20 px drop), are blown sideways at speed (``airflow`` px/s at 100 km/h), widen by
+        ``grow`` px/s (the rain they catch: `rainaug.lens.motion.water_flux`), merge where they
+        touch and are cleared at every ``wiper_period`` s. ``params=aug.last_views`` replays.
 
         Examples:
             >>> aug = LensDropsAug.from_optics(count=(4, 8))
@@ -117,7 +118,7 @@ class LensDropsAug(RainAugmentation):
             >>> aug.sequence(clip, wiper_period=0.15).shape
             torch.Size([1, 3, 3, 48, 160])
         """
-        from rainaug.lens.motion import drops_at
+        from rainaug.lens.motion import drops_over
 
         if clip.ndim != 5:
             raise ValueError(f"clip: expected (B, T, C, H, W), got {tuple(clip.shape)}")
@@ -129,11 +130,11 @@ class LensDropsAug(RainAugmentation):
             landing = torch.rand(drawn["x"].shape) * 1.5 - 0.5  # a third from the start
             params = {"drops": drawn, "arrival": landing.clamp(min=0) * frames * interval}
         drops = LensDropParams.from_dict(params["drops"])
-        motion = {"slide": slide, "airflow": airflow, "speed_kmh": speed_kmh}
-        moved = LensDropParams.cat([
-            drops_at(drops, params["arrival"], k * interval, wiper_period=wiper_period, **motion)
-            for k in range(frames)
-        ])  # fmt: skip
+        motion = {"slide": slide, "airflow": airflow, "speed_kmh": speed_kmh, "grow": grow}
+        times = [k * interval for k in range(frames)]
+        moved = LensDropParams.cat(
+            drops_over(drops, params["arrival"], times, wiper_period=wiper_period, **motion)
+        )
         # every frame a sample of one batch, frame by frame as the drops were stacked
         frames_first = clip.transpose(0, 1).flatten(0, 1)
         out = lens_drops(frames_first, moved, max_radius=self._radius_bound(clip.shape[-1]),
