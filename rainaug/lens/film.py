@@ -15,6 +15,8 @@ Examples:
 
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor
@@ -58,10 +60,14 @@ def water_film(img: Tensor, strength: float = 3.0, seed: Tensor | None = None, *
     cell = max(2.0, scale * width)
     rows, cols = int(height / cell) + 2, int(width / cell) + 2
     field = _noise(seed, 3, rows, cols, img.device, img.dtype)
-    field = F.interpolate(field, size=(height, width), mode="bicubic", align_corners=False)
+    # bicubic to an eighth of the size, then bilinear: the ripples are ~100 px wide, so the
+    # second step changes nothing visible and costs a tenth of a full-size bicubic
+    coarse = (max(rows, math.ceil(height / 8)), max(cols, math.ceil(width / 8)))
+    field = F.interpolate(field, size=coarse, mode="bicubic", align_corners=False)
     field = field.clamp(-1, 1)  # bicubic overshoots a little: the strength is a bound
     patch = (((field[:, 2:3] + 1) / 2 - (1 - coverage)) / max(coverage, 1e-6)).clamp(0, 1)
-    shift = field[:, :2] * patch * (strength * width / REFERENCE_WIDTH)  # px, (B, 2, H, W)
+    shift = field[:, :2] * patch * (strength * width / REFERENCE_WIDTH)  # px
+    shift = F.interpolate(shift, size=(height, width), mode="bilinear", align_corners=False)
     ys, xs = torch.meshgrid(torch.arange(height, device=img.device, dtype=img.dtype),
                             torch.arange(width, device=img.device, dtype=img.dtype),
                             indexing="ij")  # fmt: skip

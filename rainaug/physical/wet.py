@@ -110,13 +110,16 @@ def _mirror_depth(depth: Tensor, camera: Camera, road: Tensor, stride: tuple[int
     """
     height, width = depth.shape[-2:]
     _cx, cy = camera.center()
-    rows = torch.arange(0, height, stride[0], device=depth.device, dtype=depth.dtype)
+    # only rows below the horizon can be road: the march skips the rest (they stay inf)
+    first = min(max(0, math.floor(cy / stride[0]) + 1), math.ceil(height / stride[0]))
+    rows = torch.arange(first * stride[0], height, stride[0], device=depth.device,
+                        dtype=depth.dtype)  # fmt: skip
     cols = torch.arange(0, width, stride[1], device=depth.device)
     u = ((rows - cy) / camera.focal).clamp_min(1e-6).view(-1, 1).expand(-1, cols.shape[0])
     ground = camera.height / u
     flat, on_road = depth.flatten(1), road.flatten(1) > 0
-    found = torch.full_like(road[..., :: stride[0], :: stride[1]], math.inf)
-    searching = road[..., :: stride[0], :: stride[1]] > 0
+    sampled = road[..., first * stride[0] :: stride[0], :: stride[1]]
+    found, searching = torch.full_like(sampled, math.inf), sampled > 0
     before = torch.full_like(found, math.inf)  # the last sample's scene, unless it was road
     for step in range(1, MARCH_STEPS + 1):
         ray = ground * (_MARCH_DEPTH / ground) ** (step / MARCH_STEPS)  # metres along the ray
@@ -131,7 +134,8 @@ def _mirror_depth(depth: Tensor, camera: Camera, road: Tensor, stride: tuple[int
         found = torch.where(hit, torch.where(behind & ~passed, ray, before), found)
         searching = searching & ~hit
         before = torch.where(on_road[:, index].view_as(found), math.inf, scene)
-    return found
+    above = found.new_full((*found.shape[:2], first, found.shape[-1]), math.inf)
+    return torch.cat((above, found), 2)
 
 
 def _mirror_rows(depth: Tensor, camera: Camera, road: Tensor, stride=(4, 2)):
@@ -145,8 +149,7 @@ def _mirror_rows(depth: Tensor, camera: Camera, road: Tensor, stride=(4, 2)):
     """
     height, width = depth.shape[-2:]
     found = _mirror_depth(depth, camera, road, stride)
-    found = found.repeat_interleave(stride[0], 2).repeat_interleave(stride[1], 3)
-    found = found[..., :height, :width]
+    found = F.interpolate(found, scale_factor=stride, mode="nearest")[..., :height, :width]
     rows, _ = _rows_cols(camera, height, width, depth)
     left = torch.isinf(found) & (road > 0)
     y_hit = camera.center()[1] + camera.focal * (2 * camera.height / found - rows.clamp_min(1e-6))
