@@ -12,9 +12,11 @@ leaves out masked, plus 1e-3 edge-aware smoothness of the mean-normalised invers
 
 Test: Abs Rel on 64 held-out scenes (seed family 777) under physical heavy rain on a wet road
 (``physical-wet:heavy``, its fixed held-out draw: a single frame of consistent rain is the same
-image either way), 95 % bootstrap intervals over scenes and seeds (`paper.stats`).
+image either way). A third run fine-tunes on the clean clips: what the loss alone does. 95 %
+bootstrap intervals over scenes and seeds (`paper.stats`).
 
-    python experiments/depth/consistent_rain_finetune.py [--steps 300] [--seeds 0 1 2]
+    python experiments/depth/consistent_rain_finetune.py [--steps 300] [--seeds 0 1 2] \
+        [--modes consistent independent clean]
 
 Resumable per run (a finished run's weights are kept under --root). Writes
 experiments/depth/consistent_rain_finetune.json and prints the table the docs page quotes.
@@ -41,7 +43,7 @@ from depth.data.scenes import camera_intrinsics
 from depth.train import DepthTrainConfig, held_out_rainy, poly_schedule
 from rainaug import PhysicalRainAug
 
-MODES = ("consistent", "independent")
+MODES = ("consistent", "independent", "clean")  # clean: the self-supervised loss alone
 TEST_RAIN = "physical-wet:heavy"
 SIZE, BATCH, FRAMES, SPEED_KMH, INTERVAL = (96, 320), 4, 3, 36.0, 0.1
 CLIPS = 256  # training clips, rendered once (seed family 0) and rained afresh at every step
@@ -98,6 +100,8 @@ def self_supervised_loss(model, clip: Tensor, position: Tensor) -> Tensor:
 
 def rained(aug: PhysicalRainAug, clip: Tensor, depth: Tensor, mode: str) -> Tensor:
     dense = torch.where(depth > 0, depth, torch.inf)
+    if mode == "clean":  # the control: what the self-supervised fine-tune does without rain
+        return clip
     if mode == "consistent":
         return aug.sequence(clip, depth=dense, interval=INTERVAL)
     frames = [aug(clip[:, k], depth=dense[:, k]) for k in range(clip.shape[1])]
@@ -150,22 +154,24 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--root", default="runs/consistent_rain_finetune")
+    parser.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
     args = parser.parse_args()
     clean, gt = LaneScenes(TEST_SCENES, size=SIZE, seed=TEST_SEED).batch(range(TEST_SCENES))
     test = {"gt": gt, "wet": held_out_rainy(DepthTrainConfig(rain=TEST_RAIN), clean, gt)}
     base = create_model("lapdepth_r18", pretrained="clean")
     values = {"clean weights": {"wet": abs_rel(base, test, names=("wet",))["wet"][None]}}
-    for mode in MODES:
-        rows = []
-        for seed in args.seeds:
+    rows: dict[str, list[Tensor]] = {mode: [] for mode in args.modes}
+    for seed in args.seeds:  # seed by seed, every mode: a stopped run has pairs to compare
+        for mode in args.modes:
             model = create_model("lapdepth_r18")
             model.load_state_dict(torch.load(fine_tune(Path(args.root), mode, seed, args.steps)))
-            rows.append(abs_rel(model, test, names=("wet",))["wet"])
-        values[f"trained on {mode} rain"] = {"wet": torch.stack(rows)}
+            rows[mode].append(abs_rel(model, test, names=("wet",))["wet"])
+    for mode in args.modes:
+        values[f"trained on {mode} clips"] = {"wet": torch.stack(rows[mode])}
     table, draws = interval_table(values, TEST_SCENES, len(args.seeds))
     print_table(table, "model")
-    result = compare(draws["trained on consistent rain", "wet"],
-                     draws["trained on independent rain", "wet"])  # fmt: skip
+    result = compare(draws["trained on consistent clips", "wet"],
+                     draws["trained on independent clips", "wet"])  # fmt: skip
     print(f"consistent - independent: {result}")
     out = Path(__file__).with_suffix(".json")
     out.write_text(json.dumps({"table": table, "consistent_minus_independent": result}, indent=2))
