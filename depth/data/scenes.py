@@ -125,15 +125,15 @@ def render_scenes(
     dy = rows.expand(shape)
     dz = (cos - sin * cols).expand(shape)
     t_road = torch.where(rows > 0, CAMERA_HEIGHT / rows.clamp_min(1e-9), math.inf).expand_as(dx)
-    travel = scenes.get("travel")  # (B,) metres the camera has driven along the road
+    origin = _camera_origin(scenes)  # None, or (B, 3) metres in the road frame
     boxes = scenes["boxes"]
-    if travel is not None:  # the world stays, the camera moves: boxes seen travel m nearer
-        boxes = boxes - torch.stack([travel * (i in (2, 5)) for i in range(6)], -1)[:, None]
+    if origin is not None:  # the world stays, the camera moves: boxes seen from where it is
+        boxes = boxes - torch.cat((origin, origin), -1)[:, None]
     t, slot, axis = _ray_boxes((dx, dy, dz), boxes, t_road)
     px, py, pz = t * dx, t * dy, t * dz  # hit points in the road frame (garbage where t = inf)
     px, py, pz = (torch.where(torch.isfinite(t), p, 0.0) for p in (px, py, pz))
-    if travel is not None:  # textures are the world's: shade at world coordinates
-        pz = pz + travel.view(-1, 1, 1)
+    if origin is not None:  # textures are the world's: shade at world coordinates
+        px, pz = px + origin[:, 0].view(-1, 1, 1), pz + origin[:, 2].view(-1, 1, 1)
 
     footprint = torch.where(torch.isfinite(t), t, 1e4) / focal  # metres per pixel at the hit
     noise = _surface_noise(scenes, slot, axis, (px, py, pz), footprint)
@@ -154,6 +154,22 @@ def render_scenes(
     kinds = torch.cat((torch.zeros_like(scenes["kinds"][:, :1]), scenes["kinds"]), dim=1)
     hit = kinds.gather(1, slot.flatten(1)).view_as(slot) == KIND_VEHICLE
     return image, depth, hit.unsqueeze(1).to(image.dtype)
+
+
+def _camera_origin(scenes: dict[str, Tensor]) -> Tensor | None:
+    """The camera's place in the road frame, ``(B, 3)``; None when it has not moved.
+
+    ``travel`` m along the road, then ``baseline`` m to its own right (a rig's right camera).
+    """
+    travel, baseline = scenes.get("travel"), scenes.get("baseline")
+    if travel is None and baseline is None:
+        return None
+    yaw = scenes["yaw"]
+    travel = torch.zeros_like(yaw) if travel is None else travel
+    baseline = torch.zeros_like(yaw) if baseline is None else baseline
+    # the camera's x axis in the road frame is (cos yaw, 0, -sin yaw)
+    return torch.stack((baseline * torch.cos(yaw), torch.zeros_like(yaw),
+                        travel - baseline * torch.sin(yaw)), -1)  # fmt: skip
 
 
 def _surface_coordinates(slot, axis, points) -> tuple[Tensor, Tensor]:
@@ -380,6 +396,27 @@ class LaneScenes(Dataset):
         along = torch.stack((-torch.sin(yaw), torch.zeros_like(yaw), torch.cos(yaw)), -1)
         steps = torch.arange(frames, device=yaw.device, dtype=yaw.dtype).view(1, -1, 1) * step
         return images, depth, along * steps
+
+    def stereo(self, indices, baseline: float = 0.54, device: torch.device | str | None = None):
+        """Scenes ``indices`` seen by a stereo rig: the left camera's view, a right one.
+
+        Returns left and right images ``(B, 3, H, W)`` and their depths ``(B, 1, H, W)``; the
+        right camera sits ``baseline`` m to the left one's right (KITTI: 0.54), so a point at
+        depth Z is ``f baseline / Z`` px further left in the right image.
+
+        Examples:
+            >>> left, right, depth, depth_right = LaneScenes(2, size=(48, 160)).stereo([0, 1])
+            >>> left.shape == right.shape, torch.equal(left, right)
+            (True, False)
+        """
+        if not (isinstance(baseline, int | float) and 0 < baseline < 10):
+            raise ValueError(f"baseline: expected metres in (0, 10), got {baseline!r}")
+        scenes = stack_scenes([sample_scene(self.seed, int(i)) for i in indices], device)
+        size, options = self.size, {"max_depth": self.max_depth, "camera": self.camera}
+        left, depth = render_scenes(scenes, *size, **options)
+        shifted = scenes | {"baseline": torch.full_like(scenes["yaw"], float(baseline))}
+        right, depth_right = render_scenes(shifted, *size, **options)
+        return left, right, depth, depth_right
 
     def batch(self, indices, device: torch.device | str | None = None, vehicles: bool = False):
         """Render scenes ``indices`` together on ``device``: ``(B, 3, H, W)``, ``(B, 1, H, W)``.

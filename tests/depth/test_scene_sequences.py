@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 import torch.nn.functional as F
 
@@ -38,3 +39,25 @@ def test_consecutive_frames_agree_through_the_true_depth_and_motion():
     assert float(agree.median()) < 0.01  # the same world, one metre on
     first = scenes.batch([0, 1, 2])
     assert torch.equal(clip[:, 0], first[0]) and torch.equal(depth[:, 0], first[1])
+
+
+def test_a_stereo_pair_agrees_through_the_disparity_of_its_depth():
+    scenes = LaneScenes(3, size=(96, 320))
+    left, right, depth, depth_right = scenes.stereo([0, 1, 2], baseline=0.54)
+    focal, _, _ = camera_intrinsics(96, 320, None)
+    # the right view seen from the left pixels: x_right = x_left - f B / Z
+    z = depth[:, 0]
+    v, u = torch.meshgrid(torch.arange(96.0), torch.arange(320.0), indexing="ij")
+    x = u - focal * 0.54 / z.clamp_min(1e-3)
+    grid = torch.stack(((x + 0.5) / 320 * 2 - 1, ((v + 0.5) / 96 * 2 - 1).expand_as(x)), -1)
+    seen = F.grid_sample(right, grid, align_corners=False)
+    valid = (grid.abs() < 1).all(-1) & (z > 0)
+    error = (seen - left).abs().mean(1)[valid]
+    still = (right - left).abs().mean(1)[valid]
+    assert float(error.median()) < 0.02 and float(error.mean()) < 0.5 * float(still.mean())
+    z_right = F.grid_sample(depth_right, grid, mode="nearest", align_corners=False)[:, 0]
+    agree = ((z_right - z).abs() / z)[valid & (z_right > 0)]
+    assert float(agree.median()) < 0.01  # a rectified rig: the same depth, shifted
+    assert torch.equal(left, scenes.batch([0, 1, 2])[0])
+    with pytest.raises(ValueError, match="baseline"):
+        scenes.stereo([0], baseline=0.0)
