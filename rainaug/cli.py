@@ -220,9 +220,10 @@ def _physical_inputs(names: list[str], args: argparse.Namespace):
         params = _cat_params(draws)
         return params, args.camera, None, None, params.seed + 1
     keys = [drive_of(name) for name in names]
-    drive = args.drives.setdefault(
-        keys[0][0], load_drive(args.src, keys[0][0], args.seed, args.rain_rate, wet, args.calib)
-    )
+    if keys[0][0] not in args.drives:  # read a drive's oxts and calibration once
+        args.drives[keys[0][0]] = load_drive(args.src, keys[0][0], args.seed, args.rain_rate, wet,
+                                             args.calib)  # fmt: skip
+    drive = args.drives[keys[0][0]]
     views = [drive.view(camera, index) for _, camera, index in keys]
     view = {key: torch.stack([v[key] for v in views]) for key in views[0]}
     noise = torch.tensor([image_seed(args.seed, name) for name in names])
