@@ -23,12 +23,9 @@ dense (0, KITTI's "no measurement", is refused). Without ``--depth`` every pixel
 overlap, each shard resumable; ``cat DST/manifest.shard-*-of-N.jsonl`` is the whole manifest,
 each image once (a run with another split, or none, into that DST is refused).
 
-``--sequence`` (with ``--rain-rate``) reads SRC as KITTI raw drives: each drive is one field of
-drops (`rainaug.drives`), every frame of ``image_02`` and ``image_03`` a view of it at the
-frame's time and oxts pose, the right camera at the calibration's baseline, so the pair is
-stereo-consistent and the frames show the drops falling. Calibration comes from each drive's
-date folder (or ``--calib``, with ``calib_imu_to_velo.txt`` and ``calib_velo_to_cam.txt``
-beside it); ``--shard`` then splits by drive, and batches never span two drives.
+``--sequence`` (with ``--rain-rate``) reads SRC as KITTI raw drives, each one field of drops
+seen by ``image_02`` and ``image_03`` along the drive's oxts poses (`rainaug.drives`);
+``--shard`` then splits by drive.
 """
 
 from __future__ import annotations
@@ -59,7 +56,7 @@ from rainaug.core.images import (
 )
 from rainaug.core.kitti import REFERENCE_WIDTH
 from rainaug.core.seeds import derive_seed
-from rainaug.drives import drive_frames, drive_of, load_drive
+from rainaug.drives import drive_chunks, drive_frames, drive_inputs
 from rainaug.grammar import PHYSICAL, parse_rain
 from rainaug.physical.camera import Camera
 from rainaug.physics import (
@@ -183,12 +180,9 @@ def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[
         names = [item[0] for item in items]
         images = torch.stack([item[1] for item in items]).to(args.device)
         if args.rain_rate is None:
-            params = RCFLaneParams.cat(
-                [
-                    draw_for(n, args.seed, args.preset, height, width, _reference(args))
-                    for n in names
-                ]
-            )
+            reference = _reference(args)
+            draws = [draw_for(n, args.seed, args.preset, height, width, reference) for n in names]
+            params = RCFLaneParams.cat(draws)
             yield from zip(names, RF.rcflane(images, params), params.records(), strict=True)
             continue
         params, camera, view, bounds, noise_seed = _physical_inputs(names, args)
@@ -201,7 +195,7 @@ def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[
         rainy = physical_rain(lit, depth, params, camera, view=view, bounds=bounds)
         gain = 1.0 if light is None else light.gain
         rainy = sensor_noise(rainy, gain, noise_seed) if gain > 1 else rainy
-        records = [{k: v[i].item() for k, v in params.to_dict().items()} for i in range(len(names))]
+        records = params.records()
         if view is not None:  # a drive's frame: where and when it was seen
             for record, time in zip(records, view["time"].tolist(), strict=True):
                 record["time"] = round(time, 6)
@@ -211,29 +205,16 @@ def rain_chunk(groups: dict[tuple, list], args: argparse.Namespace) -> Iterator[
 def _physical_inputs(names: list[str], args: argparse.Namespace):
     """Params, camera, view, bounds and noise seeds of a chunk of physical rain.
 
-    One draw per image; with ``--sequence`` one per drive, every frame a view of it (a chunk
-    never spans two drives, so one camera and one set of bounds serve it).
+    One draw per image; with ``--sequence`` a view of its drive's draw per frame
+    (`rainaug.drives.drive_inputs`).
     """
     wet = getattr(args, "wet", False)
-    if not getattr(args, "sequence", False):
-        draws = [physical_draw(name, args.seed, args.rain_rate, args.camera, wet) for name in names]
-        params = _cat_params(draws)
-        return params, args.camera, None, None, params.seed + 1
-    keys = [drive_of(name) for name in names]
-    if keys[0][0] not in args.drives:  # read a drive's oxts and calibration once
-        args.drives[keys[0][0]] = load_drive(args.src, keys[0][0], args.seed, args.rain_rate, wet,
-                                             args.calib)  # fmt: skip
-    drive = args.drives[keys[0][0]]
-    views = [drive.view(camera, index) for _, camera, index in keys]
-    view = {key: torch.stack([v[key] for v in views]) for key in views[0]}
-    noise = torch.tensor([image_seed(args.seed, name) for name in names])
-    params = _cat_params([drive.params] * len(names))
-    return params, drive.camera, view, drive.bounds(), noise
-
-
-def _cat_params(draws: list[PhysicalRainParams]) -> PhysicalRainParams:
-    fields = draws[0].to_dict()
-    return PhysicalRainParams(**{k: torch.cat([d.to_dict()[k] for d in draws]) for k in fields})
+    if getattr(args, "sequence", False):
+        return drive_inputs(names, args.src, args.seed, args.rain_rate, wet, args.calib,
+                            args.drives)  # fmt: skip
+    draws = [physical_draw(name, args.seed, args.rain_rate, args.camera, wet) for name in names]
+    params = PhysicalRainParams.cat(draws)
+    return params, args.camera, None, None, params.seed + 1
 
 
 def physical_draw(
@@ -292,7 +273,9 @@ def synth(args: argparse.Namespace) -> int:
     failed: list[tuple[str, str]] = []
     # Chunks are fixed slices of the full sorted list and enter the manifest whole, so a resumed
     # run batches every image exactly as an uninterrupted one would: the same bytes.
-    chunks = _chunks(files, args.batch, drive_of if args.sequence else None)
+    chunks = drive_chunks(files, args.batch) if args.sequence else (
+        [files[i : i + args.batch] for i in range(0, len(files), args.batch)])  # fmt: skip
+    rain = {"preset": args.preset} if args.rain_rate is None else {"rain_rate": args.rain_rate}
     with manifest_path.open("a") as manifest:
         for chunk in chunks:
             if all(name in done for name in chunk):
@@ -305,11 +288,6 @@ def synth(args: argparse.Namespace) -> int:
             groups = read_chunk(src, chunk, failed, depth_root)
             for name, image, record in rain_chunk(groups, args):
                 write_atomic(dst / name, image)
-                rain = (
-                    {"preset": args.preset}
-                    if args.rain_rate is None
-                    else {"rain_rate": args.rain_rate}
-                )
                 entries.append({"path": name, "seed": args.seed, "params": record} | rain)
             new = [e for e in entries if e["path"] not in done]  # a redone chunk: no repeats
             manifest.write("".join(json.dumps(e, sort_keys=True) + "\n" for e in new))
@@ -324,14 +302,6 @@ def synth(args: argparse.Namespace) -> int:
     for name, reason in failed:
         print(f"  failed: {name}: {reason}", file=sys.stderr)
     return 1 if failed else 0
-
-
-def _chunks(files: list[str], batch: int, group_of=None) -> list[list[str]]:
-    """``batch``-sized slices of ``files``; with ``group_of``, of each group (a drive) apart."""
-    groups: dict[object, list[str]] = {}
-    for name in files:
-        groups.setdefault(None if group_of is None else group_of(name)[0], []).append(name)
-    return [part[i : i + batch] for part in groups.values() for i in range(0, len(part), batch)]
 
 
 def preview(args: argparse.Namespace) -> int:

@@ -31,7 +31,15 @@ from rainaug.physics import PhysicalRainParams, sample_physical
 FRAME_INTERVAL = 0.1  # s: KITTI raw records at 10 Hz (its timestamps jitter by ~1 ms)
 CAMERAS = ("image_02", "image_03")  # the rectified colour pair: left, right
 
-__all__ = ["FRAME_INTERVAL", "Drive", "drive_frames", "drive_of", "load_drive"]
+__all__ = [
+    "FRAME_INTERVAL",
+    "Drive",
+    "drive_chunks",
+    "drive_frames",
+    "drive_inputs",
+    "drive_of",
+    "load_drive",
+]
 
 
 def drive_of(relative: str) -> tuple[str, str, int]:
@@ -62,6 +70,31 @@ def drive_frames(images: list[str], shard: int, shards: int) -> list[str]:
 def _frame_order(key: tuple[str, str, int]) -> tuple[str, int, str]:
     drive, camera, index = key
     return drive, index, camera
+
+
+def drive_chunks(frames: list[str], batch: int) -> list[list[str]]:
+    """``batch``-sized slices of each drive's frames: a chunk never spans two drives."""
+    drives: dict[str, list[str]] = {}
+    for name in frames:
+        drives.setdefault(drive_of(name)[0], []).append(name)
+    return [part[i : i + batch] for part in drives.values() for i in range(0, len(part), batch)]
+
+
+def drive_inputs(names: list[str], src, seed: int, rain_rate, wet: bool, calib, loaded: dict):
+    """A chunk's params, camera, views, bounds and noise seeds (its frames share one drive).
+
+    ``loaded`` caches each drive's `Drive` (its oxts and calibration are read once a run).
+    """
+    keys = [drive_of(name) for name in names]
+    drive_name = keys[0][0]
+    if drive_name not in loaded:
+        loaded[drive_name] = load_drive(src, drive_name, seed, rain_rate, wet, calib)
+    drive = loaded[drive_name]
+    views = [drive.view(camera, index) for _, camera, index in keys]
+    view = {key: torch.stack([v[key] for v in views]) for key in views[0]}
+    noise = torch.tensor([derive_seed(seed, name) for name in names])  # new in every frame
+    params = PhysicalRainParams.cat([drive.params] * len(names))
+    return params, drive.camera, view, drive.bounds(), noise
 
 
 def _is_colour_frame(name: str) -> bool:

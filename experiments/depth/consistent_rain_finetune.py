@@ -66,7 +66,7 @@ def warp(source: Tensor, depth: Tensor, moved: Tensor) -> tuple[Tensor, Tensor]:
     zs = (z + moved[:, 2].view(-1, 1, 1)).clamp(min=0.1)
     grid = torch.stack(((cx + focal * x / zs + 0.5) / width * 2 - 1,
                         (cy + focal * y / zs + 0.5) / height * 2 - 1), -1)  # fmt: skip
-    inside = (grid.abs() < 1).all(-1, keepdim=True).unsqueeze(1).squeeze(-1)
+    inside = (grid.abs() < 1).all(-1).unsqueeze(1)  # (B, 1, H, W)
     return F.grid_sample(source, grid, align_corners=False, padding_mode="border"), inside
 
 

@@ -142,9 +142,9 @@ class Camera:
             ...     Camera.from_kitti_calib(path).principal_point
             (609.6, 172.9)
         """
-        entries = _read_calib(path)
-        projection = _entry(entries, f"P_rect_0{camera}", 12, path)
-        size = _entry(entries, f"S_rect_0{camera}", 2, path)
+        entries = read_calib(path)
+        projection = calib_entry(entries, f"P_rect_0{camera}", 12, path)
+        size = calib_entry(entries, f"S_rect_0{camera}", 2, path)
         return cls(
             focal=projection[0],
             principal_point=(projection[2], projection[6]),
@@ -170,17 +170,21 @@ class Camera:
             ...     round(Camera.kitti_baseline(path), 3)
             0.533
         """
-        entries = _read_calib(path)
-        first, second = (_entry(entries, f"P_rect_0{n}", 12, path) for n in (left, right))
+        entries = read_calib(path)
+        first, second = (calib_entry(entries, f"P_rect_0{n}", 12, path) for n in (left, right))
         if first[0] <= 0:
             raise ValueError(f"path: {path}: P_rect_0{left} has a focal length <= 0")
         return (first[3] - second[3]) / first[0]
 
 
-def _entry(entries: dict[str, list[str]], key: str, count: int, path) -> list[float]:
-    """The ``count`` numbers of a calibration entry, or a ValueError naming ``path`` and ``key``."""
+def calib_entry(entries: dict[str, list[str]], key: str, count: int, path) -> list[float]:
+    """The ``count`` numbers of a calibration entry, or a ValueError naming ``path`` and ``key``.
+
+    Shared by every reader of KITTI's ``calib_*.txt`` (the camera here, the poses'
+    IMU-to-camera chain in `rainaug.core.poses`).
+    """
     if key not in entries:
-        raise ValueError(f"path: {path} has no {key} (a KITTI calib_cam_to_cam.txt?)")
+        raise ValueError(f"path: {path} has no {key} (a KITTI calibration file?)")
     try:
         values = [float(v) for v in entries[key]]
     except ValueError as error:
@@ -190,12 +194,12 @@ def _entry(entries: dict[str, list[str]], key: str, count: int, path) -> list[fl
     return values
 
 
-def _read_calib(path: str | Path) -> dict[str, list[str]]:
+def read_calib(path: str | Path) -> dict[str, list[str]]:
     """A KITTI calibration file's ``key: values`` lines, or a ValueError naming ``path``."""
     try:
         text = Path(path).read_text()
     except UnicodeDecodeError:
-        raise ValueError(f"path: {path} is not text (a KITTI calib_cam_to_cam.txt?)") from None
+        raise ValueError(f"path: {path} is not text (a KITTI calibration file?)") from None
     except OSError as error:
         raise ValueError(f"path: cannot read {path} ({error.strerror or error})") from None
     entries = {}

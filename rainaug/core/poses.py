@@ -28,6 +28,8 @@ from pathlib import Path
 import torch
 from torch import Tensor
 
+from rainaug.core.camera import calib_entry, read_calib
+
 EARTH_RADIUS = 6378137.0  # m, WGS84's equatorial radius, as the KITTI devkit uses
 RIGID_TOLERANCE = 1e-3  # |R R^T - I| and |det R - 1| a float32 pose may be off by
 
@@ -109,28 +111,18 @@ def _rigid(rotation: Tensor, translation) -> Tensor:
     return pose
 
 
-def _calib_entry(path: Path, key: str, count: int) -> list[float]:
-    """The ``count`` numbers of ``key:`` in a KITTI calibration file, refused by name."""
-    for line in path.read_text().splitlines():
-        name, _, values = line.partition(":")
-        if name.strip() == key:
-            numbers = [float(v) for v in values.split()]
-            if len(numbers) != count:
-                raise ValueError(f"{path}: {key}: expected {count} numbers, got {len(numbers)}")
-            return numbers
-    raise ValueError(f"{path}: expected an entry {key!r}, found none")
-
-
 def _imu_to_camera2(calib_dir: Path) -> Tensor:
     """4x4 from the IMU to the rectified colour camera 2 (``calib_*.txt`` of a KITTI date)."""
     transforms = []
     for name in ("calib_imu_to_velo.txt", "calib_velo_to_cam.txt"):
         file = calib_dir / name
-        rotation = torch.tensor(_calib_entry(file, "R", 9), dtype=torch.float64).view(3, 3)
-        transforms.append(_rigid(rotation, _calib_entry(file, "T", 3)))
+        entries = read_calib(file)
+        rotation = torch.tensor(calib_entry(entries, "R", 9, file), dtype=torch.float64)
+        transforms.append(_rigid(rotation.view(3, 3), calib_entry(entries, "T", 3, file)))
     cam_to_cam = calib_dir / "calib_cam_to_cam.txt"
-    rect = torch.tensor(_calib_entry(cam_to_cam, "R_rect_00", 9), dtype=torch.float64)
-    projection = _calib_entry(cam_to_cam, "P_rect_02", 12)
+    entries = read_calib(cam_to_cam)
+    rect = torch.tensor(calib_entry(entries, "R_rect_00", 9, cam_to_cam), dtype=torch.float64)
+    projection = calib_entry(entries, "P_rect_02", 12, cam_to_cam)
     # the rectified camera 2 sits P[0, 3] / P[0, 0] metres along x of rectified camera 0
     to_camera2 = _rigid(torch.eye(3, dtype=torch.float64), [projection[3] / projection[0], 0, 0])
     imu_to_velo, velo_to_cam0 = transforms

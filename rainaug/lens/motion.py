@@ -83,6 +83,16 @@ def drops_at(
         wiper_period: seconds between wiper sweeps (None: no wiper); a sweep at every
             multiple of it clears the drops that landed before it.
     """
+    on_glass = _on_glass(drops, arrival, time, wiper_period)
+    since = (time - arrival).clamp(min=0)
+    size = drops.radius / SLIDE_RADIUS
+    y = drops.y + slide * size * since
+    x = drops.x + airflow * (speed_kmh / 100.0) * since
+    return replace(drops, x=x, y=y, radius=drops.radius * on_glass)
+
+
+def _on_glass(drops: LensDropParams, arrival: Tensor, time: float, wiper_period) -> Tensor:
+    """``(B, K)``: which drops have landed by ``time`` and since the last wiper sweep."""
     if not (math.isfinite(time) and time >= 0):
         raise ValueError(f"time: expected seconds >= 0, got {time!r}")
     if wiper_period is not None and not (wiper_period > 0 and math.isfinite(wiper_period)):
@@ -90,12 +100,7 @@ def drops_at(
     if arrival.shape != drops.x.shape:
         raise ValueError(f"arrival: expected {tuple(drops.x.shape)}, got {tuple(arrival.shape)}")
     last_wipe = 0.0 if wiper_period is None else math.floor(time / wiper_period) * wiper_period
-    on_glass = (arrival <= time) & (arrival >= last_wipe)  # landed, and since the last sweep
-    since = (time - arrival).clamp(min=0)
-    size = drops.radius / SLIDE_RADIUS
-    y = drops.y + slide * size * since
-    x = drops.x + airflow * (speed_kmh / 100.0) * since
-    return replace(drops, x=x, y=y, radius=drops.radius * on_glass)
+    return (arrival <= time) & (arrival >= last_wipe)
 
 
 def _merge(x: Tensor, y: Tensor, a: Tensor, on: Tensor) -> tuple[Tensor, ...]:
@@ -162,8 +167,8 @@ def drops_over(
     x, y, a = drops.x, drops.y, drops.radius
     alive, now, out = torch.ones_like(a, dtype=torch.bool), 0.0, []
     for time in times:
-        checked = drops_at(drops, arrival, time, wiper_period=wiper_period)  # checks the rest
-        on = alive & (checked.radius > 0)  # landed, not yet wiped, not merged away
+        # landed, not wiped, not merged away, and a drop at all (radius 0: a slot left empty)
+        on = alive & _on_glass(drops, arrival, time, wiper_period) & (drops.radius > 0)
         wet = (time - torch.maximum(arrival, torch.full_like(arrival, now))).clamp(min=0)
         size = a / SLIDE_RADIUS
         y = torch.where(on, y + slide * size * wet, y)

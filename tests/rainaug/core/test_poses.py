@@ -95,5 +95,5 @@ def test_a_drive_without_oxts_or_calibration_is_refused(tmp_path):
         read_oxts_poses(tmp_path)
     drive = write_drive(tmp_path, [(49.0, 8.4, 0.0)])
     (drive.parent / "calib_velo_to_cam.txt").write_text("R: 1 0 0\n")
-    with pytest.raises(ValueError, match="R: expected 9 numbers"):
+    with pytest.raises(ValueError, match="expected 9 values in R"):
         read_oxts_poses(drive)

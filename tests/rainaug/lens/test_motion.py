@@ -96,3 +96,9 @@ def test_drops_over_refuses_bad_growth_and_unordered_times():
         drops_over(drops, torch.zeros(1, 1), [0.0], grow=-1.0)
     with pytest.raises(ValueError, match="times: expected increasing"):
         drops_over(drops, torch.zeros(1, 1), [0.2, 0.1])
+
+
+def test_an_empty_slot_stays_empty_while_the_glass_collects_rain():
+    drops = placed([50.0, 200.0], [10.0, 10.0], [5.0, 0.0])  # the second slot holds no drop
+    frames = drops_over(drops, torch.zeros(1, 2), [0.0, 1.0], grow=3.0)
+    assert frames[1].radius[0, 1] == 0 and frames[1].radius[0, 0] == 8.0

@@ -175,3 +175,14 @@ def test_poses_that_are_not_rigid_or_do_not_match_the_clip_are_refused(poses, me
     clip, depth = torch.rand(1, 3, 3, 48, 160), torch.full((1, 3, 1, 48, 160), 20.0)
     with pytest.raises((ValueError, TypeError), match=message):
         PhysicalRainAug(rain_rate=25.0).sequence(clip, depth=depth, poses=poses)
+
+
+def test_the_far_grain_turns_with_the_rig():
+    from rainaug.physical.volume import grain_shift
+
+    cam = Camera().scaled_to(H, W)
+    still = {"wind": torch.zeros(1, 1), "speed": torch.zeros(1, 1)}
+    shift = grain_shift(check_view({"pose": yawed(0.05)}, 1), still, cam, far=4.0)
+    # turned right by 0.05 rad: what lies straight ahead moves f tan(0.05) px to the left
+    expected = torch.tensor([[-cam.focal * float(np.tan(0.05)), 0.0]])
+    assert torch.allclose(shift, expected, atol=1e-3)
