@@ -123,6 +123,11 @@ class DepthTrainConfig(TrainConfig):
         steps, flag = self.adversarial_rain, "adversarial_rain (--adversarial-rain)"
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
             raise ValueError(f"{flag}: expected ascent steps >= 0, got {steps!r}")
+        if steps and self._physical and parse_rain(self.rain, RAIN_KINDS).terms[0].light:
+            raise ValueError(
+                f"{flag}: ascends the streaks' parameters of physical:R, not the lens and light "
+                f"of {self.rain!r}"
+            )
         if steps and (self.rain == "none" or (self.rain not in PRESETS and not self._physical)):
             presets = sorted(set(PRESETS) - {"none"})
             raise ValueError(
@@ -219,6 +224,10 @@ def held_out_rainy(config: DepthTrainConfig, clean: Tensor, depth: Tensor) -> Te
     if rate is None:
         return held_out_rain(clean, config.rain)
     (term,) = parse_rain(config.rain, RAIN_KINDS, single=True).terms
+    if term.light is not None:  # the conditions draw from the global RNG: seeded in a fork
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(HELD_OUT_PHYSICAL_SEED)
+            return term.augmentation()(clean, depth=dense(depth))
     generator = torch.Generator().manual_seed(HELD_OUT_PHYSICAL_SEED)
     road = WET_ROAD if term.wet else {}
     params = sample_physical(clean.shape[0], rate, generator=generator, **road)

@@ -8,10 +8,13 @@
           | STYLE                     a Photoshop style (`rainaug.photoshop.PHOTOSHOP_PRESETS`)
           | "physical:" RATE          physical rain (`rainaug.PhysicalRainAug`), a dry road
           | "physical-wet:" RATE      the same on a wet road (wetness 0.7-1, puddles 0-30 %)
+          | "physical-lens:" RATE     overcast, a wet road, water on the glass (`RainyConditions`)
+          | "physical-night:" RATE    the same at night: relit, lamps in the rain, sensor noise
     RATE := MM_PER_HOUR | LOW "-" HIGH | WMO_CLASS      (25, 10-50, heavy)
 
 ``rainkitti``, ``mixed``, ``2*photoshop_heavy+photoshop_light``, ``physical:25``,
-``physical:10-50``, ``physical:heavy`` and ``physical-wet:25`` are specs. `parse_rain` checks a
+``physical:10-50``, ``physical:heavy``, ``physical-wet:25`` and ``physical-night:heavy`` are
+specs. `parse_rain` checks a
 spec and returns a `RainSpec`; ``spec.augmentation()`` is the rain as one kornia-style module
 (`Rain`) that the trainers and the command lines call. The restorer trainer, the depth trainer and
 ``rainaug synth`` all read their ``--rain`` through here.
@@ -26,6 +29,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
+from rainaug.conditions import RainyConditions
 from rainaug.photoshop.augmentation import PhotoshopRainAug
 from rainaug.photoshop.params import PHOTOSHOP_PRESETS
 from rainaug.physical.augmentation import PhysicalRainAug
@@ -46,22 +50,38 @@ __all__ = [
 
 PHYSICAL = "physical:"  # physical:25, physical:10-50, physical:heavy
 PHYSICAL_WET = "physical-wet:"  # the same on a wet road
+# physical rain's prefixes and what each adds: a wet road, and RainyConditions' light and lens
+PHYSICAL_PREFIXES = {
+    PHYSICAL: {},
+    PHYSICAL_WET: {"wet": True},
+    "physical-lens:": {"wet": True, "light": "day"},
+    "physical-night:": {"wet": True, "light": "night"},
+}
 WET_ROAD = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)}  # a road it has rained on a while
 KINDS = ("rcflane", "photoshop", "physical")
 
 
 @dataclass(frozen=True)
 class RainTerm:
-    """One rain of a spec: its name, weight, kind; physical rain's mm/h and wet road (``wet``)."""
+    """One rain of a spec: its name, weight, kind; physical rain's mm/h and wet road (``wet``).
+
+    ``light`` (physical only): render it as `rainaug.RainyConditions` in that light (``"day"``
+    or ``"night"``), with water on the glass; None: the frame's own light, a clean lens.
+    """
 
     name: str
     weight: int
     kind: str
     rain_rate: tuple[float, float] | None = None
     wet: bool = False
+    light: str | None = None
 
     def augmentation(self, p: float = 1.0, validate: bool | None = None) -> nn.Module:
         """This rain as a kornia augmentation (RCFLane, Photoshop or physical rain)."""
+        if self.light is not None:  # every cue of the conditions, on every sample
+            if p != 1:
+                raise ValueError(f"p: {self.name} rains every sample (p = 1), got {p!r}")
+            return RainyConditions(rain_rate=self.rain_rate, light=self.light, wet=self.wet)
         if self.kind == "physical":
             road = WET_ROAD if self.wet else {}
             return PhysicalRainAug(rain_rate=self.rain_rate, p=p, validate=validate, **road)
@@ -115,7 +135,8 @@ def rain_names(kinds: Collection[str] = KINDS) -> list[str]:
     """
     names = [*preset_names()] if "rcflane" in kinds else []
     names += sorted(PHOTOSHOP_PRESETS) if "photoshop" in kinds else []
-    return names + ([f"{PHYSICAL}RATE", f"{PHYSICAL_WET}RATE"] if "physical" in kinds else [])
+    physical = [f"{prefix}RATE" for prefix in PHYSICAL_PREFIXES] if "physical" in kinds else []
+    return names + physical
 
 
 def parse_rain(spec: str, kinds: Collection[str] = KINDS, single: bool = False) -> RainSpec:
@@ -151,10 +172,10 @@ def _term(part: str, kinds: Collection[str]) -> RainTerm:
         weight, name = int(count), name.strip()
     else:
         name = part
-    for prefix, wet in ((PHYSICAL, False), (PHYSICAL_WET, True)):
+    for prefix, cues in PHYSICAL_PREFIXES.items():
         if name.startswith(prefix) and "physical" in kinds:
             rate = _rain_rate(name.removeprefix(prefix))
-            return RainTerm(name, weight, "physical", rate, wet=wet)
+            return RainTerm(name, weight, "physical", rate, **cues)
     kind = "photoshop" if name in PHOTOSHOP_PRESETS else None
     kind = "rcflane" if name in preset_names() else kind
     if kind is None or kind not in kinds:

@@ -202,3 +202,16 @@ def test_adversarial_rcflane_and_physical_runs_train_and_keep_batch_norm_in_trai
 def test_flags_that_would_be_ignored_are_refused_by_name(settings, flag):
     with pytest.raises(ValueError, match=f"^{flag} "):
         DepthTrainConfig(**settings)
+
+
+def test_lens_and_night_rain_train_from_a_fixed_held_out_draw():
+    clean, depth = torch.rand(2, 3, 48, 160), torch.full((2, 1, 48, 160), 20.0)
+    config = DepthTrainConfig(rain="physical-night:25")
+    first = trainer.held_out_rainy(config, clean, depth)
+    assert torch.equal(first, trainer.held_out_rainy(config, clean, depth))  # one fixed draw
+    assert first.mean() < 0.5 * clean.mean()
+    state = torch.random.get_rng_state()
+    trainer.held_out_rainy(DepthTrainConfig(rain="physical-lens:25"), clean, depth)
+    assert torch.equal(state, torch.random.get_rng_state())  # the caller's RNG untouched
+    with pytest.raises(ValueError, match=r"adversarial_rain .*not the lens and light"):
+        DepthTrainConfig(rain="physical-lens:25", adversarial_rain=1)

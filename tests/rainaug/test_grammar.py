@@ -54,7 +54,12 @@ def test_bad_specs_are_refused_by_name(spec, kwargs, match):
 def test_each_term_is_its_own_augmentation():
     kinds = [type(t.augmentation()) for t in parse_rain("light+photoshop_light+physical:5").terms]
     assert kinds == [RCFLaneAug, PhotoshopRainAug, PhysicalRainAug]
-    assert rain_names(("physical",)) == ["physical:RATE", "physical-wet:RATE"]
+    assert rain_names(("physical",)) == [
+        "physical:RATE",
+        "physical-wet:RATE",
+        "physical-lens:RATE",
+        "physical-night:RATE",
+    ]
 
 
 def test_a_spec_shares_the_batch_by_its_weights():
@@ -107,3 +112,18 @@ def test_physical_rain_on_a_wet_road_is_a_spec():
     assert aug.ranges["wetness"] == WET_ROAD["wetness"]
     assert not parse_rain("physical:25").terms[0].wet
     assert parse_rain("physical:25").terms[0].augmentation().ranges["wetness"] == (0.0, 0.0)
+
+
+def test_lens_water_and_night_are_specs_of_every_cue():
+    from rainaug import RainyConditions
+    from rainaug.grammar import parse_rain
+
+    lens, night = (parse_rain(f"physical-{name}:25").terms[0] for name in ("lens", "night"))
+    assert (lens.light, night.light) == ("day", "night") and lens.wet and night.wet
+    aug = night.augmentation()
+    assert isinstance(aug, RainyConditions) and aug.lens is not None and aug.light.gain > 1
+    img, depth = torch.rand(2, 3, 48, 160), torch.full((2, 1, 48, 160), 20.0)
+    rained = parse_rain("physical-night:25").augmentation()(img, depth=depth)
+    assert rained.shape == img.shape and rained.mean() < 0.5 * img.mean()  # night is dark
+    with pytest.raises(ValueError, match="p: physical-lens:25 rains every sample"):
+        lens.augmentation(p=0.5)
