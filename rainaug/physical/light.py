@@ -36,6 +36,7 @@ import math
 
 import torch
 import torch.nn.functional as F
+from kornia.filters import filter2d_separable
 from torch import Tensor
 
 from rainaug.physical.camera import Camera
@@ -122,10 +123,7 @@ def _lamps(img: Tensor, ambient: Tensor) -> Tensor:
     sigma = max(0.03 * width / factor, 0.5)
     size = 2 * math.ceil(3 * sigma) + 1
     taps = torch.exp(-0.5 * ((torch.arange(size, device=img.device) - size // 2) / sigma) ** 2)
-    taps = taps.to(img.dtype)  # peak 1: a source pixel lights its own place fully
-    channels = img.shape[1]
-    small = F.pad(small, (size // 2,) * 4, mode="constant")
-    small = F.conv2d(small, taps.view(1, 1, 1, -1).expand(channels, 1, 1, size), groups=channels)
-    small = F.conv2d(small, taps.view(1, 1, -1, 1).expand(channels, 1, size, 1), groups=channels)
+    taps = taps.to(small.dtype)[None]  # peak 1: a source pixel lights its own place fully
+    small = filter2d_separable(small, taps, taps, border_type="constant")  # zeros beyond
     glow = F.interpolate(small, size=(height, width), mode="bilinear", align_corners=False)
     return glow.to(img.dtype)  # autocast runs the convolutions in its own dtype
