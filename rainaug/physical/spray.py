@@ -34,6 +34,7 @@ import math
 
 import torch
 import torch.nn.functional as F
+from kornia.filters import filter2d_separable
 from torch import Tensor
 
 from rainaug.core.checks import check_image, check_mask, check_unit_range, should_validate
@@ -100,16 +101,12 @@ def _cloud(vehicles: Tensor, z: Tensor, camera: Camera, seed: Tensor):
 
 def _gauss(layer: Tensor, sigma_x: Tensor, sigma_y: Tensor, radius: int) -> Tensor:
     """Per-sample separable Gaussian (taps not normalised); the mist rises half a sigma."""
-    batch, _, height, width = layer.shape
     offsets = torch.arange(-radius, radius + 1, device=layer.device, dtype=layer.dtype)
-    out = layer.reshape(1, batch, height, width)
-    for axis, sigma in ((3, sigma_x), (2, sigma_y)):
-        shift = sigma.view(-1, 1) * (0.5 if axis == 2 else 0.0)
-        taps = torch.exp(-0.5 * ((offsets - shift) / sigma.clamp_min(0.3).view(-1, 1)) ** 2)
-        shape = (batch, 1, 1, -1) if axis == 3 else (batch, 1, -1, 1)
-        pad = (radius, radius, 0, 0) if axis == 3 else (0, 0, radius, radius)
-        out = F.conv2d(F.pad(out, pad), taps.view(shape), groups=batch)
-    return out.view_as(layer).to(layer.dtype)
+    across = torch.exp(-0.5 * (offsets / sigma_x.clamp_min(0.3).view(-1, 1)) ** 2)
+    up = torch.exp(
+        -0.5 * ((offsets - 0.5 * sigma_y.view(-1, 1)) / sigma_y.clamp_min(0.3).view(-1, 1)) ** 2
+    )
+    return filter2d_separable(layer, across, up, border_type="constant")  # one kernel a sample
 
 
 def _turbulence(z: Tensor, seed: Tensor) -> Tensor:
