@@ -57,7 +57,7 @@ from rainaug.core.images import (
 from rainaug.core.kitti import REFERENCE_WIDTH
 from rainaug.core.seeds import derive_seed
 from rainaug.drives import drive_chunks, drive_frames, drive_inputs
-from rainaug.grammar import PHYSICAL, parse_rain
+from rainaug.grammar import PHYSICAL, WET_ROAD, parse_rain
 from rainaug.physical.camera import Camera
 from rainaug.physics import (
     PhysicalRainParams,
@@ -222,7 +222,7 @@ def physical_draw(
 ) -> PhysicalRainParams:
     """The physical-rain parameters of one image of a ``synth --rain-rate`` run."""
     generator = torch.Generator().manual_seed(image_seed(seed, relative_path))
-    road = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)} if wet else {}
+    road = WET_ROAD if wet else {}
     return sample_physical(1, rain_rate, camera=camera, generator=generator, **road)
 
 

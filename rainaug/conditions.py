@@ -40,6 +40,7 @@ from rainaug.lens.film import water_film
 from rainaug.lens.motion import water_flux
 from rainaug.physical.augmentation import PhysicalRainAug
 from rainaug.physical.grain import normal_noise
+from rainaug.physical.params import WET_ROAD
 from rainaug.physical.spray import spray
 
 __all__ = ["LIGHTS", "MAX_GAIN", "READ_NOISE", "SHOT_NOISE", "Light", "RainyConditions"]
@@ -131,7 +132,7 @@ class RainyConditions(nn.Module):
             if not isinstance(flag, bool):
                 raise TypeError(f"{name}: expected True or False, got {flag!r}")
         self.light, self.camera = LIGHTS[light], camera or Camera()
-        road = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)} if wet else {}
+        road = WET_ROAD if wet else {}
         self.rain = PhysicalRainAug(rain_rate, speed_kmh=speed_kmh, camera=self.camera, **road)
         self.lens = (
             LensDropsAug.from_optics(self.camera, glass_distance=GLASS_DISTANCE) if lens else None

@@ -26,6 +26,7 @@ from torch import Tensor
 from rainaug.core.camera import Camera
 from rainaug.core.poses import read_oxts_poses
 from rainaug.core.seeds import derive_seed
+from rainaug.physical.params import WET_ROAD
 from rainaug.physics import PhysicalRainParams, sample_physical
 
 FRAME_INTERVAL = 0.1  # s: KITTI raw records at 10 Hz (its timestamps jitter by ~1 ms)
@@ -145,7 +146,7 @@ def load_drive(src: Path, drive: str, seed: int, rain_rate, wet: bool, calib=Non
     steps = (poses[1:, :3, 3] - poses[:-1, :3, 3]).norm(dim=-1)
     speed_kmh = float(steps.median()) / FRAME_INTERVAL * 3.6 if len(steps) else 0.0
     generator = torch.Generator().manual_seed(derive_seed(seed, drive))
-    road = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)} if wet else {}
+    road = WET_ROAD if wet else {}
     params = sample_physical(1, rain_rate, camera=camera, generator=generator,
                              speed_kmh=round(speed_kmh, 3), **road)  # fmt: skip
     return Drive(camera, Camera.kitti_baseline(calib), poses, params)

@@ -33,7 +33,7 @@ from rainaug.conditions import RainyConditions
 from rainaug.photoshop.augmentation import PhotoshopRainAug
 from rainaug.photoshop.params import PHOTOSHOP_PRESETS
 from rainaug.physical.augmentation import PhysicalRainAug
-from rainaug.physical.params import field_range
+from rainaug.physical.params import WET_ROAD, field_range
 from rainaug.rcflane.augmentation import RCFLaneAug
 from rainaug.rcflane.presets import preset_names
 
@@ -57,7 +57,6 @@ PHYSICAL_PREFIXES = {
     "physical-lens:": {"wet": True, "light": "day"},
     "physical-night:": {"wet": True, "light": "night"},
 }
-WET_ROAD = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)}  # a road it has rained on a while
 KINDS = ("rcflane", "photoshop", "physical")
 
 

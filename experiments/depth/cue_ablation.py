@@ -27,6 +27,7 @@ from depth.data import LaneScenes
 from depth.metrics import per_image_metrics
 from depth.train import dense
 from rainaug.conditions import LIGHTS, relight, sensor_noise
+from rainaug.grammar import WET_ROAD
 from rainaug.lens import LensDropsAug
 from rainaug.physics import physical_rain, sample_physical, spray
 
@@ -50,7 +51,7 @@ def rainy(cue, clean, depth, cars, rate: float, draw: int):
         return sensor_noise(relight(clean, night), night.gain, seeds)
     level = CUES.index(cue)
     generator = torch.Generator().manual_seed(1000 + draw)
-    road = {"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)} if level >= 2 else {}
+    road = WET_ROAD if level >= 2 else {}
     params = sample_physical(clean.shape[0], rain_rate=rate, generator=generator, **road)
     light = LIGHTS["night" if level >= 5 else "day"]
     out = physical_rain(relight(clean, light) if level >= 5 else clean, depth, params)

@@ -78,6 +78,10 @@ DEFAULT_RANGES = MappingProxyType(
     }
 )
 
+# A road it has rained on a while: the wet road of the grammar's ``physical-wet:``, of
+# ``rainaug synth --wet`` and of `rainaug.RainyConditions(wet=True)`.
+WET_ROAD = MappingProxyType({"wetness": (0.7, 1.0), "puddles": (0.0, 0.3)})
+
 
 def field_range(name: str, value: object) -> tuple[float, float]:
     """A number or a ``(min, max)`` pair as a checked range of the field ``name``."""
