@@ -26,6 +26,7 @@ import math
 from pathlib import Path
 
 import torch
+from kornia.geometry.conversions import axis_angle_to_rotation_matrix
 from torch import Tensor
 
 from rainaug.core.camera import calib_entry, read_calib
@@ -98,10 +99,8 @@ def read_odometry_poses(path: str | Path) -> Tensor:
 
 def _rotation(roll: float, pitch: float, yaw: float) -> Tensor:
     """The devkit's ``Rz(yaw) Ry(pitch) Rx(roll)`` (IMU to the local east-north-up frame)."""
-    cr, sr, cp, sp, cy, sy = (f(a) for a in (roll, pitch, yaw) for f in (math.cos, math.sin))
-    rx = torch.tensor([[1, 0, 0], [0, cr, -sr], [0, sr, cr]], dtype=torch.float64)
-    ry = torch.tensor([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]], dtype=torch.float64)
-    rz = torch.tensor([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]], dtype=torch.float64)
+    axes = torch.tensor([[0, 0, yaw], [0, pitch, 0], [roll, 0, 0]], dtype=torch.float64)
+    rz, ry, rx = axis_angle_to_rotation_matrix(axes)
     return rz @ ry @ rx
 
 
